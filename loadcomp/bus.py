@@ -1,0 +1,127 @@
+"""Zenoh plumbing: one config builder, protobuf publishers and a queue-backed subscriber.
+
+Every session disables multicast scouting and uses explicit loopback endpoints unless the pipeline file
+says otherwise (network rule: traffic stays on 127.0.0.0/8 by default). Callbacks only enqueue
+(O(µs), never calling Zenoh), so a slow consumer cannot stall the Zenoh link; services read the queue in
+their own loop.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import zenoh
+
+from loadcomp.config import ZenohSettings
+
+
+class ProtoMessage(Protocol):
+    DESCRIPTOR: Any
+
+    def SerializeToString(self) -> bytes: ...  # noqa: N802 (protobuf's name)
+
+
+def zenoh_config(settings: ZenohSettings, *, router: bool = False) -> zenoh.Config:
+    """Build the Zenoh config of a service (``router=True``: the router service)."""
+    conf = zenoh.Config()
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    if router:
+        conf.insert_json5("mode", json.dumps("router"))
+        conf.insert_json5("listen/endpoints", json.dumps(settings.router_listen))
+        conf.insert_json5("connect/endpoints", json.dumps([]))
+    else:
+        conf.insert_json5("mode", json.dumps(settings.mode))
+        conf.insert_json5("listen/endpoints", json.dumps(settings.listen))
+        conf.insert_json5("connect/endpoints", json.dumps(settings.connect))
+    if settings.user and settings.password_env:
+        password = os.environ.get(settings.password_env, "")
+        conf.insert_json5(
+            "transport/auth/usrpwd",
+            json.dumps({"user": settings.user, "password": password}),
+        )
+    if settings.tls_root_ca is not None:
+        conf.insert_json5("transport/link/tls/root_ca_certificate", json.dumps(str(settings.tls_root_ca)))
+    for key, value in settings.extra.items():
+        conf.insert_json5(key, json.dumps(value))
+    return conf
+
+
+def open_session(settings: ZenohSettings, *, router: bool = False) -> zenoh.Session:
+    return zenoh.open(zenoh_config(settings, router=router))
+
+
+class Publisher:
+    """Publishes protobuf messages of one type on one key, lossless (congestion control BLOCK)."""
+
+    def __init__(self, session: zenoh.Session, key: str, type_name: str) -> None:
+        self.key = key
+        self._pub = session.declare_publisher(
+            key,
+            encoding=zenoh.Encoding.APPLICATION_PROTOBUF.with_schema(type_name),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+        )
+        self.count = 0
+
+    def put(self, msg: ProtoMessage) -> None:
+        self._pub.put(msg.SerializeToString())
+        self.count += 1
+
+    def put_bytes(self, payload: bytes) -> None:
+        self._pub.put(payload)
+        self.count += 1
+
+
+@dataclass(frozen=True, slots=True)
+class Received:
+    key: str
+    payload: bytes
+    encoding: str
+
+
+class Inbox:
+    """Several subscriptions feeding one FIFO queue, in arrival order."""
+
+    def __init__(self, session: zenoh.Session, key_exprs: Iterable[str], *, maxsize: int = 0) -> None:
+        """``maxsize`` > 0 bounds the queue: what does not fit is dropped and counted."""
+        self._q: queue.SimpleQueue[Received] | queue.Queue[Received] = (
+            queue.Queue(maxsize) if maxsize > 0 else queue.SimpleQueue()
+        )
+        self.callback_errors = 0
+        self.dropped = 0
+        self._subs = [session.declare_subscriber(k, self._on_sample) for k in key_exprs]
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        try:
+            self._q.put_nowait(
+                Received(str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding))
+            )
+        except queue.Full:
+            self.dropped += 1
+        except Exception:  # noqa: BLE001 - Zenoh swallows callback errors; count them instead
+            self.callback_errors += 1
+
+    def get(self, timeout: float | None) -> Received | None:
+        """Next sample, or None after ``timeout`` seconds."""
+        try:
+            return self._q.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+    def get_nowait(self) -> Received | None:
+        try:
+            return self._q.get_nowait()
+        except queue.Empty:
+            return None
+
+    def qsize(self) -> int:
+        return self._q.qsize()
+
+    def close(self) -> None:
+        for s in self._subs:
+            s.undeclare()
+        self._subs = []

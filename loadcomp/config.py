@@ -1,0 +1,292 @@
+"""``pipeline.yaml``: the one config model of a cell (pydantic v2).
+
+Every section forbids unknown keys, so a typo is reported with its field path instead of being ignored.
+Validation also checks cross-field facts a single field cannot: ports that clash, estimator names.
+Addresses default to 127.0.0.1; credentials never live in the file (an environment variable or a file
+path names where they are).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from loadcomp.physics import CellParams
+
+LOCALHOST = "127.0.0.1"
+
+
+class Strict(BaseModel):
+    """Base of every config section: unknown keys are errors."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+class ZenohSettings(Strict):
+    """How the services reach each other. Defaults: one router on loopback, services as clients."""
+
+    mode: Literal["client", "peer"] = "client"
+    router_listen: list[str] = Field(
+        default_factory=lambda: [f"tcp/{LOCALHOST}:7447"],
+        description="endpoints the router service listens on",
+    )
+    connect: list[str] = Field(
+        default_factory=lambda: [f"tcp/{LOCALHOST}:7447"],
+        description="endpoints every other service connects to",
+    )
+    listen: list[str] = Field(default_factory=list, description="extra listen endpoints (peer mode)")
+    user: str | None = None
+    password_env: str | None = Field(None, description="environment variable holding the password")
+    tls_root_ca: Path | None = None
+    extra: dict[str, Any] = Field(
+        default_factory=dict, description="raw Zenoh config keys (json5 paths) passed through"
+    )
+
+
+class RobotEndpoint(Strict):
+    """The robot controller (IRC5) as the PC sees it."""
+
+    host: str = LOCALHOST
+    rws_port: int = Field(8080, ge=1, le=65535, description="RWS HTTP port (80 on a real IRC5)")
+    rws_user: str = "Default User"
+    rws_password_env: str = Field(
+        "LOADCOMP_RWS_PASSWORD", description="environment variable with the RWS password"
+    )
+    rws_password_file: Path | None = Field(None, description="file holding the RWS password")
+    rws_version: Literal[1, 2] = 1
+
+    def rws_password(self) -> str:
+        """Read the password from the file or the environment; default ABB's ``robotics``."""
+        if self.rws_password_file is not None:
+            return self.rws_password_file.read_text().strip()
+        return os.environ.get(self.rws_password_env, "robotics")
+
+
+class NetFtEndpoint(Strict):
+    """The ATI Net F/T box."""
+
+    host: str = LOCALHOST
+    rdt_port: int = Field(49152, ge=1, le=65535)
+    http_port: int = Field(8081, ge=0, le=65535, description="netftapi2.xml web server (0: none)")
+
+
+class EgmIngestSettings(Strict):
+    bind_host: str = LOCALHOST
+    port: int = Field(6510, ge=1, le=65535, description="UDP port the controller sends EgmRobot to")
+    robot_address: str | None = Field(
+        LOCALHOST, description="accept datagrams only from this address (null: any)"
+    )
+    stale_ms: float = Field(50.0, gt=0)
+
+
+class NetFtIngestSettings(Strict):
+    bind_host: str = LOCALHOST
+    local_port: int = Field(0, ge=0, le=65535, description="our UDP port (0: any free)")
+    restart_after_ms: float = Field(100.0, gt=0, description="re-send start when silent this long")
+    counts_per_force: float | None = Field(None, gt=0, description="override netftapi2.xml cfgcpf")
+    counts_per_torque: float | None = Field(None, gt=0, description="override netftapi2.xml cfgcpt")
+    force_axis: Literal["fx", "fy", "fz"] = "fz"
+    force_sign: Literal[1, -1] = Field(-1, description="compression = force_sign * axis reading")
+
+
+class RapidVariables(Strict):
+    """Names of the RAPID variables the test program keeps."""
+
+    task: str = "T_ROB1"
+    module: str = "CPRTest"
+    running: str = "bTestRunning"
+    depth: str = "nDepth"
+    rate: str = "nRate"
+    count: str = "nCount"
+    step: str = "nStep"
+
+
+class RwsSupervisorSettings(Strict):
+    poll_hz: float = Field(20.0, gt=0, le=50)
+    timeout_s: float = Field(1.0, gt=0)
+    backoff_max_s: float = Field(5.0, gt=0)
+    rapid: RapidVariables = Field(default_factory=RapidVariables)
+
+
+class EstimatorSpec(Strict):
+    name: str
+    params: dict[str, float | int | str | bool] = Field(default_factory=dict)
+    delay_samples: float | None = Field(
+        None, description="override the estimator's own delay used for matching"
+    )
+
+    @property
+    def label(self) -> str:
+        return self.name
+
+
+class EstimatorSettings(Strict):
+    ts_s: float = Field(0.004, gt=0, description="nominal EGM period, s")
+    estimators: list[EstimatorSpec] = Field(
+        default_factory=lambda: [EstimatorSpec(name="diff")], min_length=1
+    )
+
+
+class CompensatorSettings(Strict):
+    g_m_s2: float = Field(9.80665, gt=0)
+    tare_window_s: float = Field(1.0, gt=0, description="free-air window before the test start")
+    tare_max_std_n: float = Field(1.0, gt=0, description="stationarity limit of the window")
+    bound_ms: float = Field(200.0, gt=0, description="longest wait for the matching estimate")
+    gain: float = Field(1.0, gt=0, description="load-cell static gain (reading / reference)")
+    offset_n: float = 0.0
+
+
+class RecorderSettings(Strict):
+    directory: Path = Path("recordings")
+    compression: Literal["zstd", "lz4", "none"] = "zstd"
+    chunk_size: int = Field(1 << 20, gt=0)
+    flush_s: float = Field(1.0, gt=0)
+
+
+class ServiceSettings(Strict):
+    enabled: bool = True
+    restart: Literal["never", "on-failure"] = "on-failure"
+    max_restarts: int = Field(5, ge=0)
+
+
+SERVICE_NAMES = (
+    "router",
+    "robot_sim",
+    "netft_sim",
+    "egm_ingest",
+    "netft_ingest",
+    "rws_supervisor",
+    "estimator",
+    "compensator",
+    "recorder",
+)
+
+
+def _default_services() -> dict[str, ServiceSettings]:
+    return {name: ServiceSettings() for name in SERVICE_NAMES}
+
+
+class PipelineConfig(Strict):
+    """The whole ``pipeline.yaml``."""
+
+    cell: str = Field("cell1", pattern=r"^[A-Za-z0-9_\-]+$", description="key-expression prefix")
+    zenoh: ZenohSettings = Field(default_factory=ZenohSettings)
+    services: dict[str, ServiceSettings] = Field(default_factory=_default_services)
+    robot: RobotEndpoint = Field(default_factory=RobotEndpoint)
+    netft: NetFtEndpoint = Field(default_factory=NetFtEndpoint)
+    egm_ingest: EgmIngestSettings = Field(default_factory=EgmIngestSettings)
+    netft_ingest: NetFtIngestSettings = Field(default_factory=NetFtIngestSettings)
+    rws_supervisor: RwsSupervisorSettings = Field(default_factory=RwsSupervisorSettings)
+    estimator: EstimatorSettings = Field(default_factory=EstimatorSettings)
+    compensator: CompensatorSettings = Field(default_factory=CompensatorSettings)
+    recorder: RecorderSettings = Field(default_factory=RecorderSettings)
+    sim: CellParams = Field(default_factory=CellParams)
+
+    @model_validator(mode="after")
+    def _check(self) -> PipelineConfig:
+        unknown = sorted(set(self.services) - set(SERVICE_NAMES))
+        if unknown:
+            raise ValueError(
+                f"services: unknown service(s) {unknown}; expected any of {list(SERVICE_NAMES)}"
+            )
+        for name in SERVICE_NAMES:
+            self.services.setdefault(name, ServiceSettings())
+        self._check_ports()
+        self._check_estimators()
+        return self
+
+    def _check_ports(self) -> None:
+        udp = {
+            "egm_ingest.port": self.egm_ingest.port,
+            "netft.rdt_port": self.netft.rdt_port,
+            "netft_ingest.local_port": self.netft_ingest.local_port,
+        }
+        tcp = {"robot.rws_port": self.robot.rws_port, "netft.http_port": self.netft.http_port}
+        for ep in self.zenoh.router_listen:
+            port = _endpoint_port(ep)
+            if port is not None:
+                tcp[f"zenoh.router_listen[{ep}]"] = port
+        for proto, table in (("UDP", udp), ("TCP", tcp)):
+            seen: dict[int, str] = {}
+            for field, port in table.items():
+                if port == 0:
+                    continue
+                if port in seen:
+                    raise ValueError(
+                        f"port clash: {seen[port]} and {field} both use {proto} port {port}; "
+                        "give each a different port"
+                    )
+                seen[port] = field
+
+    def _check_estimators(self) -> None:
+        from loadcomp.estimators import ESTIMATORS
+
+        labels = [spec.label for spec in self.estimator.estimators]
+        for i, spec in enumerate(self.estimator.estimators):
+            if spec.name not in ESTIMATORS:
+                raise ValueError(
+                    f"estimator.estimators[{i}].name: unknown estimator {spec.name!r}; "
+                    f"expected one of {sorted(ESTIMATORS)}"
+                )
+        if len(set(labels)) != len(labels):
+            raise ValueError(f"estimator.estimators: duplicate names {labels}")
+
+    def key(self, *parts: str) -> str:
+        """Zenoh key expression / MCAP topic under the cell prefix, e.g. ``cell1/robot/pose``."""
+        return "/".join((self.cell, *parts))
+
+    def enabled_services(self, only: Iterable[str] | None = None) -> list[str]:
+        chosen = set(only) if only else None
+        return [
+            n
+            for n in SERVICE_NAMES
+            if self.services[n].enabled and (chosen is None or n in chosen)
+        ]
+
+
+def _endpoint_port(endpoint: str) -> int | None:
+    tail = endpoint.rsplit(":", 1)
+    if len(tail) == 2 and tail[1].isdigit():
+        return int(tail[1])
+    return None
+
+
+class ConfigError(Exception):
+    """pipeline.yaml is unreadable or invalid; the message names each field and what was expected."""
+
+
+def format_validation_error(err: ValidationError, source: str) -> str:
+    lines = [f"{source}: {err.error_count()} problem(s)"]
+    for e in err.errors():
+        path = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        msg = e["msg"]
+        if e["type"] == "extra_forbidden":
+            msg = "unknown key; remove it or check its spelling"
+        lines.append(f"  {path}: {msg} (got {e.get('input')!r})")
+    return "\n".join(lines)
+
+
+def parse_config(data: dict[str, Any] | None, source: str = "pipeline.yaml") -> PipelineConfig:
+    try:
+        return PipelineConfig.model_validate(data or {})
+    except ValidationError as err:
+        raise ConfigError(format_validation_error(err, source)) from None
+
+
+def load_config(path: Path | str) -> PipelineConfig:
+    """Read and validate a pipeline file; raise :class:`ConfigError` with a readable message."""
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: no such file") from None
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{p}: not valid YAML: {err}") from None
+    if data is not None and not isinstance(data, dict):
+        raise ConfigError(f"{p}: the top level must be a mapping of sections")
+    return parse_config(data, str(p))

@@ -1,0 +1,152 @@
+"""Shared linear machinery for the estimators (helpers, not an estimator).
+
+Most estimators here are, after their start-up, linear time-invariant (LTI) systems driven by the
+position samples::
+
+    x(k) = Φ·x(k−1) + B·u(k)          (state, dimension n)
+    o(k) = C·x(k)                      (outputs, e.g. [p, v, a])
+
+Their streaming ``update`` is unrolled scalar arithmetic; their ``batch`` uses :class:`ModalRunner`,
+which diagonalises Φ = V·Λ·V⁻¹ and runs every mode z_i(k) = λ_i·z_i(k−1) + (V⁻¹B u(k))_i as a
+first-order ``scipy.signal.lfilter`` (complex for a conjugate pair, of which only one is run), so a
+whole recording costs a few C loops instead of one Python call per sample.
+
+Frequency responses and delays: :func:`ss_response` evaluates H(e^{jωTs}) of such a system and
+:func:`phase_delay_samples` turns the acceleration response into a lag in samples relative to the
+ideal double differentiator (jω)².
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import solve_discrete_are
+from scipy.signal import lfilter
+
+FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+
+#: Frequency at which the causal estimators' ``delay_samples`` is evaluated (Hz): the geometric
+#: middle of the compression acceleration band (f and 2f for 80–120 cpm span 1.33–4 Hz).
+DELAY_REF_HZ = 2.5
+
+#: Largest condition number of the eigenvector matrix accepted for the modal batch run.
+MAX_MODAL_COND = 1e8
+
+
+class ModalRunner:
+    """Vectorised run of ``x(k) = Φ x(k−1) + B u(k)``, returning ``o(k) = C x(k)``.
+
+    Parameters
+    ----------
+    phi : (n, n) array
+        State transition Φ (must be diagonalisable with a well-conditioned V).
+    b : (n,) or (n, m) array
+        Input matrix B (a vector for scalar input u).
+    c : (q, n) array
+        Output matrix C.
+
+    Raises
+    ------
+    ValueError
+        If the eigenvector matrix is ill-conditioned (cond > ``MAX_MODAL_COND``); use a loop then.
+    """
+
+    def __init__(self, phi: FloatArray, b: FloatArray, c: FloatArray) -> None:
+        phi = np.asarray(phi, dtype=float)
+        b2 = np.asarray(b, dtype=float)
+        if b2.ndim == 1:
+            b2 = b2[:, None]
+        c = np.atleast_2d(np.asarray(c, dtype=float))
+        lam, v = np.linalg.eig(phi)
+        cond = float(np.linalg.cond(v))
+        if not np.isfinite(cond) or cond > MAX_MODAL_COND:
+            raise ValueError(f"modal form ill-conditioned (cond(V) = {cond:.3g})")
+        vinv = np.linalg.inv(v)
+        self.n_states = phi.shape[0]
+        self.n_out = c.shape[0]
+        self.n_in = b2.shape[1]
+        # keep one mode of each conjugate pair (imag > 0) and every real one
+        keep = [i for i in range(len(lam)) if lam[i].imag >= 0.0]
+        self._lam = lam[keep]
+        self._real = np.array([lam[i].imag == 0.0 for i in keep])
+        self._bm = (vinv @ b2)[keep]  # (modes, m): input weights of each mode
+        self._vinv = vinv[keep]  # (modes, n): initial state -> initial mode value
+        scale = np.where(self._real, 1.0, 2.0)
+        self._cm = (c @ v)[:, keep] * scale  # (q, modes): output weights, x2 for a pair
+
+    def modes(self) -> tuple[list[complex], list[complex], list[list[complex]]]:
+        """Mode poles λ_i, scalar-input weights (V⁻¹b)_i and output weights, as Python numbers.
+
+        For a streaming loop: z_i ← λ_i·z_i + w_i·u, o_j = Re Σ_i c_ji·z_i (pairs already ×2).
+        """
+        lam = [complex(v) for v in self._lam]
+        win = [complex(v) for v in self._bm[:, 0]]
+        cout = [[complex(v) for v in row] for row in self._cm]
+        return lam, win, cout
+
+    def run(self, x_init: FloatArray, u: FloatArray) -> FloatArray:
+        """Outputs o(0..N−1) for inputs u(0..N−1) starting from x(−1) = ``x_init``.
+
+        Returns an (N, q) array.
+        """
+        u2 = np.asarray(u, dtype=float)
+        if u2.ndim == 1:
+            u2 = u2[:, None]
+        out = np.zeros((u2.shape[0], self.n_out))
+        if u2.shape[0] == 0:
+            return out
+        z0 = self._vinv @ np.asarray(x_init, dtype=float)
+        for i, lam in enumerate(self._lam):
+            w = u2 @ self._bm[i] if self.n_in > 1 else u2[:, 0] * self._bm[i, 0]
+            if self._real[i]:
+                lr = float(lam.real)
+                z = lfilter([1.0], [1.0, -lr], w.real, zi=[lr * float(z0[i].real)])[0]
+                out += np.outer(z, self._cm[:, i].real)
+            else:
+                zc = lfilter([1.0], [1.0, -lam], w.astype(complex), zi=[lam * z0[i]])[0]
+                out += (zc[:, None] * self._cm[:, i][None, :]).real
+        return out
+
+
+def ss_response(phi: FloatArray, b: FloatArray, c: FloatArray, f_hz: float, ts_s: float) -> complex:
+    """Frequency response of ``x(k) = Φ x(k−1) + b u(k)``, ``o = c·x`` at ``f_hz``.
+
+    H(z) = c·(I − Φ z⁻¹)⁻¹·b evaluated at z = e^{jωTs}.
+    """
+    n = phi.shape[0]
+    zinv = np.exp(-2j * np.pi * f_hz * ts_s)
+    x = np.linalg.solve(np.eye(n) - phi * zinv, np.asarray(b, dtype=complex))
+    return complex(np.asarray(c) @ x)
+
+
+def fir_response(coeffs: FloatArray, f_hz: float, ts_s: float) -> complex:
+    """Frequency response of the FIR o(k) = Σ_n coeffs[n]·u(k−n) at ``f_hz``."""
+    n = np.arange(len(coeffs))
+    return complex(np.sum(np.asarray(coeffs) * np.exp(-2j * np.pi * f_hz * ts_s * n)))
+
+
+def phase_delay_samples(h: complex, f_hz: float, ts_s: float, deriv: int = 2) -> float:
+    """Lag (samples) of a derivative estimate with response ``h`` against the ideal (jω)^deriv.
+
+    delay = −arg(H / (jω)^deriv) / (ω·Ts)
+    """
+    w = 2.0 * np.pi * f_hz
+    ratio = h / (1j * w) ** deriv
+    return float(-np.angle(ratio) / (w * ts_s))
+
+
+def steady_state_gain(
+    a: FloatArray, c: FloatArray, q: FloatArray, r: float
+) -> tuple[FloatArray, FloatArray]:
+    """Steady-state Kalman gain K and prior covariance P⁻ (predict-then-update form).
+
+    P⁻ solves the DARE  P = A P Aᵀ − A P Cᵀ (C P Cᵀ + R)⁻¹ C P Aᵀ + Q
+    (``scipy.linalg.solve_discrete_are(Aᵀ, Cᵀ, Q, R)``); K = P⁻Cᵀ (C P⁻ Cᵀ + R)⁻¹.
+    """
+    c2 = np.atleast_2d(c)
+    p = solve_discrete_are(a.T, c2.T, q, np.array([[r]]))
+    p = 0.5 * (p + p.T)
+    s = float((c2 @ p @ c2.T)[0, 0]) + r
+    k = (p @ c2.T)[:, 0] / s
+    return k, p

@@ -1,0 +1,326 @@
+"""``loadcomp run``: start every service of ``pipeline.yaml`` as its own OS process, watch, stop.
+
+Start order (each group waits for the liveliness tokens ``<cell>/alive/<service>`` of the previous
+one): router → recorder → ingest, supervision, estimation → simulators. Stop order is the reverse of
+the data flow (simulators first, recorder and router last) so the recording holds everything the other
+services published. Children run in their own process group: Ctrl-C reaches only the launcher, which
+then stops them in order with SIGTERM. A child that dies is restarted with backoff when its policy
+says ``on-failure``.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+
+import zenoh
+from rich.console import Console
+from rich.live import Live
+from rich.table import Table
+
+from loadcomp.bus import Inbox, Publisher, open_session
+from loadcomp.config import PipelineConfig
+from loadcomp.proto import loadcomp_pb2 as pb
+from loadcomp.topics import SIM_EPOCH
+
+START_GROUPS: tuple[tuple[str, ...], ...] = (
+    ("router",),
+    ("recorder",),
+    ("egm_ingest", "netft_ingest", "rws_supervisor", "estimator", "compensator"),
+    ("robot_sim", "netft_sim"),
+)
+STOP_GROUPS: tuple[tuple[str, ...], ...] = (
+    ("robot_sim", "netft_sim"),
+    ("rws_supervisor", "egm_ingest", "netft_ingest"),
+    ("estimator",),
+    ("compensator",),
+    ("recorder",),
+    ("router",),
+)
+SIM_SERVICES = ("robot_sim", "netft_sim")
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    log_path: Path
+    proc: subprocess.Popen[bytes] | None = None
+    restarts: int = 0
+    next_restart: float = 0.0
+    exit_code: int | None = None
+    stopping: bool = False
+
+    def start(self) -> None:
+        log = open(self.log_path, "ab")  # noqa: SIM115 - handed to the child
+        self.proc = subprocess.Popen(
+            self.argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+        log.close()
+        self.exit_code = None
+
+    def poll(self) -> int | None:
+        if self.proc is None:
+            return None
+        code = self.proc.poll()
+        if code is not None:
+            self.exit_code = code
+        return code
+
+    def terminate(self) -> None:
+        self.stopping = True
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+
+    def wait(self, timeout: float) -> None:
+        if self.proc is None:
+            return
+        try:
+            self.exit_code = self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.exit_code = self.proc.wait()
+
+
+@dataclass
+class ServiceView:
+    """What the live view knows about one service, from its diag messages."""
+
+    last: pb.Diag | None = None
+    prev_published: int = 0
+    prev_t: int = 0
+    rate: float = 0.0
+    alive: bool = False
+
+
+@dataclass
+class RunResult:
+    output: Path
+    exit_codes: dict[str, int | None] = field(default_factory=dict)
+    interrupted: bool = False
+
+
+def _wait_port(host: str, port: int, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection((host, port), timeout=0.2):
+                return True
+        except OSError:
+            time.sleep(0.05)
+    return False
+
+
+class Launcher:
+    def __init__(
+        self,
+        cfg: PipelineConfig,
+        config_path: Path,
+        *,
+        output: Path,
+        only: list[str] | None = None,
+        console: Console | None = None,
+        quiet: bool = False,
+    ) -> None:
+        self.cfg = cfg
+        self.config_path = config_path
+        self.output = output
+        self.services = cfg.enabled_services(only)
+        self.console = console or Console(stderr=True)
+        self.quiet = quiet
+        self.log_dir = output.with_suffix(".logs")
+        self.children: dict[str, Child] = {}
+        self.views: dict[str, ServiceView] = {n: ServiceView() for n in self.services}
+        self.test_state: pb.TestState | None = None
+        self.epoch_ns = 0
+        self._stop = False
+        self._session: zenoh.Session | None = None
+        self._inbox: Inbox | None = None
+        self._alive: set[str] = set()
+
+    # -- processes -----------------------------------------------------------------------------------
+    def _argv(self, name: str) -> list[str]:
+        argv = [sys.executable, "-m", f"services.{name}", "--config", str(self.config_path)]
+        if name in SIM_SERVICES:
+            argv += ["--epoch-ns", "-1"]  # wait for the epoch published once both are up
+        if name == "recorder":
+            argv += ["--output", str(self.output)]
+        return argv
+
+    def _spawn(self, name: str) -> None:
+        child = self.children.get(name) or Child(name, self._argv(name), self.log_dir / f"{name}.log")
+        self.children[name] = child
+        child.start()
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        name = str(sample.key_expr).rsplit("/", 1)[-1]
+        if sample.kind == zenoh.SampleKind.PUT:
+            self._alive.add(name)
+        else:
+            self._alive.discard(name)
+
+    def _wait_alive(self, names: tuple[str, ...], timeout_s: float) -> list[str]:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and not self._stop:
+            missing = [n for n in names if n not in self._alive]
+            if not missing:
+                return []
+            for n in missing:
+                if self.children[n].poll() is not None:
+                    return [n]
+            time.sleep(0.05)
+        return [n for n in names if n not in self._alive]
+
+    def start(self) -> None:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.epoch_ns = time.time_ns()
+        for group in START_GROUPS:
+            names = tuple(n for n in group if n in self.services)
+            if not names:
+                continue
+            for n in names:
+                self._spawn(n)
+            if names == ("router",):
+                self._connect_router()
+            elif self._session is None:
+                self._connect_router()
+            missing = self._wait_alive(names, 30.0)
+            if missing:
+                raise RuntimeError(
+                    f"service(s) {missing} did not come up; see {self.log_dir}/<service>.log"
+                )
+            if names[0] in SIM_SERVICES:
+                self._send_epoch()
+
+    def _send_epoch(self) -> None:
+        """Both simulators are up and waiting: give them one time zero, a little ahead."""
+        assert self._session is not None
+        self.epoch_ns = time.time_ns() + 200_000_000
+        pub = Publisher(self._session, self.cfg.key(SIM_EPOCH), "loadcomp.SimClock")
+        pub.put(pb.SimClock(seq=1, source_time_ns=self.epoch_ns, recv_time_ns=self.epoch_ns,
+                            epoch_ns=self.epoch_ns))
+
+    def _connect_router(self) -> None:
+        ep = self.cfg.zenoh.connect[0] if self.cfg.zenoh.connect else ""
+        hostport = ep.split("/", 1)[-1]
+        host, _, port = hostport.rpartition(":")
+        if port.isdigit() and not _wait_port(host.strip("[]"), int(port), 15.0):
+            raise RuntimeError(f"Zenoh router at {ep} did not come up; see {self.log_dir}/router.log")
+        self._session = open_session(self.cfg.zenoh)
+        self._session.liveliness().declare_subscriber(
+            self.cfg.key("alive", "*"), self._on_alive, history=True
+        )
+        self._inbox = Inbox(self._session, [self.cfg.key("diag", "*"), self.cfg.key("test", "state")])
+
+    def stop(self) -> None:
+        for group in STOP_GROUPS:
+            names = [n for n in group if n in self.children]
+            for n in names:
+                self.children[n].terminate()
+            for n in names:
+                self.children[n].wait(10.0)
+            if group[0] in SIM_SERVICES:
+                time.sleep(0.3)  # let the last datagrams flow through ingest and estimation
+        if self._session is not None:
+            self._session.close()
+            self._session = None
+
+    # -- watching ------------------------------------------------------------------------------------
+    def _drain(self) -> None:
+        if self._inbox is None:
+            return
+        while (r := self._inbox.get_nowait()) is not None:
+            if r.key.endswith("/test/state"):
+                self.test_state = pb.TestState.FromString(r.payload)
+                continue
+            d = pb.Diag.FromString(r.payload)
+            v = self.views.get(d.service)
+            if v is None:
+                continue
+            if v.last is not None and d.source_time_ns > v.prev_t:
+                dt = (d.source_time_ns - v.prev_t) / 1e9
+                v.rate = (d.published - v.prev_published) / dt if dt > 0 else 0.0
+            v.prev_published, v.prev_t = d.published, d.source_time_ns
+            v.last = d
+
+    def _supervise(self) -> None:
+        now = time.monotonic()
+        for name, child in self.children.items():
+            if child.stopping or child.poll() is None:
+                continue
+            policy = self.cfg.services[name]
+            if policy.restart == "on-failure" and child.restarts < policy.max_restarts:
+                if child.next_restart == 0.0:
+                    child.next_restart = now + min(5.0, 0.5 * 2**child.restarts)
+                    self.console.log(f"{name} exited with {child.exit_code}; restarting")
+                elif now >= child.next_restart:
+                    child.restarts += 1
+                    child.next_restart = 0.0
+                    child.start()
+
+    def table(self) -> Table:
+        t = Table(title=f"loadcomp run → {self.output}", expand=False)
+        for col in ("service", "state", "msg/s", "received", "published", "bad", "gaps", "last error"):
+            t.add_column(col)
+        for name in self.services:
+            v, child = self.views[name], self.children.get(name)
+            state = "starting"
+            if child is not None and child.poll() is not None:
+                state = f"exited {child.exit_code}"
+            elif name in self._alive:
+                state = v.last.state if v.last else "up"
+            d = v.last
+            bad = (d.malformed + d.rejected) if d else 0
+            t.add_row(
+                name, state, f"{v.rate:.0f}", str(d.received if d else 0),
+                str(d.published if d else 0), str(bad), str(d.gaps if d else 0),
+                (d.last_error[:40] if d else ""),
+            )
+        ts = self.test_state
+        if ts is not None:
+            t.caption = (
+                f"test: {'RUNNING' if ts.running else 'idle'}  run {ts.run_id or '-'}  step {ts.step}  "
+                f"depth {ts.depth_mm:g} mm  rate {ts.rate_cpm:g} cpm  count {ts.count}"
+            )
+        return t
+
+    def run(self, duration_s: float | None) -> RunResult:
+        result = RunResult(self.output)
+
+        def _on_signal(_s: int, _f: FrameType | None) -> None:
+            self._stop = True
+            result.interrupted = True
+
+        old_int = signal.signal(signal.SIGINT, _on_signal)
+        old_term = signal.signal(signal.SIGTERM, _on_signal)
+        try:
+            self.start()
+            self.console.log(f"all services up: {', '.join(self.services)}; recording to {self.output}")
+            deadline = None if duration_s is None else time.monotonic() + duration_s
+            live = None if self.quiet else Live(self.table(), console=self.console, refresh_per_second=2)
+            if live is not None:
+                live.start()
+            try:
+                while not self._stop and (deadline is None or time.monotonic() < deadline):
+                    time.sleep(0.2)
+                    self._drain()
+                    self._supervise()
+                    if live is not None:
+                        live.update(self.table())
+            finally:
+                if live is not None:
+                    live.stop()
+        finally:
+            self.stop()
+            signal.signal(signal.SIGINT, old_int)
+            signal.signal(signal.SIGTERM, old_term)
+        result.exit_codes = {n: c.exit_code for n, c in self.children.items()}
+        return result

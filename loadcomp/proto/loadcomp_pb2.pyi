@@ -1,0 +1,262 @@
+from google.protobuf.internal import containers as _containers
+from google.protobuf import descriptor as _descriptor
+from google.protobuf import message as _message
+from collections.abc import Iterable as _Iterable, Mapping as _Mapping
+from typing import ClassVar as _ClassVar, Optional as _Optional
+
+DESCRIPTOR: _descriptor.FileDescriptor
+
+class Pose(_message.Message):
+    __slots__ = ("seq", "source_time_ns", "recv_time_ns", "recv_mono_ns", "robot_tm_ms", "x_mm", "y_mm", "z_mm", "qw", "qx", "qy", "qz", "planned_x_mm", "planned_y_mm", "planned_z_mm", "joints_deg", "planned_joints_deg", "gap_before", "stale_before", "motors_on", "rapid_running")
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_MONO_NS_FIELD_NUMBER: _ClassVar[int]
+    ROBOT_TM_MS_FIELD_NUMBER: _ClassVar[int]
+    X_MM_FIELD_NUMBER: _ClassVar[int]
+    Y_MM_FIELD_NUMBER: _ClassVar[int]
+    Z_MM_FIELD_NUMBER: _ClassVar[int]
+    QW_FIELD_NUMBER: _ClassVar[int]
+    QX_FIELD_NUMBER: _ClassVar[int]
+    QY_FIELD_NUMBER: _ClassVar[int]
+    QZ_FIELD_NUMBER: _ClassVar[int]
+    PLANNED_X_MM_FIELD_NUMBER: _ClassVar[int]
+    PLANNED_Y_MM_FIELD_NUMBER: _ClassVar[int]
+    PLANNED_Z_MM_FIELD_NUMBER: _ClassVar[int]
+    JOINTS_DEG_FIELD_NUMBER: _ClassVar[int]
+    PLANNED_JOINTS_DEG_FIELD_NUMBER: _ClassVar[int]
+    GAP_BEFORE_FIELD_NUMBER: _ClassVar[int]
+    STALE_BEFORE_FIELD_NUMBER: _ClassVar[int]
+    MOTORS_ON_FIELD_NUMBER: _ClassVar[int]
+    RAPID_RUNNING_FIELD_NUMBER: _ClassVar[int]
+    seq: int
+    source_time_ns: int
+    recv_time_ns: int
+    recv_mono_ns: int
+    robot_tm_ms: int
+    x_mm: float
+    y_mm: float
+    z_mm: float
+    qw: float
+    qx: float
+    qy: float
+    qz: float
+    planned_x_mm: float
+    planned_y_mm: float
+    planned_z_mm: float
+    joints_deg: _containers.RepeatedScalarFieldContainer[float]
+    planned_joints_deg: _containers.RepeatedScalarFieldContainer[float]
+    gap_before: int
+    stale_before: bool
+    motors_on: bool
+    rapid_running: bool
+    def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., recv_mono_ns: _Optional[int] = ..., robot_tm_ms: _Optional[int] = ..., x_mm: _Optional[float] = ..., y_mm: _Optional[float] = ..., z_mm: _Optional[float] = ..., qw: _Optional[float] = ..., qx: _Optional[float] = ..., qy: _Optional[float] = ..., qz: _Optional[float] = ..., planned_x_mm: _Optional[float] = ..., planned_y_mm: _Optional[float] = ..., planned_z_mm: _Optional[float] = ..., joints_deg: _Optional[_Iterable[float]] = ..., planned_joints_deg: _Optional[_Iterable[float]] = ..., gap_before: _Optional[int] = ..., stale_before: _Optional[bool] = ..., motors_on: _Optional[bool] = ..., rapid_running: _Optional[bool] = ...) -> None: ...
+
+class Wrench(_message.Message):
+    __slots__ = ("seq", "source_time_ns", "recv_time_ns", "recv_mono_ns", "ft_sequence", "status", "fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm", "force_n", "saturated", "error", "gap_before")
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_MONO_NS_FIELD_NUMBER: _ClassVar[int]
+    FT_SEQUENCE_FIELD_NUMBER: _ClassVar[int]
+    STATUS_FIELD_NUMBER: _ClassVar[int]
+    FX_N_FIELD_NUMBER: _ClassVar[int]
+    FY_N_FIELD_NUMBER: _ClassVar[int]
+    FZ_N_FIELD_NUMBER: _ClassVar[int]
+    TX_NM_FIELD_NUMBER: _ClassVar[int]
+    TY_NM_FIELD_NUMBER: _ClassVar[int]
+    TZ_NM_FIELD_NUMBER: _ClassVar[int]
+    FORCE_N_FIELD_NUMBER: _ClassVar[int]
+    SATURATED_FIELD_NUMBER: _ClassVar[int]
+    ERROR_FIELD_NUMBER: _ClassVar[int]
+    GAP_BEFORE_FIELD_NUMBER: _ClassVar[int]
+    seq: int
+    source_time_ns: int
+    recv_time_ns: int
+    recv_mono_ns: int
+    ft_sequence: int
+    status: int
+    fx_n: float
+    fy_n: float
+    fz_n: float
+    tx_nm: float
+    ty_nm: float
+    tz_nm: float
+    force_n: float
+    saturated: bool
+    error: bool
+    gap_before: int
+    def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., recv_mono_ns: _Optional[int] = ..., ft_sequence: _Optional[int] = ..., status: _Optional[int] = ..., fx_n: _Optional[float] = ..., fy_n: _Optional[float] = ..., fz_n: _Optional[float] = ..., tx_nm: _Optional[float] = ..., ty_nm: _Optional[float] = ..., tz_nm: _Optional[float] = ..., force_n: _Optional[float] = ..., saturated: _Optional[bool] = ..., error: _Optional[bool] = ..., gap_before: _Optional[int] = ...) -> None: ...
+
+class TestState(_message.Message):
+    __slots__ = ("seq", "source_time_ns", "recv_time_ns", "running", "depth_mm", "rate_cpm", "count", "step", "run_id", "exec_state", "ctrl_state", "reachable")
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RUNNING_FIELD_NUMBER: _ClassVar[int]
+    DEPTH_MM_FIELD_NUMBER: _ClassVar[int]
+    RATE_CPM_FIELD_NUMBER: _ClassVar[int]
+    COUNT_FIELD_NUMBER: _ClassVar[int]
+    STEP_FIELD_NUMBER: _ClassVar[int]
+    RUN_ID_FIELD_NUMBER: _ClassVar[int]
+    EXEC_STATE_FIELD_NUMBER: _ClassVar[int]
+    CTRL_STATE_FIELD_NUMBER: _ClassVar[int]
+    REACHABLE_FIELD_NUMBER: _ClassVar[int]
+    seq: int
+    source_time_ns: int
+    recv_time_ns: int
+    running: bool
+    depth_mm: float
+    rate_cpm: float
+    count: int
+    step: int
+    run_id: str
+    exec_state: str
+    ctrl_state: str
+    reachable: bool
+    def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., running: _Optional[bool] = ..., depth_mm: _Optional[float] = ..., rate_cpm: _Optional[float] = ..., count: _Optional[int] = ..., step: _Optional[int] = ..., run_id: _Optional[str] = ..., exec_state: _Optional[str] = ..., ctrl_state: _Optional[str] = ..., reachable: _Optional[bool] = ...) -> None: ...
+
+class Estimate(_message.Message):
+    __slots__ = ("estimator", "seq", "source_time_ns", "recv_time_ns", "p_mm", "v_mm_s", "a_mm_s2", "delay_s", "causal")
+    ESTIMATOR_FIELD_NUMBER: _ClassVar[int]
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    P_MM_FIELD_NUMBER: _ClassVar[int]
+    V_MM_S_FIELD_NUMBER: _ClassVar[int]
+    A_MM_S2_FIELD_NUMBER: _ClassVar[int]
+    DELAY_S_FIELD_NUMBER: _ClassVar[int]
+    CAUSAL_FIELD_NUMBER: _ClassVar[int]
+    estimator: str
+    seq: int
+    source_time_ns: int
+    recv_time_ns: int
+    p_mm: float
+    v_mm_s: float
+    a_mm_s2: float
+    delay_s: float
+    causal: bool
+    def __init__(self, estimator: _Optional[str] = ..., seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., p_mm: _Optional[float] = ..., v_mm_s: _Optional[float] = ..., a_mm_s2: _Optional[float] = ..., delay_s: _Optional[float] = ..., causal: _Optional[bool] = ...) -> None: ...
+
+class Force(_message.Message):
+    __slots__ = ("estimator", "seq", "source_time_ns", "recv_time_ns", "fz_mes_n", "fz_comp_n", "a_mm_s2", "m_tool_kg", "tared", "late")
+    ESTIMATOR_FIELD_NUMBER: _ClassVar[int]
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    FZ_MES_N_FIELD_NUMBER: _ClassVar[int]
+    FZ_COMP_N_FIELD_NUMBER: _ClassVar[int]
+    A_MM_S2_FIELD_NUMBER: _ClassVar[int]
+    M_TOOL_KG_FIELD_NUMBER: _ClassVar[int]
+    TARED_FIELD_NUMBER: _ClassVar[int]
+    LATE_FIELD_NUMBER: _ClassVar[int]
+    estimator: str
+    seq: int
+    source_time_ns: int
+    recv_time_ns: int
+    fz_mes_n: float
+    fz_comp_n: float
+    a_mm_s2: float
+    m_tool_kg: float
+    tared: bool
+    late: bool
+    def __init__(self, estimator: _Optional[str] = ..., seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., fz_mes_n: _Optional[float] = ..., fz_comp_n: _Optional[float] = ..., a_mm_s2: _Optional[float] = ..., m_tool_kg: _Optional[float] = ..., tared: _Optional[bool] = ..., late: _Optional[bool] = ...) -> None: ...
+
+class Peak(_message.Message):
+    __slots__ = ("estimator", "cycle", "source_time_ns", "recv_time_ns", "raw_peak_force_n", "peak_force_n", "depth_mm", "reference_force_n", "counted")
+    ESTIMATOR_FIELD_NUMBER: _ClassVar[int]
+    CYCLE_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RAW_PEAK_FORCE_N_FIELD_NUMBER: _ClassVar[int]
+    PEAK_FORCE_N_FIELD_NUMBER: _ClassVar[int]
+    DEPTH_MM_FIELD_NUMBER: _ClassVar[int]
+    REFERENCE_FORCE_N_FIELD_NUMBER: _ClassVar[int]
+    COUNTED_FIELD_NUMBER: _ClassVar[int]
+    estimator: str
+    cycle: int
+    source_time_ns: int
+    recv_time_ns: int
+    raw_peak_force_n: float
+    peak_force_n: float
+    depth_mm: float
+    reference_force_n: float
+    counted: bool
+    def __init__(self, estimator: _Optional[str] = ..., cycle: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., raw_peak_force_n: _Optional[float] = ..., peak_force_n: _Optional[float] = ..., depth_mm: _Optional[float] = ..., reference_force_n: _Optional[float] = ..., counted: _Optional[bool] = ...) -> None: ...
+
+class Diag(_message.Message):
+    __slots__ = ("service", "seq", "source_time_ns", "recv_time_ns", "state", "received", "published", "rejected", "malformed", "gaps", "duplicates", "reordered", "stale_periods", "dropped", "last_error", "extra")
+    class ExtraEntry(_message.Message):
+        __slots__ = ("key", "value")
+        KEY_FIELD_NUMBER: _ClassVar[int]
+        VALUE_FIELD_NUMBER: _ClassVar[int]
+        key: str
+        value: float
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[float] = ...) -> None: ...
+    SERVICE_FIELD_NUMBER: _ClassVar[int]
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    STATE_FIELD_NUMBER: _ClassVar[int]
+    RECEIVED_FIELD_NUMBER: _ClassVar[int]
+    PUBLISHED_FIELD_NUMBER: _ClassVar[int]
+    REJECTED_FIELD_NUMBER: _ClassVar[int]
+    MALFORMED_FIELD_NUMBER: _ClassVar[int]
+    GAPS_FIELD_NUMBER: _ClassVar[int]
+    DUPLICATES_FIELD_NUMBER: _ClassVar[int]
+    REORDERED_FIELD_NUMBER: _ClassVar[int]
+    STALE_PERIODS_FIELD_NUMBER: _ClassVar[int]
+    DROPPED_FIELD_NUMBER: _ClassVar[int]
+    LAST_ERROR_FIELD_NUMBER: _ClassVar[int]
+    EXTRA_FIELD_NUMBER: _ClassVar[int]
+    service: str
+    seq: int
+    source_time_ns: int
+    recv_time_ns: int
+    state: str
+    received: int
+    published: int
+    rejected: int
+    malformed: int
+    gaps: int
+    duplicates: int
+    reordered: int
+    stale_periods: int
+    dropped: int
+    last_error: str
+    extra: _containers.ScalarMap[str, float]
+    def __init__(self, service: _Optional[str] = ..., seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., state: _Optional[str] = ..., received: _Optional[int] = ..., published: _Optional[int] = ..., rejected: _Optional[int] = ..., malformed: _Optional[int] = ..., gaps: _Optional[int] = ..., duplicates: _Optional[int] = ..., reordered: _Optional[int] = ..., stale_periods: _Optional[int] = ..., dropped: _Optional[int] = ..., last_error: _Optional[str] = ..., extra: _Optional[_Mapping[str, float]] = ...) -> None: ...
+
+class Truth(_message.Message):
+    __slots__ = ("seq", "source_time_ns", "recv_time_ns", "z_true_mm", "v_true_mm_s", "a_true_mm_s2", "z_encoder_mm", "contact_force_n", "depth_true_mm")
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    Z_TRUE_MM_FIELD_NUMBER: _ClassVar[int]
+    V_TRUE_MM_S_FIELD_NUMBER: _ClassVar[int]
+    A_TRUE_MM_S2_FIELD_NUMBER: _ClassVar[int]
+    Z_ENCODER_MM_FIELD_NUMBER: _ClassVar[int]
+    CONTACT_FORCE_N_FIELD_NUMBER: _ClassVar[int]
+    DEPTH_TRUE_MM_FIELD_NUMBER: _ClassVar[int]
+    seq: int
+    source_time_ns: int
+    recv_time_ns: int
+    z_true_mm: float
+    v_true_mm_s: float
+    a_true_mm_s2: float
+    z_encoder_mm: float
+    contact_force_n: float
+    depth_true_mm: float
+    def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., z_true_mm: _Optional[float] = ..., v_true_mm_s: _Optional[float] = ..., a_true_mm_s2: _Optional[float] = ..., z_encoder_mm: _Optional[float] = ..., contact_force_n: _Optional[float] = ..., depth_true_mm: _Optional[float] = ...) -> None: ...
+
+class SimClock(_message.Message):
+    __slots__ = ("seq", "source_time_ns", "recv_time_ns", "epoch_ns")
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    EPOCH_NS_FIELD_NUMBER: _ClassVar[int]
+    seq: int
+    source_time_ns: int
+    recv_time_ns: int
+    epoch_ns: int
+    def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., epoch_ns: _Optional[int] = ...) -> None: ...

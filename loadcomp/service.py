@@ -1,0 +1,173 @@
+"""What every service process shares: config, Zenoh session, diag, liveliness, clean shutdown.
+
+A service module is thin: ``main()`` calls :func:`run_service` with a body ``body(svc)`` that loops
+``while not svc.stopping``. SIGTERM and SIGINT set the stop flag; the session is always closed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable
+from types import FrameType
+
+import zenoh
+from google.protobuf.message import Message
+
+from loadcomp.bus import Inbox, Publisher, open_session
+from loadcomp.config import ConfigError, PipelineConfig, load_config
+from loadcomp.diag import DiagCounters
+
+log = logging.getLogger("loadcomp")
+
+
+def wall_ns() -> int:
+    """Host wall clock (CLOCK_REALTIME), ns. Used only at the edges (ingest stamps, diag)."""
+    return time.time_ns()
+
+
+def mono_ns() -> int:
+    return time.monotonic_ns()
+
+
+class Service:
+    """The running context of one service process."""
+
+    DIAG_PERIOD_NS = 1_000_000_000
+
+    def __init__(self, name: str, cfg: PipelineConfig, args: argparse.Namespace) -> None:
+        self.name = name
+        self.cfg = cfg
+        self.args = args
+        self.diag = DiagCounters()
+        self._stop = threading.Event()
+        self._session: zenoh.Session | None = None
+        self._diag_pub: Publisher | None = None
+        self._diag_seq = 0
+        self._next_diag_ns = 0
+        self._token: object | None = None
+
+    # -- lifecycle -----------------------------------------------------------------------------------
+    @property
+    def stopping(self) -> bool:
+        return self._stop.is_set()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def wait(self, seconds: float) -> bool:
+        """Sleep up to ``seconds``; True if asked to stop meanwhile."""
+        return self._stop.wait(seconds)
+
+    @property
+    def session(self) -> zenoh.Session:
+        if self._session is None:
+            self._session = open_session(self.cfg.zenoh)
+            self._diag_pub = Publisher(self._session, self.cfg.key("diag", self.name), "loadcomp.Diag")
+        return self._session
+
+    def ready(self) -> None:
+        """Declare the liveliness token ``<cell>/alive/<service>``: set up and serving."""
+        if self._token is None:
+            self._token = self.session.liveliness().declare_token(self.cfg.key("alive", self.name))
+            log.info("ready")
+
+    def close(self) -> None:
+        if self._session is not None:
+            try:
+                self.publish_diag(force=True)
+            finally:
+                self._session.close()
+                self._session = None
+
+    # -- helpers ------------------------------------------------------------------------------------
+    def publisher(self, *topic: str, type_name: str) -> Publisher:
+        return Publisher(self.session, self.cfg.key(*topic), type_name)
+
+    def inbox(self, topics: Iterable[str], *, maxsize: int = 0) -> Inbox:
+        return Inbox(self.session, [self.cfg.key(t) for t in topics], maxsize=maxsize)
+
+    def sim_epoch_ns(self) -> int:
+        """The simulators' time zero: ``--epoch-ns``, now, or (``-1``) the one ``loadcomp run`` sends."""
+        given = self.args.epoch_ns
+        if given is None:
+            return wall_ns()
+        if given >= 0:
+            return int(given)
+        from loadcomp.proto import loadcomp_pb2 as pb
+        from loadcomp.topics import SIM_EPOCH
+
+        inbox = self.inbox([SIM_EPOCH])
+        self.ready()
+        try:
+            while not self.stopping:
+                r = inbox.get(timeout=0.1)
+                if r is not None:
+                    return pb.SimClock.FromString(r.payload).epoch_ns
+                self.publish_diag()
+        finally:
+            inbox.close()
+        raise SystemExit(0)
+
+    def publish_diag(self, *, force: bool = False) -> None:
+        """Publish the counters if a second has passed since the last time (or ``force``)."""
+        now = wall_ns()
+        if not force and now < self._next_diag_ns:
+            return
+        self._next_diag_ns = now + self.DIAG_PERIOD_NS
+        if self._diag_pub is None:
+            _ = self.session
+        assert self._diag_pub is not None
+        self._diag_seq += 1
+        self._diag_pub.put(self.diag.to_message(self.name, self._diag_seq, now))
+
+
+def service_argparser(name: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=f"python -m services.{name}")
+    p.add_argument("--config", default="pipeline.yaml", help="pipeline file")
+    p.add_argument(
+        "--epoch-ns", type=int, default=None,
+        help="simulation epoch (wall ns); default: now, or -1 to wait for <cell>/sim/epoch",
+    )
+    return p
+
+
+def run_service(
+    name: str,
+    body: Callable[[Service], None],
+    argv: list[str] | None = None,
+    parser: argparse.ArgumentParser | None = None,
+) -> int:
+    """Parse args, load the config, run ``body`` until SIGTERM/SIGINT; exit code 0 on a clean stop."""
+    logging.basicConfig(
+        level=logging.INFO, stream=sys.stderr, format=f"%(asctime)s {name} %(levelname)s %(message)s"
+    )
+    args = (parser or service_argparser(name)).parse_args(argv)
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as err:
+        log.error("%s", err)
+        return 2
+    svc = Service(name, cfg, args)
+
+    def _on_signal(signum: int, _frame: FrameType | None) -> None:
+        svc.stop()
+
+    signal.signal(signal.SIGTERM, _on_signal)
+    signal.signal(signal.SIGINT, _on_signal)
+    try:
+        body(svc)
+    except Exception:
+        log.exception("%s failed", name)
+        return 1
+    finally:
+        svc.close()
+    return 0
+
+
+def serialized(msg: Message) -> bytes:
+    return msg.SerializeToString()

@@ -1,0 +1,52 @@
+"""The key-expression / MCAP-topic contract: which message type lives on which topic.
+
+Topics are ``<cell>/<path>``; Zenoh key expressions and MCAP topics are the same strings.
+"""
+
+from __future__ import annotations
+
+from google.protobuf.message import Message
+
+from loadcomp.proto import loadcomp_pb2 as pb
+
+POSE = "robot/pose"
+WRENCH = "ft/wrench"
+TEST_STATE = "test/state"
+TRUTH = "sim/truth"
+SIM_EPOCH = "sim/epoch"
+ESTIMATE = "estimate"  # estimate/<estimator>
+FORCE = "force"  # force/<estimator>
+PEAK = "peak"  # peak/<estimator>
+DIAG = "diag"  # diag/<service>
+
+# first path element(s) → message class
+_TYPES: dict[str, type[Message]] = {
+    POSE: pb.Pose,
+    WRENCH: pb.Wrench,
+    TEST_STATE: pb.TestState,
+    TRUTH: pb.Truth,
+    SIM_EPOCH: pb.SimClock,
+    ESTIMATE: pb.Estimate,
+    FORCE: pb.Force,
+    PEAK: pb.Peak,
+    DIAG: pb.Diag,
+}
+
+
+def relative(topic: str) -> str:
+    """``cell1/robot/pose`` → ``robot/pose``."""
+    return topic.split("/", 1)[1] if "/" in topic else topic
+
+
+def message_class(topic: str) -> type[Message] | None:
+    """The protobuf class of a full topic (``cell1/force/ldd`` → Force), or None if unknown."""
+    rel = relative(topic)
+    if rel in _TYPES:
+        return _TYPES[rel]
+    head = rel.split("/", 1)[0]
+    return _TYPES.get(head) if head in (ESTIMATE, FORCE, PEAK, DIAG) else None
+
+
+def leaf(topic: str) -> str:
+    """Last path element: the estimator or service name of ``cell1/force/ldd``."""
+    return topic.rsplit("/", 1)[-1]

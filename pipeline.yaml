@@ -1,0 +1,54 @@
+# loadcomp pipeline: the simulated cell on this machine (the default).
+# Every address is loopback; every field is validated at start (`loadcomp check pipeline.yaml`).
+cell: cell1
+
+zenoh:
+  mode: client                      # services are clients of the router service
+  router_listen: [tcp/127.0.0.1:7447]
+  connect: [tcp/127.0.0.1:7447]
+
+robot:                              # the IRC5 (here: services.robot_sim)
+  host: 127.0.0.1
+  rws_port: 8080
+  rws_user: Default User
+  rws_password_env: LOADCOMP_RWS_PASSWORD   # unset: ABB's default password
+
+netft:                              # the Net F/T box (here: services.netft_sim)
+  host: 127.0.0.1
+  rdt_port: 49152
+  http_port: 8081
+
+egm_ingest:
+  bind_host: 127.0.0.1
+  port: 6510
+  robot_address: 127.0.0.1
+  stale_ms: 50
+
+netft_ingest:
+  force_axis: fz
+  force_sign: -1                    # compression = -Fz of this sensor mounting
+
+rws_supervisor:
+  poll_hz: 20
+  rapid: {task: T_ROB1, module: CPRTest, running: bTestRunning, depth: nDepth, rate: nRate,
+          count: nCount, step: nStep}
+
+estimator:
+  ts_s: 0.004
+  estimators:
+    - name: diff
+
+compensator:
+  tare_window_s: 1.0
+  bound_ms: 200
+
+recorder:
+  directory: recordings
+  compression: zstd
+
+sim:
+  test_object: TA22
+  tool_mass_kg: 4.5
+  seed: 1
+  procedure:
+    - {depth_mm: 50, rate_cpm: 100, count: 60}

@@ -1,0 +1,107 @@
+"""`loadcomp run` as a subprocess on loopback: the recording it writes is complete and decodable."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tests.helpers import ROOT, write_pipeline
+from tests.mcap_check import decode_with_embedded_schemas
+
+SHORT_SIM = {
+    "idle_before_s": 2.0,
+    "idle_after_s": 1.0,
+    "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 10}],
+}
+
+
+def _assert_contiguous(seqs: list[int], what: str) -> None:
+    gaps = [(a, b) for a, b in zip(seqs, seqs[1:], strict=False) if b != a + 1]
+    assert not gaps, f"{what}: sequence gaps {gaps[:5]}"
+
+
+def _rate(samples: list[tuple[int, int, object]]) -> float:
+    t = [s[0] for s in samples]
+    return (len(t) - 1) / ((t[-1] - t[0]) / 1e9)
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list]:
+    tmp = tmp_path_factory.mktemp("e2e")
+    cfg = write_pipeline(tmp, sim=SHORT_SIM)
+    out = tmp / "run.mcap"
+    proc = subprocess.run(
+        [sys.executable, "-m", "loadcomp.cli", "run", "--config", str(cfg), "--duration", "12",
+         "--quiet", "--output", str(out)],
+        capture_output=True, text=True, timeout=120, cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert out.exists()
+    return decode_with_embedded_schemas(out)
+
+
+def test_rates_and_no_gaps(recording: dict[str, list]) -> None:
+    poses, wrenches = recording["cell1/robot/pose"], recording["cell1/ft/wrench"]
+    assert 225 <= _rate(poses) <= 275, _rate(poses)
+    assert 900 <= _rate(wrenches) <= 1100, _rate(wrenches)
+    _assert_contiguous([m.seq for _, _, m in poses], "pose")
+    _assert_contiguous([m.seq for _, _, m in wrenches], "wrench")
+    # log_time is the receive time carried in the message
+    assert all(lt == m.recv_time_ns for lt, _, m in poses[:100])
+
+
+def test_test_state_and_compensated_force(recording: dict[str, list]) -> None:
+    states = [m for _, _, m in recording["cell1/test/state"]]
+    assert any(s.running for s in states) and states[0].running is False
+    forces = [m for _, _, m in recording["cell1/force/diff"]]
+    tared = [f for f in forces if f.tared]
+    assert len(tared) > 1000
+    assert 4.0 < tared[0].m_tool_kg < 5.0  # the simulated 4.5 kg tool, tared at the start
+    assert not any(f.late for f in forces)
+    assert len(recording["cell1/estimate/diff"]) > 0.9 * len(recording["cell1/robot/pose"])
+    assert max(f.fz_comp_n for f in tared) > 500  # 50 mm into TA22 (14.6 N/mm)
+
+
+def test_every_service_reported_diag(recording: dict[str, list]) -> None:
+    for svc in ("egm_ingest", "netft_ingest", "rws_supervisor", "estimator", "compensator",
+                "robot_sim", "netft_sim", "router"):
+        assert recording[f"cell1/diag/{svc}"], svc
+
+
+def test_garbage_datagrams_are_counted_and_nothing_is_lost(tmp_path: Path) -> None:
+    cfg_path = write_pipeline(tmp_path, sim=SHORT_SIM)
+    cfg = yaml.safe_load(cfg_path.read_text())
+    out = tmp_path / "garbage.mcap"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "loadcomp.cli", "run", "--config", str(cfg_path), "--duration", "5",
+         "--quiet", "--output", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+    )
+    try:
+        assert proc.stderr is not None
+        for line in proc.stderr:  # wait until every service is up
+            if "all services up" in line:
+                break
+        time.sleep(1.0)
+        n = 40
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for i in range(n):
+                junk = bytes([0xFF, i]) * (3 + i % 7)  # never a valid EgmRobot nor a 36-byte record
+                s.sendto(junk, ("127.0.0.1", cfg["egm_ingest"]["port"]))
+                s.sendto(junk, ("127.0.0.1", cfg["netft_ingest"]["local_port"]))
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err
+    rec = decode_with_embedded_schemas(out)
+    egm_diag = rec["cell1/diag/egm_ingest"][-1][2]
+    assert egm_diag.malformed == n
+    assert rec["cell1/diag/netft_ingest"][-1][2].malformed == n
+    _assert_contiguous([m.seq for _, _, m in rec["cell1/robot/pose"]], "pose")
+    _assert_contiguous([m.seq for _, _, m in rec["cell1/ft/wrench"]], "wrench")

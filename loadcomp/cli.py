@@ -116,7 +116,7 @@ def info(
 def _register_commands() -> None:
     import importlib
 
-    for mod in ("study", "springrate", "simcheck"):
+    for mod in ("study", "springrate", "simcheck", "analysis", "recording", "protocols", "ops"):
         try:
             module = importlib.import_module(f"loadcomp.commands.{mod}")
         except ModuleNotFoundError as err:

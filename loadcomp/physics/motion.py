@@ -35,6 +35,8 @@ class Segment:
     period_s: float = 0.0
     step: int = -1
     index: int = -1
+    ramp_in: bool = False
+    ramp_out: bool = False
     extras: dict[str, float] = field(default_factory=dict)
 
 
@@ -60,14 +62,23 @@ class Plan:
         self._coef = np.array([s.coef for s in segs])
         self._q = np.array([-s.depth_mm / 4 for s in segs])
         self._w = np.array([s.omega_rad_s for s in segs])
+        self._per = np.array([s.period_s if s.period_s > 0 else 1.0 for s in segs])
+        self._rin = np.array([s.ramp_in for s in segs])
+        self._rout = np.array([s.ramp_out for s in segs])
 
     def index(self, t: FloatArray) -> NDArray[np.intp]:
         """Segment index at plan times ``t`` (before 0: the first segment)."""
         return np.clip(np.searchsorted(self.t0, t, side="right") - 1, 0, len(self.segs) - 1)
 
     def eval(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray,
-                                           FloatArray]:
-        """Planned z and derivatives 1–4 at plan times ``t`` (s)."""
+                                           FloatArray, FloatArray]:
+        """Planned z, v, a at plan times ``t`` (s), and the ramped acceleration ρ·a with its
+        first two derivatives (mm/s², mm/s³, mm/s⁴).
+
+        ρ (0…1) lets the servo's dynamic terms (which follow the acceleration) build up over the
+        first compression of a run and die out over the last one, as a real servo's transient
+        does; it keeps the encoder-side and true accelerations continuous. ρ = 1 elsewhere.
+        """
         i = self.index(t)
         kind = self._kind[i]
         tau = np.maximum(t - self.t0[i], 0.0)
@@ -100,7 +111,39 @@ class Plan:
             a[mc] = q * w2 * (2 * c1 - 2 * c2)
             j[mc] = q * w2 * w * (-2 * s1 + 4 * s2)
             s[mc] = q * w2 * w2 * (-2 * c1 + 8 * c2)
-        return z, v, a, j, s
+        r0, r1, r2 = a.copy(), j.copy(), s.copy()
+        mr = mc & (self._rin[i] | self._rout[i])
+        if mr.any():
+            ii = i[mr]
+            per = self._per[ii]
+            x = np.clip(tau[mr] / per, 0.0, 1.0)
+            one = np.ones_like(x)
+            u0, u1, u2 = _smooth(x)
+            d0, d1, d2 = _smooth(1.0 - x)
+            rin, rout = self._rin[ii], self._rout[ii]
+            u0, u1, u2 = np.where(rin, u0, one), np.where(rin, u1, 0.0), np.where(rin, u2, 0.0)
+            d0, d1, d2 = (np.where(rout, d0, one), np.where(rout, -d1, 0.0),
+                          np.where(rout, d2, 0.0))
+            rho = u0 * d0
+            rho1 = (u1 * d0 + u0 * d1) / per
+            rho2 = (u2 * d0 + 2 * u1 * d1 + u0 * d2) / per**2
+            am, jm, sm = a[mr], j[mr], s[mr]
+            r0[mr] = rho * am
+            r1[mr] = rho1 * am + rho * jm
+            r2[mr] = rho2 * am + 2 * rho1 * jm + rho * sm
+        return z, v, a, r0, r1, r2
+
+
+def _smooth(x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Quintic smoothstep 10x³ − 15x⁴ + 6x⁵ and its first two derivatives in x."""
+    x2 = x * x
+    return (x2 * x * (10 - 15 * x + 6 * x2), 30 * x2 * (1 - 2 * x + x2),
+            60 * x * (1 - 3 * x + 2 * x2))
+
+
+def ramp_at_bottom(ramp_in: bool, ramp_out: bool) -> float:
+    """ρ at the bottom (mid-period) of a compression."""
+    return (0.5 if ramp_in else 1.0) * (0.5 if ramp_out else 1.0)
 
 
 def regulated_depth_factors(n: int, gain: float, initial: float, reach: list[float]) -> list[float]:

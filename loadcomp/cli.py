@@ -32,6 +32,9 @@ def _load(path: Path) -> PipelineConfig:
 @app.command()
 def run(
     config: Annotated[Path, typer.Option("--config", "-c", help="pipeline file")] = Path("pipeline.yaml"),
+    sim: Annotated[
+        bool, typer.Option("--sim", help="the simulated cell (pipeline.yaml of the repo); the default")
+    ] = False,
     duration: Annotated[
         float | None,
         typer.Option(help="stop after this many seconds (default: the simulated session's length)"),
@@ -45,7 +48,13 @@ def run(
     from loadcomp.physics import CellModel
     from loadcomp.supervision import run_id_for
 
+    if sim:
+        config = Path(__file__).resolve().parents[1] / "pipeline.yaml"
     cfg = _load(config)
+    unknown = sorted(set(only or []) - set(cfg.services))
+    if unknown:
+        err_console.print(f"[red]--only: unknown service(s) {unknown}[/red]; see `loadcomp services`")
+        raise typer.Exit(2)
     if output is None:
         output = cfg.recorder.directory / f"{run_id_for(time.time_ns(), cfg.cell)}.mcap"
     if duration is None and "robot_sim" in cfg.enabled_services(only):
@@ -68,6 +77,25 @@ def check(config: Annotated[Path, typer.Argument(help="pipeline file")] = Path("
     """Validate a pipeline file without starting anything."""
     cfg = _load(config)
     err_console.print(f"{config}: valid; services: {', '.join(cfg.enabled_services())}")
+
+
+@app.command()
+def services(
+    config: Annotated[Path, typer.Option("--config", "-c", help="pipeline file")] = Path("pipeline.yaml"),
+) -> None:
+    """List the services with what they consume and produce, and whether the pipeline enables them."""
+    from loadcomp.catalog import CATALOG
+
+    cfg = _load(config)
+    t = Table("service", "enabled", "inputs", "outputs", "does")
+    for name, settings in cfg.services.items():
+        spec = CATALOG.get(name)
+        ins = ", ".join(spec.inputs) if spec else ""
+        outs = ", ".join(spec.outputs) if spec else ""
+        t.add_row(name, "yes" if settings.enabled else "no", ins, outs, spec.summary if spec else "")
+    out = Console() if sys.stdout.isatty() else Console(width=200)
+    out.print(t)
+    out.print(f"topics are under the cell prefix {cfg.cell!r} (e.g. {cfg.key('robot', 'pose')})")
 
 
 @app.command()

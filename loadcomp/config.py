@@ -201,27 +201,32 @@ class PipelineConfig(Strict):
         return self
 
     def _check_ports(self) -> None:
+        """Two sockets of one protocol on the same host and port cannot both work."""
         udp = {
-            "egm_ingest.port": self.egm_ingest.port,
-            "netft.rdt_port": self.netft.rdt_port,
-            "netft_ingest.local_port": self.netft_ingest.local_port,
+            "egm_ingest.port": (self.egm_ingest.bind_host, self.egm_ingest.port),
+            "netft.rdt_port": (self.netft.host, self.netft.rdt_port),
+            "netft_ingest.local_port": (self.netft_ingest.bind_host, self.netft_ingest.local_port),
         }
-        tcp = {"robot.rws_port": self.robot.rws_port, "netft.http_port": self.netft.http_port}
+        tcp = {
+            "robot.rws_port": (self.robot.host, self.robot.rws_port),
+            "netft.http_port": (self.netft.host, self.netft.http_port),
+        }
         for ep in self.zenoh.router_listen:
-            port = _endpoint_port(ep)
-            if port is not None:
-                tcp[f"zenoh.router_listen[{ep}]"] = port
+            hp = _endpoint_host_port(ep)
+            if hp is not None:
+                tcp[f"zenoh.router_listen[{ep}]"] = hp
         for proto, table in (("UDP", udp), ("TCP", tcp)):
-            seen: dict[int, str] = {}
-            for field, port in table.items():
+            seen: dict[tuple[str, int], str] = {}
+            for fld, (host, port) in table.items():
                 if port == 0:
                     continue
-                if port in seen:
-                    raise ValueError(
-                        f"port clash: {seen[port]} and {field} both use {proto} port {port}; "
-                        "give each a different port"
-                    )
-                seen[port] = field
+                for (h, p), other in seen.items():
+                    if p == port and (h == host or "0.0.0.0" in (h, host)):
+                        raise ValueError(
+                            f"port clash: {other} and {fld} both use {proto} port {port} on "
+                            f"{host}; give each a different port"
+                        )
+                seen[(host, port)] = fld
 
     def _check_estimators(self) -> None:
         from loadcomp.estimators import ESTIMATORS
@@ -249,11 +254,11 @@ class PipelineConfig(Strict):
         ]
 
 
-def _endpoint_port(endpoint: str) -> int | None:
-    tail = endpoint.rsplit(":", 1)
-    if len(tail) == 2 and tail[1].isdigit():
-        return int(tail[1])
-    return None
+def _endpoint_host_port(endpoint: str) -> tuple[str, int] | None:
+    """``tcp/127.0.0.1:7447`` → ("127.0.0.1", 7447)."""
+    hostport = endpoint.split("/", 1)[-1]
+    host, _, port = hostport.rpartition(":")
+    return (host.strip("[]"), int(port)) if port.isdigit() else None
 
 
 class ConfigError(Exception):
@@ -267,7 +272,8 @@ def format_validation_error(err: ValidationError, source: str) -> str:
         msg = e["msg"]
         if e["type"] == "extra_forbidden":
             msg = "unknown key; remove it or check its spelling"
-        lines.append(f"  {path}: {msg} (got {e.get('input')!r})")
+        got = f" (got {e.get('input')!r})" if e["loc"] else ""
+        lines.append(f"  {path}: {msg}{got}")
     return "\n".join(lines)
 
 

@@ -145,6 +145,12 @@ class Launcher:
         self._session: zenoh.Session | None = None
         self._inbox: Inbox | None = None
         self._alive: set[str] = set()
+        self._diag_pub: Publisher | None = None
+        self._diag_seq = 0
+        self._next_diag = 0.0
+        self.restarts: dict[str, int] = {}
+        self.last_event = ""
+        self.peaks: dict[str, pb.Peak] = {}
 
     # -- processes -----------------------------------------------------------------------------------
     def _argv(self, name: str) -> list[str]:
@@ -218,7 +224,11 @@ class Launcher:
         self._session.liveliness().declare_subscriber(
             self.cfg.key("alive", "*"), self._on_alive, history=True
         )
-        self._inbox = Inbox(self._session, [self.cfg.key("diag", "*"), self.cfg.key("test", "state")])
+        self._inbox = Inbox(
+            self._session,
+            [self.cfg.key("diag", "*"), self.cfg.key("test", "state"), self.cfg.key("peak", "*")],
+        )
+        self._diag_pub = Publisher(self._session, self.cfg.key("diag", "launcher"), "loadcomp.Diag")
 
     def stop(self) -> None:
         for group in STOP_GROUPS:
@@ -241,6 +251,10 @@ class Launcher:
             if r.key.endswith("/test/state"):
                 self.test_state = pb.TestState.FromString(r.payload)
                 continue
+            if "/peak/" in r.key:
+                peak = pb.Peak.FromString(r.payload)
+                self.peaks[peak.estimator] = peak
+                continue
             d = pb.Diag.FromString(r.payload)
             v = self.views.get(d.service)
             if v is None:
@@ -251,45 +265,94 @@ class Launcher:
             v.prev_published, v.prev_t = d.published, d.source_time_ns
             v.last = d
 
+    def _event(self, text: str) -> None:
+        self.last_event = text
+        self.console.log(text)
+        self._publish_diag(force=True)
+
+    def _publish_diag(self, *, force: bool = False) -> None:
+        """The launcher's own diag: restarts per service and the last supervision event."""
+        now = time.monotonic()
+        if self._diag_pub is None or (not force and now < self._next_diag):
+            return
+        self._next_diag = now + 1.0
+        self._diag_seq += 1
+        t = time.time_ns()
+        d = pb.Diag(service="launcher", seq=self._diag_seq, source_time_ns=t, recv_time_ns=t,
+                    state="ok", last_error=self.last_event)
+        for name, n in self.restarts.items():
+            d.extra[f"restarts.{name}"] = n
+        for name in self.services:
+            d.extra[f"alive.{name}"] = 1.0 if name in self._alive else 0.0
+        self._diag_pub.put(d)
+
     def _supervise(self) -> None:
+        """Restart children that died, with backoff 0.5 s · 2^n (capped at 5 s), per policy."""
         now = time.monotonic()
         for name, child in self.children.items():
             if child.stopping or child.poll() is None:
                 continue
             policy = self.cfg.services[name]
-            if policy.restart == "on-failure" and child.restarts < policy.max_restarts:
-                if child.next_restart == 0.0:
-                    child.next_restart = now + min(5.0, 0.5 * 2**child.restarts)
-                    self.console.log(f"{name} exited with {child.exit_code}; restarting")
-                elif now >= child.next_restart:
-                    child.restarts += 1
-                    child.next_restart = 0.0
-                    child.start()
+            if policy.restart != "on-failure" or child.restarts >= policy.max_restarts:
+                if child.next_restart != -1.0:
+                    child.next_restart = -1.0
+                    self._event(f"{name} exited with {child.exit_code}; not restarted "
+                                f"(policy {policy.restart}, {child.restarts} restarts)")
+                continue
+            if child.next_restart == 0.0:
+                child.next_restart = now + min(5.0, 0.5 * 2**child.restarts)
+                self._event(f"{name} exited with {child.exit_code}; restarting in "
+                            f"{child.next_restart - now:.1f} s")
+            elif now >= child.next_restart:
+                child.restarts += 1
+                self.restarts[name] = child.restarts
+                child.next_restart = 0.0
+                if name in SIM_SERVICES:  # a restarted simulator keeps the cell's timeline
+                    child.argv = [*child.argv[:-1], str(self.epoch_ns)]
+                child.start()
+                self._event(f"{name} restarted (restart {child.restarts})")
 
     def table(self) -> Table:
         t = Table(title=f"loadcomp run → {self.output}", expand=False)
-        for col in ("service", "state", "msg/s", "received", "published", "bad", "gaps", "last error"):
+        for col in ("service", "state", "msg/s", "received", "published", "bad", "gaps", "drops",
+                    "restarts", "last error"):
             t.add_column(col)
         for name in self.services:
             v, child = self.views[name], self.children.get(name)
             state = "starting"
             if child is not None and child.poll() is not None:
                 state = f"exited {child.exit_code}"
+            elif child is not None and child.next_restart > 0:
+                state = "restarting"
             elif name in self._alive:
                 state = v.last.state if v.last else "up"
+            elif v.last is not None:
+                state = "no liveliness"
             d = v.last
             bad = (d.malformed + d.rejected) if d else 0
             t.add_row(
                 name, state, f"{v.rate:.0f}", str(d.received if d else 0),
                 str(d.published if d else 0), str(bad), str(d.gaps if d else 0),
+                str(d.dropped if d else 0), str(self.restarts.get(name, 0)),
                 (d.last_error[:40] if d else ""),
             )
+        lines = []
         ts = self.test_state
         if ts is not None:
-            t.caption = (
-                f"test: {'RUNNING' if ts.running else 'idle'}  run {ts.run_id or '-'}  step {ts.step}  "
-                f"depth {ts.depth_mm:g} mm  rate {ts.rate_cpm:g} cpm  count {ts.count}"
+            lines.append(
+                f"test: {'RUNNING' if ts.running else 'idle'}  run {ts.run_id or '-'}  "
+                f"step {ts.step}  depth {ts.depth_mm:g} mm  rate {ts.rate_cpm:g} cpm  "
+                f"count {ts.count}"
             )
+        for name, pk in sorted(self.peaks.items()):
+            line = f"{name}: cycle {pk.cycle}  peak {pk.peak_force_n:.1f} N (raw {pk.raw_peak_force_n:.1f} N)"
+            if pk.HasField("reference_force_n"):
+                dev = pk.peak_force_n - pk.reference_force_n
+                line += f"  deviation {dev:+.2f} N ({dev / 9.80665:+.3f} kgf)"
+            lines.append(line)
+        if self.last_event:
+            lines.append(f"last event: {self.last_event}")
+        t.caption = "\n".join(lines) or None
         return t
 
     def run(self, duration_s: float | None) -> RunResult:
@@ -313,6 +376,7 @@ class Launcher:
                     time.sleep(0.2)
                     self._drain()
                     self._supervise()
+                    self._publish_diag()
                     if live is not None:
                         live.update(self.table())
             finally:

@@ -3,11 +3,13 @@
 Every estimator implements :class:`~loadcomp.estimators.base.Estimator` (see there for units and
 conventions). Published (the simulation study): ``diff``, ``ldd``, ``fcfe``, ``kf``. Beyond it:
 ``kf_ss`` (steady-state Kalman gain), ``savgol`` (causal Savitzky–Golay), ``harmonic``
-(Kalman filter on the periodic compression motion at ``rate_cpm``) and ``rts`` (non-causal RTS
-smoother over the ``kf`` model, offline replay only).
+(sliding least-squares fit of the compression harmonics at ``rate_cpm``), ``harmonic_kf``
+(Kalman filter on the same periodic model) and ``rts`` (non-causal RTS smoother over the ``kf``
+model, offline replay only). Usage::
 
-    >>> est = make_estimator("savgol", ts_s=0.004, window=21)
-    >>> p, v, a = est.update(t_ns, y_mm)
+    est = make_estimator("savgol", ts_s=0.004, window=21)
+    p_mm, v_mm_s, a_mm_s2 = est.update(t_ns, y_mm)        # per sample, or
+    p, v, a = est.batch(t_ns_array, y_mm_array)           # whole arrays, same numbers
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ from typing import Any
 from loadcomp.estimators.base import Estimate, Estimator, FloatArray
 from loadcomp.estimators.diff import Diff
 from loadcomp.estimators.fcfe import FastCurveFitting
-from loadcomp.estimators.harmonic import HarmonicKalman
+from loadcomp.estimators.harmonic import HarmonicFit
+from loadcomp.estimators.harmonic_kf import HarmonicKalman
 from loadcomp.estimators.kf import KalmanFilterCA
 from loadcomp.estimators.kf_ss import SteadyStateKalmanCA
 from loadcomp.estimators.ldd import LinearDoubleDifferentiator
@@ -34,6 +37,7 @@ ESTIMATORS: dict[str, type[Estimator]] = {
         KalmanFilterCA,
         SteadyStateKalmanCA,
         SavitzkyGolay,
+        HarmonicFit,
         HarmonicKalman,
         RtsSmoother,
     )

@@ -74,6 +74,13 @@ class ModalRunner:
         self._vinv = vinv[keep]  # (modes, n): initial state -> initial mode value
         scale = np.where(self._real, 1.0, 2.0)
         self._cm = (c @ v)[:, keep] * scale  # (q, modes): output weights, x2 for a pair
+        # the same as real columns matching run()'s rows: Re(c·z) = Re c·Re z − Im c·Im z
+        cols = []
+        for i in range(len(keep)):
+            cols.append(self._cm[:, i].real)
+            if not self._real[i]:
+                cols.append(-self._cm[:, i].imag)
+        self._cr = np.column_stack(cols)
 
     def modes(self) -> tuple[list[complex], list[complex], list[list[complex]]]:
         """Mode poles λ_i, scalar-input weights (V⁻¹b)_i and output weights, as Python numbers.
@@ -93,19 +100,25 @@ class ModalRunner:
         u2 = np.asarray(u, dtype=float)
         if u2.ndim == 1:
             u2 = u2[:, None]
-        out = np.zeros((u2.shape[0], self.n_out))
-        if u2.shape[0] == 0:
-            return out
+        n = u2.shape[0]
+        if n == 0:
+            return np.zeros((0, self.n_out))
         z0 = self._vinv @ np.asarray(x_init, dtype=float)
+        u2 = np.ascontiguousarray(u2)
+        u1 = u2[:, 0] if self.n_in == 1 else None
+        rows = []  # real rows: Re z and Im z of each complex mode, z of each real mode
         for i, lam in enumerate(self._lam):
-            w = u2 @ self._bm[i] if self.n_in > 1 else u2[:, 0] * self._bm[i, 0]
             if self._real[i]:
+                w = u1 * float(self._bm[i, 0].real) if u1 is not None else u2 @ self._bm[i].real
                 lr = float(lam.real)
-                z = lfilter([1.0], [1.0, -lr], w.real, zi=[lr * float(z0[i].real)])[0]
-                out += np.outer(z, self._cm[:, i].real)
+                rows.append(lfilter([1.0], [1.0, -lr], w, zi=[lr * float(z0[i].real)])[0])
             else:
-                zc = lfilter([1.0], [1.0, -lam], w.astype(complex), zi=[lam * z0[i]])[0]
-                out += (zc[:, None] * self._cm[:, i][None, :]).real
+                # complex input with a unit numerator: lfilter's fast path
+                wc = u1 * complex(self._bm[i, 0]) if u1 is not None else u2 @ self._bm[i]
+                zc = lfilter([1.0], [1.0, -lam], wc, zi=[lam * z0[i]])[0]
+                rows.append(zc.real)
+                rows.append(zc.imag)
+        out: FloatArray = (self._cr @ np.array(rows)).T  # o = Re(C·Z), as (N, q)
         return out
 
 

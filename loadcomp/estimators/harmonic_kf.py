@@ -69,9 +69,9 @@ class HarmonicKalman(Estimator):
         ts_s: float = 0.004,
         rate_cpm: float = 100.0,
         n_harmonics: int = 2,
-        q_harm_mm: float = 0.05,
-        q_bias_mm: float = 0.05,
-        sigma_y_mm: float = 0.0577,
+        q_harm_mm: float = 0.002,
+        q_bias_mm: float = 0.005,
+        sigma_y_mm: float = 0.005,
     ) -> None:
         super().__init__(ts_s)
         n_harmonics = int(n_harmonics)

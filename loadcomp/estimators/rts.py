@@ -30,9 +30,9 @@ class RtsSmoother(Estimator):
     call cannot know the future). In steady state it is the non-causal Wiener smoother of the
     model, symmetric in time, but the model's a(k) is the acceleration held over the step
     k−1 → k (G = [Ts²/2, Ts, 1]ᵀ), so â(k) is the true acceleration at k − ½: ``delay_samples``
-    ≈ 0.5 (computed: phase delay of the steady-state smoother at 2.5 Hz). Defaults differ from ``kf``: j_max = 4·10⁵ mm/s³
-    (σw = 533 mm/s² per sample), since smoothing needs no lag trade-off and a low j_max would
-    flatten the peaks; Δy = 0.02 mm.
+    ≈ 0.5 (computed: phase delay of the steady-state smoother at 2.5 Hz). Default j_max = 2·10⁵ mm/s³ (σw = 267 mm/s² per
+    sample; about the largest jerk of an 80 mm, 120 cpm compression), not ``kf``'s 17 000: a
+    smoother has no lag to trade, and a low j_max would flatten the peaks. Δy = 0.2 mm as ``kf``.
     """
 
     name: ClassVar[str] = "rts"
@@ -43,9 +43,9 @@ class RtsSmoother(Estimator):
     def __init__(
         self,
         ts_s: float = 0.004,
-        j_max_mm_s3: float = 4.0e5,
+        j_max_mm_s3: float = 2.0e5,
         k_sigma: float = 3.0,
-        dy_mm: float = 0.02,
+        dy_mm: float = 0.2,
         p0_vel_mm_s: float = 100.0,
         p0_acc_mm_s2: float = 1000.0,
     ) -> None:

@@ -16,12 +16,21 @@ mm/s² up positive (the load-cell formula converts to m/s²).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from loadcomp.physics.loadcell import STATUS_SATURATED, NetFtChannel
-from loadcomp.physics.motion import COMP, HOLD, QUINTIC, Plan, Segment, joints_deg, quintic
+from loadcomp.physics.motion import (
+    COMP,
+    HOLD,
+    QUINTIC,
+    Plan,
+    Segment,
+    joints_deg,
+    quintic,
+)
 from loadcomp.physics.motion import regulated_depth_factors as _factors
 from loadcomp.physics.objects import Compliance, solve_contact, spring_for
 from loadcomp.physics.params import G_M_S2, CellParams
@@ -79,20 +88,27 @@ class CellModel:
         segs.append(Segment(t, HOLD, z0))
         t += p.contact_dwell_s
         steps = [(i, st) for _ in range(p.loops) for i, st in enumerate(p.procedure)]
-        reach: list[float] = []
-        for _, st in steps:
-            w = 2 * math.pi * st.rate_cpm / 60.0
-            reach += [1.0 - p.servo_rounding_s2 * w * w] * st.count
-        factors = _factors(len(reach), p.regulator_gain, p.regulator_initial_fraction, reach)
+        # compressions as (step, target, rate, ramp_in, ramp_out); a run ends at a pause
+        plan: list[tuple[int, float, float, bool, bool]] = []
+        for si, (i, st) in enumerate(steps):
+            for c in range(st.count):
+                first = c == 0 and (si == 0 or steps[si - 1][1].pause_s > 0)
+                last = c == st.count - 1 and (si == len(steps) - 1 or st.pause_s > 0)
+                plan.append((i, st.depth_mm, st.rate_cpm, first, last))
+        reach = []
+        for _, _, rate, _, _ in plan:
+            w = 2 * math.pi * rate / 60.0
+            reach.append(1.0 - p.servo_rounding_s2 * w * w)
+        factors = _factors(len(plan), p.regulator_gain, p.regulator_initial_fraction, reach)
         n = 0
         for i, st in steps:
             per = 60.0 / st.rate_cpm
             for _ in range(st.count):
-                d = factors[n] * st.depth_mm
+                _, target, rate, r_in, r_out = plan[n]
+                d = factors[n] * target
                 segs.append(Segment(t, COMP, z0, depth_mm=d, omega_rad_s=2 * math.pi / per,
-                                    period_s=per, step=i, index=n,
-                                    extras={"target_depth_mm": st.depth_mm,
-                                            "rate_cpm": st.rate_cpm,
+                                    period_s=per, step=i, index=n, ramp_in=r_in, ramp_out=r_out,
+                                    extras={"target_depth_mm": target, "rate_cpm": rate,
                                             "reached_mm": reach[n] * d}))
                 t += per
                 n += 1
@@ -110,6 +126,8 @@ class CellModel:
         self.t_running_off_s = t_off
         self.timeline_s = t_off + self.params.idle_after_s
         self.n_compressions = sum(1 for s in segs if s.kind == COMP)
+        self._comps = self._compressions()
+        self._done_ends = np.array([c.t_end_s for c in self._comps if c.complete])
 
     def _first_saturation(self) -> float | None:
         """First time the noise-free Fz reading exceeds the full scale (before any halt)."""
@@ -124,31 +142,33 @@ class CellModel:
         return float(t[over[0]]) if len(over) else None
 
     def _halt(self, t_h: float) -> None:
-        """Stop at plan time ``t_h`` and retract from the current planned state."""
+        """Halt at plan time ``t_h``: a quick stop (``halt_stop_s``), then retract to the start."""
         p = self.params
-        z, v, a, _, _ = self._plan.eval(np.array([t_h]))
+        z, v, a, _, _, _ = self._plan.eval(np.array([t_h]))
+        z_stop = float(z[0] + 0.5 * v[0] * p.halt_stop_s)
         keep = [s for s in self._segs if s.t0_s < t_h]
         keep.append(Segment(t_h, QUINTIC, float(z[0]),
-                            coef=quintic(float(z[0]), float(v[0]), float(a[0]), self._z_start,
-                                         p.retract_s)))
-        keep.append(Segment(t_h + p.retract_s, HOLD, self._z_start))
-        self._full_segs = self._segs
+                            coef=quintic(float(z[0]), float(v[0]), float(a[0]), z_stop,
+                                         p.halt_stop_s)))
+        t_r = t_h + p.halt_stop_s
+        keep.append(Segment(t_r, QUINTIC, z_stop,
+                            coef=quintic(z_stop, 0.0, 0.0, self._z_start, p.retract_s)))
+        keep.append(Segment(t_r + p.retract_s, HOLD, self._z_start))
         self.halted_at_s = t_h
         self._set_plan(keep, t_h)
-        self.t_running_off_s = t_h
-        self.timeline_s = t_h + p.retract_s + p.idle_after_s
+        self.timeline_s = t_r + p.retract_s + p.idle_after_s
 
     # ------------------------------------------------------------------ physics
     def _state(self, t: FloatArray) -> dict[str, FloatArray]:
         """Noise-free truth arrays at times ``t`` (s)."""
         p = self.params
-        zp, vp, ap, jp, sp = self._plan.eval(t - p.servo_delay_s)
+        zp, vp, ap, r0, r1, r2 = self._plan.eval(t - p.servo_delay_s)
         t2 = p.servo_rounding_s2
         r = t2 - p.arm_dynamic_compliance_s2
-        z_enc = zp + t2 * ap
-        z_pre = zp + r * ap
+        z_enc = zp + t2 * r0
+        z_pre = zp + r * r0
         f, dlt, v, a = solve_contact(self._spring, self._comp, self._z_zero - z_pre,
-                                     vp + r * jp, ap + r * sp)
+                                     vp + r * r1, ap + r * r2)
         z = z_pre + dlt
         return {"t_s": t, "z_true_mm": z, "v_true_mm_s": v, "a_true_mm_s2": a,
                 "z_encoder_mm": z_enc, "contact_force_n": f,
@@ -180,7 +200,13 @@ class CellModel:
 
     # ------------------------------------------------------------------ RAPID side
     def compressions(self) -> list[CompressionInfo]:
-        """The commanded compressions (plan times; the tool follows ``servo_delay_s`` later)."""
+        """The commanded compressions (plan times; the tool follows ``servo_delay_s`` later).
+
+        After a halt the interrupted compression is listed with ``complete`` False.
+        """
+        return list(self._comps)
+
+    def _compressions(self) -> list[CompressionInfo]:
         out = []
         segs = self._segs
         for i, s in enumerate(segs):
@@ -197,8 +223,7 @@ class CellModel:
     def test_status(self, t_s: float) -> TestStatus:
         """RAPID-side test state at ``t_s`` (s since the sim epoch)."""
         running = self.t_running_on_s <= t_s < self.t_running_off_s
-        comps = self.compressions()
-        done = sum(1 for c in comps if c.complete and c.t_end_s <= t_s)
+        done = int(np.searchsorted(self._done_ends, t_s, side="right"))
         step = -1
         if running:
             seg = self._segs[int(self._plan.index(np.array([float(t_s)]))[0])]
@@ -216,9 +241,11 @@ class CellModel:
             np.random.SeedSequence(self.params.seed, spawn_key=key)))
 
     def _egm_block(self, b: int) -> dict[str, NDArray[np.float64]]:
+        """EGM cycles k in [b·BLOCK, (b+1)·BLOCK): truth fields plus send_t_s, z_mm,
+        planned_z_mm, joints_deg."""
         p = self.params
         k = np.arange(b * BLOCK, (b + 1) * BLOCK, dtype=np.int64)
-        t = k * p.egm_period_s
+        t = (k * p.egm_period_s).astype(np.float64)
         d = self._state(t)
         rng = self._rng((_EGM_KEY, b))
         noise = rng.standard_normal(BLOCK) * p.egm_noise_mm
@@ -231,20 +258,17 @@ class CellModel:
         d["joints_deg"] = joints_deg(p.tcp_x_mm, p.tcp_y_mm, z, p.tool_length_mm)
         return d
 
-    def _ft_block(self, b: int, rate_hz: float, ch: NetFtChannel
-                  ) -> dict[str, NDArray[np.float64]]:
+    def _ft_block(self, b: int, rate_hz: float, ch: NetFtChannel) -> _FtBlock:
+        """RDT records j in [b·BLOCK, (b+1)·BLOCK); blocks must be taken in order per channel."""
         p = self.params
         j = np.arange(b * BLOCK, (b + 1) * BLOCK, dtype=np.int64)
-        t = j / rate_hz
+        t = (j / rate_hz).astype(np.float64)
         d = self._state(t)
         ideal = np.zeros((BLOCK, 6))
         ideal[:, 2] = d["contact_force_n"] - p.tool_mass_kg * (G_M_S2 + d["a_true_mm_s2"] * 1e-3)
         rng = self._rng((_FT_KEY, int(round(rate_hz * 1000)), b))
         counts, status, _ = ch.process(ideal, rng.standard_normal((BLOCK, 6)))
-        d["counts"] = counts.astype(np.float64)
-        d["_counts"] = counts  # type: ignore[assignment]
-        d["status"] = status  # type: ignore[assignment]
-        return d
+        return _FtBlock(d, counts, status)
 
     def egm_stream(self) -> EgmStream:
         """EGM feedback stream, successive cycles k = 0, 1, 2, ... (endless)."""
@@ -280,11 +304,11 @@ class CellModel:
         blocks = [self._ft_block(b, rate, ch) for b in range(math.ceil(n / BLOCK))]
 
         def cat(key: str) -> NDArray[np.float64]:
-            return np.concatenate([bl[key] for bl in blocks])[:n]
+            return np.concatenate([bl.truth[key] for bl in blocks])[:n]
 
         truth = TruthArrays(**{f: cat(f) for f in TruthArrays.FIELDS})
-        counts = np.concatenate([bl["_counts"] for bl in blocks])[:n]
-        status = np.concatenate([bl["status"] for bl in blocks])[:n]
+        counts = np.concatenate([bl.counts for bl in blocks])[:n]
+        status = np.concatenate([bl.status for bl in blocks])[:n]
         return FtArrays(j=np.arange(n, dtype=np.int64), t_s=truth.t_s.copy(), counts=counts,
                         status=status.astype(np.int64), rate_hz=rate, truth=truth)
 
@@ -333,7 +357,7 @@ class FtStream:
         self._ch = NetFtChannel(model.params, self.rate_hz)
         self.j = 0
         self._b = -1
-        self._d: dict[str, NDArray[np.float64]] = {}
+        self._d: _FtBlock | None = None
         self._bias = np.zeros(6, dtype=np.int64)
         self._last = np.zeros(6, dtype=np.int64)
         self._have_last = False
@@ -346,28 +370,34 @@ class FtStream:
         """
         if not self._have_last:
             b, i = divmod(self.j, BLOCK)
-            self._load(b)
-            self._last = self._d["_counts"][i].astype(np.int64)  # type: ignore[union-attr]
+            self._last = self._load(b).counts[i].astype(np.int64)
         self._bias = self._last.copy()
 
-    def _load(self, b: int) -> None:
-        while self._b < b:  # the filter state needs the blocks in order
+    def _load(self, b: int) -> _FtBlock:
+        while self._d is None or self._b < b:  # the filter state needs the blocks in order
             self._b += 1
             self._d = self._m._ft_block(self._b, self.rate_hz, self._ch)
+        return self._d
 
     def next(self) -> FtSample:
         """The next RDT record."""
         b, i = divmod(self.j, BLOCK)
-        self._load(b)
-        d = self._d
-        raw = np.asarray(d["_counts"][i], dtype=np.int64)
+        blk = self._load(b)
+        raw = blk.counts[i].astype(np.int64)
         self._last, self._have_last = raw, True
         c = raw - self._bias
-        s = FtSample(j=self.j, t_s=float(d["t_s"][i]),
+        s = FtSample(j=self.j, t_s=float(blk.truth["t_s"][i]),
                      counts=(int(c[0]), int(c[1]), int(c[2]), int(c[3]), int(c[4]), int(c[5])),
-                     status=int(d["status"][i]), truth=_truth_at(d, i))
+                     status=int(blk.status[i]), truth=_truth_at(blk.truth, i))
         self.j += 1
         return s
+
+
+@dataclass(frozen=True, slots=True)
+class _FtBlock:
+    truth: dict[str, NDArray[np.float64]]
+    counts: NDArray[np.int64]
+    status: NDArray[np.int64]
 
 
 def _truth_at(d: dict[str, NDArray[np.float64]], i: int) -> Truth:

@@ -76,8 +76,9 @@ class Plan:
         first two derivatives (mm/s², mm/s³, mm/s⁴).
 
         ρ (0…1) lets the servo's dynamic terms (which follow the acceleration) build up over the
-        first compression of a run and die out over the last one, as a real servo's transient
-        does; it keeps the encoder-side and true accelerations continuous. ρ = 1 elsewhere.
+        down-stroke of the first compression of a run and die out over the up-stroke of the last
+        one, like a real servo's transient; it keeps the encoder-side and true accelerations
+        continuous where a run starts or ends (ρ = 1 at every bottom and elsewhere).
         """
         i = self.index(t)
         kind = self._kind[i]
@@ -116,14 +117,15 @@ class Plan:
         if mr.any():
             ii = i[mr]
             per = self._per[ii]
-            x = np.clip(tau[mr] / per, 0.0, 1.0)
+            x = tau[mr] / per
             one = np.ones_like(x)
-            u0, u1, u2 = _smooth(x)
-            d0, d1, d2 = _smooth(1.0 - x)
+            u0, u1, u2 = _smooth(np.clip(2.0 * x, 0.0, 1.0))
+            d0, d1, d2 = _smooth(np.clip(2.0 - 2.0 * x, 0.0, 1.0))
             rin, rout = self._rin[ii], self._rout[ii]
-            u0, u1, u2 = np.where(rin, u0, one), np.where(rin, u1, 0.0), np.where(rin, u2, 0.0)
-            d0, d1, d2 = (np.where(rout, d0, one), np.where(rout, -d1, 0.0),
-                          np.where(rout, d2, 0.0))
+            u0, u1, u2 = (np.where(rin, u0, one), np.where(rin, 2 * u1, 0.0),
+                          np.where(rin, 4 * u2, 0.0))
+            d0, d1, d2 = (np.where(rout, d0, one), np.where(rout, -2 * d1, 0.0),
+                          np.where(rout, 4 * d2, 0.0))
             rho = u0 * d0
             rho1 = (u1 * d0 + u0 * d1) / per
             rho2 = (u2 * d0 + 2 * u1 * d1 + u0 * d2) / per**2
@@ -139,11 +141,6 @@ def _smooth(x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     x2 = x * x
     return (x2 * x * (10 - 15 * x + 6 * x2), 30 * x2 * (1 - 2 * x + x2),
             60 * x * (1 - 3 * x + 2 * x2))
-
-
-def ramp_at_bottom(ramp_in: bool, ramp_out: bool) -> float:
-    """ρ at the bottom (mid-period) of a compression."""
-    return (0.5 if ramp_in else 1.0) * (0.5 if ramp_out else 1.0)
 
 
 def regulated_depth_factors(n: int, gain: float, initial: float, reach: list[float]) -> list[float]:
@@ -180,9 +177,9 @@ def joints_deg(x_mm: float, y_mm: float, z_mm: FloatArray, tool_length_mm: float
     elbow = np.arccos(cos_e)  # bend between upper arm and forearm line
     shoulder = np.arctan2(h, r) + np.arctan2(l3 * np.sin(elbow), _A2 + l3 * np.cos(elbow))
     j2 = np.pi / 2 - shoulder  # from vertical, forward positive
-    fore = shoulder - elbow  # forearm line elevation
-    j3 = -(fore + np.arctan2(_A3, _D4))  # ABB: forearm horizontal at j3 = 0
-    j5 = np.pi / 2 + fore  # wrist pitch keeping the tool vertical
+    axis = shoulder - elbow - np.arctan2(_A3, _D4)  # forearm axis elevation
+    j3 = -axis - j2  # ABB: forearm horizontal at j2 = j3 = 0, pitch-down = j2 + j3
+    j5 = np.pi / 2 + axis  # j2 + j3 + j5 = 90°: tool pointing straight down
     out = np.zeros((len(z_mm), 6))
     out[:, 0] = np.degrees(np.arctan2(y_mm, x_mm))
     out[:, 1] = np.degrees(j2)

@@ -7,9 +7,12 @@ once the coils are solid, and 0 for u ≤ 0. The depth zero (contact zero point)
 the preload, u = preload/k: above it the force falls linearly to 0 over preload/k mm.
 
 Arm compliance: the contact force pushes the tool up relative to where the encoders say it is,
-δ(F) = c1·F + c2·F² + b·(σ((F − F_b)/w) − σ(−F_b/w)) mm (softening joint stiffness as the contact
-force unloads the gravity-preloaded gears, and the backlash b taken up when the net joint torque
-reverses near F_b). The true position solves z = z_pre + δ(F(z)) (Newton, vectorised).
+δ(F) = c1·F + c2·F² + b·(σ((F − F_b)/w) − σ(−F_b/w)) mm, σ the logistic function: the arm's
+elastic compliance c1 (optional softening c2) plus the joint backlash b, taken up when the contact
+force reverses the net joint torque that gravity preloads (near F_b; the take-up is spread over
+≈ ±2w because the joints reverse one after another). With the defaults δ(73 kgf) = 0.85 mm and
+δ(45 kgf) = 0.34 mm, the deviations measured on the real cell. The true position solves
+z = z_pre + δ(F(z)) (Newton, vectorised).
 """
 
 from __future__ import annotations

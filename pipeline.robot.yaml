@@ -1,0 +1,47 @@
+# loadcomp pipeline for the real cell: IRC5 + ATI Net F/T on the cell network.
+# Nothing secret lives here: the RWS password comes from $LOADCOMP_RWS_PASSWORD or the file named
+# below. The addresses are examples of a cell network; change them to yours.
+#   loadcomp check pipeline.robot.yaml && loadcomp run --config pipeline.robot.yaml
+cell: cell1
+
+zenoh:
+  mode: client
+  router_listen: [tcp/127.0.0.1:7447]
+  connect: [tcp/127.0.0.1:7447]
+
+services:                           # no simulators on the real cell
+  robot_sim: {enabled: false}
+  netft_sim: {enabled: false}
+
+robot:
+  host: 192.168.125.1               # the IRC5's WAN port
+  rws_port: 80
+  rws_user: Default User
+  rws_password_env: LOADCOMP_RWS_PASSWORD
+  # rws_password_file: /etc/loadcomp/rws_password
+
+netft:
+  host: 192.168.1.1                 # the Net F/T box
+  rdt_port: 49152
+  http_port: 80
+
+egm_ingest:
+  bind_host: 0.0.0.0                # the PC's cell-network interface; EGM (UdpUc) sends here
+  port: 6510
+  robot_address: 192.168.125.1      # accept EGM only from the controller
+  stale_ms: 50
+
+netft_ingest:
+  bind_host: 0.0.0.0
+  force_axis: fz
+  force_sign: -1
+
+rws_supervisor:
+  poll_hz: 20
+
+estimator:
+  estimators:
+    - name: diff
+
+recorder:
+  directory: recordings

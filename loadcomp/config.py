@@ -142,10 +142,39 @@ class CompensatorSettings(Strict):
 
 
 class RecorderSettings(Strict):
+    """The recorder: MCAP files, how they are cut, flushed and retried (see services/recorder.py)."""
+
     directory: Path = Path("recordings")
     compression: Literal["zstd", "lz4", "none"] = "zstd"
-    chunk_size: int = Field(1 << 20, gt=0)
-    flush_s: float = Field(1.0, gt=0)
+    chunk_size: int = Field(1 << 20, gt=0, description="largest uncompressed chunk, bytes")
+    flush_s: float = Field(
+        1.0, gt=0, description="close the open chunk and fsync this often, s (what a kill loses)"
+    )
+    fsync: bool = Field(True, description="fsync at every flush (survives power loss)")
+    split_runs: bool = Field(
+        False,
+        description="one file per test run (<run_id>.mcap beside the session file) instead of one "
+        "file per session",
+    )
+    idle_files: bool = Field(
+        True, description="with split_runs: keep what happens outside runs in the session file"
+    )
+    preroll_s: float = Field(
+        2.0, ge=0, description="with split_runs: copy this much before the run start into its file, s"
+    )
+    queue_max: int = Field(200_000, gt=0, description="receive queue bound, messages (drops counted)")
+    retry_s: float = Field(5.0, gt=0, description="after a write error, retry a new file this often, s")
+
+
+class FoxgloveBridgeSettings(Strict):
+    """The Foxglove WebSocket server relaying the live Zenoh topics (services/foxglove_bridge.py)."""
+
+    host: str = Field(LOCALHOST, description="address the WebSocket server binds")
+    port: int = Field(8765, ge=0, le=65535, description="WebSocket TCP port (0: any free)")
+    topics: list[str] = Field(
+        default_factory=lambda: ["**"], description="key expressions under the cell prefix to relay"
+    )
+    queue_max: int = Field(100_000, gt=0, description="receive queue bound, messages (drops counted)")
 
 
 class ServiceSettings(Strict):
@@ -164,11 +193,13 @@ SERVICE_NAMES = (
     "estimator",
     "compensator",
     "recorder",
+    "foxglove_bridge",
 )
+OPTIONAL_SERVICES = ("foxglove_bridge",)  # off unless `services.<name>` is given in the file
 
 
 def _default_services() -> dict[str, ServiceSettings]:
-    return {name: ServiceSettings() for name in SERVICE_NAMES}
+    return {name: ServiceSettings(enabled=name not in OPTIONAL_SERVICES) for name in SERVICE_NAMES}
 
 
 class PipelineConfig(Strict):
@@ -185,6 +216,7 @@ class PipelineConfig(Strict):
     estimator: EstimatorSettings = Field(default_factory=EstimatorSettings)
     compensator: CompensatorSettings = Field(default_factory=CompensatorSettings)
     recorder: RecorderSettings = Field(default_factory=RecorderSettings)
+    foxglove_bridge: FoxgloveBridgeSettings = Field(default_factory=FoxgloveBridgeSettings)
     sim: CellParams = Field(default_factory=CellParams)
 
     @model_validator(mode="after")
@@ -195,7 +227,7 @@ class PipelineConfig(Strict):
                 f"services: unknown service(s) {unknown}; expected any of {list(SERVICE_NAMES)}"
             )
         for name in SERVICE_NAMES:
-            self.services.setdefault(name, ServiceSettings())
+            self.services.setdefault(name, ServiceSettings(enabled=name not in OPTIONAL_SERVICES))
         self._check_ports()
         self._check_estimators()
         return self
@@ -211,6 +243,8 @@ class PipelineConfig(Strict):
             "robot.rws_port": (self.robot.host, self.robot.rws_port),
             "netft.http_port": (self.netft.host, self.netft.http_port),
         }
+        if self.services["foxglove_bridge"].enabled:
+            tcp["foxglove_bridge.port"] = (self.foxglove_bridge.host, self.foxglove_bridge.port)
         for ep in self.zenoh.router_listen:
             hp = _endpoint_host_port(ep)
             if hp is not None:

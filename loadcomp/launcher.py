@@ -32,7 +32,7 @@ from loadcomp.topics import SIM_EPOCH
 
 START_GROUPS: tuple[tuple[str, ...], ...] = (
     ("router",),
-    ("recorder",),
+    ("recorder", "foxglove_bridge"),
     ("egm_ingest", "netft_ingest", "rws_supervisor", "estimator", "compensator"),
     ("robot_sim", "netft_sim"),
 )
@@ -41,7 +41,7 @@ STOP_GROUPS: tuple[tuple[str, ...], ...] = (
     ("rws_supervisor", "egm_ingest", "netft_ingest"),
     ("estimator",),
     ("compensator",),
-    ("recorder",),
+    ("recorder", "foxglove_bridge"),
     ("router",),
 )
 SIM_SERVICES = ("robot_sim", "netft_sim")

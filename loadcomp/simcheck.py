@@ -15,15 +15,17 @@ softer TA48 (8.98 N/mm) 3.5 %, 5.5 %, 7.9 %. So the error grows with f² and wit
 smaller effects shape it:
 
 - the load cell's +0.56 % static gain error offsets it by −0.56 % (the reading is high);
-- the Net F/T low-pass (default filter 7, 8 Hz first order) rounds the force peak: about
-  ½(f/fc)² of the peak, k-independent (≈ 1.3 % at 80 cpm, ≈ 2.8 % at 120 cpm);
-- the servo rounding (the robot falls short of deep fast targets; the regulator commands more
-  depth) lowers the bottom acceleration per depth by (1 − 2.5·T²ω²)/(1 − T²ω²), ≈ 8 % at
-  80 cpm and ≈ 18 % at 120 cpm of the inertial term; the arm compliance lowers it by 1–2 %.
+- the Net F/T low-pass (default filter 7, 8 Hz, first order) rounds the force peak, about
+  ½(f/fc)² of it independently of k, partly offset because it rounds the inertial dip too:
+  net ≈ +1.2 % at 80 cpm, +2.0 % at 120 cpm;
+- the servo rounding (the robot falls short of deep fast targets and the regulator commands more
+  depth) lowers the bottom acceleration per depth by (1 − 2.5·T²ω²)/(1 − T²ω²): −9 % of the
+  inertial term at 80 cpm, −22 % at 120 cpm; the arm compliance lowers it by another 1–2 %.
 
-Without the filter, TA22 at 80 cpm would show only ≈ 1.5 % (pure inertia minus the gain error),
-below the 3 % the real cell showed; with it the defaults give ≈ 2.5–5.3 % on TA22 and
-≈ 3.7–7.5 % on TA48, largest at 120 cpm and on the softer spring, as measured.
+Pure inertia alone gives 2.1/3.3/4.8 % (TA22) and 3.4/5.4/7.8 % (TA48) at 80/100/120 cpm. Without
+the filter TA22 at 80 cpm would show only ≈ 1.4 %, below the 3 % the real cell showed; with the
+defaults TA22 shows ≈ 2.5/3.9/5.2 % and TA48 ≈ 3.7/5.6/7.5 %: largest at 120 cpm and on the
+softer spring, as measured.
 
 The static figures come from :meth:`CellModel.static_state` (robot holding still at 50 mm
 encoder depth): the encoder-vs-true depth deviation (arm compliance and backlash) and the tared
@@ -71,6 +73,7 @@ class CaseResult:
     reading_peak_n: float
     dip_n: float
     inertial_nominal_n: float
+    inertial_true_n: float
 
     def error_pct_or0(self) -> float:
         """``error_pct`` (0 for free air)."""
@@ -79,13 +82,21 @@ class CaseResult:
 
 @dataclass
 class Figure:
-    """One figure beside its target; ``ok`` None for information only."""
+    """One figure beside its target: ``target`` as text, ``lo``…``hi`` the accepted range (None
+    for information only, then ``ok`` is None too)."""
 
     name: str
     value: float
     unit: str
     target: str
+    lo: float | None
+    hi: float | None
     ok: bool | None
+
+
+def _fig(name: str, value: float, unit: str, lo: float, hi: float, target: str = "") -> Figure:
+    return Figure(name, float(value), unit, target or f"{lo:g} … {hi:g}", lo, hi,
+                  bool(lo <= value <= hi))
 
 
 @dataclass
@@ -117,7 +128,7 @@ def evaluate_case(params: CellParams, name: str = "", counted: int = COUNTED) ->
     tared = fz - float(fz[rest].mean())
     truth = fa.truth.contact_force_n
     comps = [c for c in model.compressions() if c.complete][-counted:]
-    errs, peaks, reads, dips = [], [], [], []
+    errs, peaks, reads, dips, inert = [], [], [], [], []
     for c in comps:
         lo, hi = np.searchsorted(fa.t_s, [c.t_start_s + params.servo_delay_s,
                                           c.t_end_s + params.servo_delay_s])
@@ -126,6 +137,7 @@ def evaluate_case(params: CellParams, name: str = "", counted: int = COUNTED) ->
         peaks.append(tp)
         reads.append(rp)
         dips.append(float(tared[lo:hi].min()))
+        inert.append(params.tool_mass_kg * float(fa.truth.a_true_mm_s2[lo:hi].max()) * 1e-3)
         if tp > 0:
             errs.append((rp - tp) / tp * 100.0)
     step = params.procedure[0]
@@ -136,7 +148,7 @@ def evaluate_case(params: CellParams, name: str = "", counted: int = COUNTED) ->
         error_min_pct=float(np.min(errs)) if params.test_object != "free" and errs else None,
         error_max_pct=float(np.max(errs)) if params.test_object != "free" and errs else None,
         true_peak_n=float(np.mean(peaks)), reading_peak_n=float(np.mean(reads)),
-        dip_n=float(np.mean(dips)),
+        dip_n=float(np.mean(dips)), inertial_true_n=float(np.mean(inert)),
         inertial_nominal_n=params.tool_mass_kg * 4 * math.pi**2 * f_hz**2 * step.depth_mm * 1e-3)
 
 
@@ -165,35 +177,35 @@ def run_simcheck(base: CellParams | None = None) -> SimCheckReport:
             rep.cases.append(r)
             if r.error_pct is not None:
                 mag = -r.error_pct
-                rep.figures.append(Figure(f"{name}: peak-force error (reading low)", mag, "%",
-                                          f"{lo:g} … {hi:g}", lo <= mag <= hi))
+                rep.figures.append(_fig(f"{name}: peak-force error (reading low)", mag, "%",
+                                        lo, hi))
             else:
-                rep.figures.append(Figure(f"{name}: tared reading at the bottom (inertia)",
-                                          r.dip_n, "N", f"≈ −{r.inertial_nominal_n:.1f} "
-                                          "(−m·4π²f²·d)", None))
+                rep.figures.append(Figure(
+                    f"{name}: tared reading at the bottom (inertia)", r.dip_n, "N",
+                    f"info: −m·a_true {-r.inertial_true_n:.1f}, −m·4π²f²d "
+                    f"{-r.inertial_nominal_n:.1f}", None, None, None))
     mono = all(-results[(o, d, 120.0)].error_pct_or0() > -results[(o, d, 100.0)].error_pct_or0()
                > -results[(o, d, 80.0)].error_pct_or0()
                for o, d in setups if o != "free")
-    rep.figures.append(Figure("error grows with rate (largest at 120 cpm)", float(mono), "bool",
-                              "1", mono))
+    rep.figures.append(_fig("error grows with rate (largest at 120 cpm)", float(mono), "bool",
+                            1, 1, "yes"))
     softer = all(-results[("TA48", 50.0, r)].error_pct_or0()
                  > -results[("TA22", 50.0, r)].error_pct_or0() for r in VALIDATION_RATES_CPM)
-    rep.figures.append(Figure("softer spring (TA48) larger than TA22 at 50 mm", float(softer),
-                              "bool", "1", softer))
+    rep.figures.append(_fig("softer spring (TA48) larger than TA22 at 50 mm", float(softer),
+                            "bool", 1, 1, "yes"))
     for obj, (target, tol) in DEVIATION_TARGETS_MM.items():
         st = CellModel(b.model_copy(update={"test_object": obj})).static_state(50.0)
-        rep.figures.append(Figure(f"{obj} 50 mm static: encoder − true depth", st.deviation_mm,
-                                  "mm", f"{target:g} ± {tol:g}",
-                                  abs(st.deviation_mm - target) <= tol))
+        rep.figures.append(_fig(f"{obj} 50 mm static: encoder − true depth", st.deviation_mm,
+                                "mm", target - tol, target + tol, f"{target:g} ± {tol:g}"))
     st = CellModel(b.model_copy(update={"test_object": "TA22"})).static_state(50.0)
     above = (st.reading_tared_n - st.contact_force_n) / KGF_N
     t, tol = STATIC_READING_TARGET_KGF
-    rep.figures.append(Figure("TA22 50 mm static: reading above the scale", above, "kgf",
-                              f"{t:g} ± {tol:g}", abs(above - t) <= tol))
+    rep.figures.append(_fig("TA22 50 mm static: reading above the scale", above, "kgf",
+                            t - tol, t + tol, f"{t:g} ± {tol:g}"))
     n, first = _settle_index(case_params("TA22-50mm-100cpm", b))
     s_lo, s_hi = SETTLE_TARGET
-    rep.figures.append(Figure("regulator: compressions to settle within 2 % (TA22 50 mm "
-                              "100 cpm)", float(n), "", f"{s_lo} … {s_hi}", s_lo <= n <= s_hi))
-    rep.figures.append(Figure("regulator: first compression depth / target", first, "",
-                              "< 0.85 (shallow)", first < 0.85))
+    rep.figures.append(_fig("regulator: compressions to settle within 2 % (TA22 50 mm "
+                            "100 cpm)", float(n), "", s_lo, s_hi))
+    rep.figures.append(_fig("regulator: first compression depth / target", first, "",
+                            0.0, 0.85, "< 0.85 (shallow)"))
     return rep

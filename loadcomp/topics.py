@@ -5,6 +5,7 @@ Topics are ``<cell>/<path>``; Zenoh key expressions and MCAP topics are the same
 
 from __future__ import annotations
 
+from foxglove_schemas_protobuf.Log_pb2 import Log as FoxgloveLog
 from google.protobuf.message import Message
 
 from loadcomp.proto import loadcomp_pb2 as pb
@@ -18,6 +19,7 @@ ESTIMATE = "estimate"  # estimate/<estimator>
 FORCE = "force"  # force/<estimator>
 PEAK = "peak"  # peak/<estimator>
 DIAG = "diag"  # diag/<service>
+LOG = "log"  # log/<service>: the service's Python log records as foxglove.Log
 
 # first path element(s) → message class
 _TYPES: dict[str, type[Message]] = {
@@ -30,6 +32,7 @@ _TYPES: dict[str, type[Message]] = {
     FORCE: pb.Force,
     PEAK: pb.Peak,
     DIAG: pb.Diag,
+    LOG: FoxgloveLog,
 }
 
 
@@ -44,7 +47,7 @@ def message_class(topic: str) -> type[Message] | None:
     if rel in _TYPES:
         return _TYPES[rel]
     head = rel.split("/", 1)[0]
-    return _TYPES.get(head) if head in (ESTIMATE, FORCE, PEAK, DIAG) else None
+    return _TYPES.get(head) if head in (ESTIMATE, FORCE, PEAK, DIAG, LOG) else None
 
 
 def leaf(topic: str) -> str:

@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 import os
 import queue
+import struct
+import time
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -55,8 +57,23 @@ def open_session(settings: ZenohSettings, *, router: bool = False) -> zenoh.Sess
     return zenoh.open(zenoh_config(settings, router=router))
 
 
+_STAMP = struct.Struct("<q")
+
+
+def publish_stamp(attachment: zenoh.ZBytes | None) -> int | None:
+    """The publisher's wall-clock ns carried in the attachment (None when absent or foreign)."""
+    if attachment is None:
+        return None
+    raw = attachment.to_bytes()
+    return _STAMP.unpack(raw)[0] if len(raw) == _STAMP.size else None
+
+
 class Publisher:
-    """Publishes protobuf messages of one type on one key, lossless (congestion control BLOCK)."""
+    """Publishes protobuf messages of one type on one key, lossless (congestion control BLOCK).
+
+    Every sample carries the publisher's wall-clock time (int64 ns, little endian) as its Zenoh
+    attachment: the pipeline benchmark measures per-hop latency with it; nothing else depends on it.
+    """
 
     def __init__(self, session: zenoh.Session, key: str, type_name: str) -> None:
         self.key = key
@@ -68,11 +85,11 @@ class Publisher:
         self.count = 0
 
     def put(self, msg: ProtoMessage) -> None:
-        self._pub.put(msg.SerializeToString())
+        self._pub.put(msg.SerializeToString(), attachment=_STAMP.pack(time.time_ns()))
         self.count += 1
 
     def put_bytes(self, payload: bytes) -> None:
-        self._pub.put(payload)
+        self._pub.put(payload, attachment=_STAMP.pack(time.time_ns()))
         self.count += 1
 
 
@@ -81,6 +98,8 @@ class Received:
     key: str
     payload: bytes
     encoding: str
+    pub_time_ns: int | None = None  # the publisher's stamp (see Publisher)
+    arrival_ns: int = 0  # wall clock when the callback ran
 
 
 class Inbox:
@@ -98,7 +117,10 @@ class Inbox:
     def _on_sample(self, sample: zenoh.Sample) -> None:
         try:
             self._q.put_nowait(
-                Received(str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding))
+                Received(
+                    str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding),
+                    publish_stamp(sample.attachment), time.time_ns(),
+                )
             )
         except queue.Full:
             self.dropped += 1

@@ -72,7 +72,10 @@ class Tare:
 
 @dataclass(slots=True)
 class _Pending:
-    msg: pb.Wrench
+    """A force sample waiting for its estimate (values copied: callers may reuse messages)."""
+
+    seq: int
+    source_time_ns: int
     t_ns: int
     f_cal_n: float
 
@@ -178,7 +181,7 @@ class Compensator:
         self._tare.add(msg.recv_time_ns, f)
         out: list[pb.Force] = []
         for m in self.matchers.values():
-            m.add_force(_Pending(msg, msg.recv_time_ns, f))
+            m.add_force(_Pending(msg.seq, msg.source_time_ns, msg.recv_time_ns, f))
             out.extend(self._release(m, msg.recv_time_ns))
         return out
 
@@ -197,9 +200,8 @@ class Compensator:
 
     def _force(self, name: str, p: _Pending, a_mm_s2: float, late: bool) -> pb.Force:
         tare = self._tare_for(p.t_ns)
-        w = p.msg
         msg = pb.Force(
-            estimator=name, seq=w.seq, source_time_ns=w.source_time_ns, recv_time_ns=w.recv_time_ns,
+            estimator=name, seq=p.seq, source_time_ns=p.source_time_ns, recv_time_ns=p.t_ns,
             a_mm_s2=a_mm_s2, late=late,
         )
         if tare is not None and tare.ok:

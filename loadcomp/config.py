@@ -142,7 +142,7 @@ class CompensatorSettings(Strict):
 
 
 class RecorderSettings(Strict):
-    """The recorder: MCAP files, how they are cut, flushed and retried (see services/recorder.py)."""
+    """The recorder: MCAP files, how they are cut, flushed and retried (services/recorder.py)."""
 
     directory: Path = Path("recordings")
     compression: Literal["zstd", "lz4", "none"] = "zstd"
@@ -160,21 +160,21 @@ class RecorderSettings(Strict):
         True, description="with split_runs: keep what happens outside runs in the session file"
     )
     preroll_s: float = Field(
-        2.0, ge=0, description="with split_runs: copy this much before the run start into its file, s"
+        2.0, ge=0, description="with split_runs: data before a run start copied into its file, s"
     )
-    queue_max: int = Field(200_000, gt=0, description="receive queue bound, messages (drops counted)")
-    retry_s: float = Field(5.0, gt=0, description="after a write error, retry a new file this often, s")
+    queue_max: int = Field(200_000, gt=0, description="receive queue bound (drops counted)")
+    retry_s: float = Field(5.0, gt=0, description="after a write error, retry a new file every, s")
 
 
 class FoxgloveBridgeSettings(Strict):
-    """The Foxglove WebSocket server relaying the live Zenoh topics (services/foxglove_bridge.py)."""
+    """The Foxglove WebSocket server relaying the live Zenoh topics (services/foxglove_bridge)."""
 
     host: str = Field(LOCALHOST, description="address the WebSocket server binds")
     port: int = Field(8765, ge=0, le=65535, description="WebSocket TCP port (0: any free)")
     topics: list[str] = Field(
         default_factory=lambda: ["**"], description="key expressions under the cell prefix to relay"
     )
-    queue_max: int = Field(100_000, gt=0, description="receive queue bound, messages (drops counted)")
+    queue_max: int = Field(100_000, gt=0, description="receive queue bound (drops counted)")
 
 
 class ServiceSettings(Strict):
@@ -199,7 +199,11 @@ OPTIONAL_SERVICES = ("foxglove_bridge",)  # off unless `services.<name>` is give
 
 
 def _default_services() -> dict[str, ServiceSettings]:
-    return {name: ServiceSettings(enabled=name not in OPTIONAL_SERVICES) for name in SERVICE_NAMES}
+    return {name: _service_default(name) for name in SERVICE_NAMES}
+
+
+def _service_default(name: str) -> ServiceSettings:
+    return ServiceSettings.model_validate({"enabled": name not in OPTIONAL_SERVICES})
 
 
 class PipelineConfig(Strict):
@@ -216,7 +220,9 @@ class PipelineConfig(Strict):
     estimator: EstimatorSettings = Field(default_factory=EstimatorSettings)
     compensator: CompensatorSettings = Field(default_factory=CompensatorSettings)
     recorder: RecorderSettings = Field(default_factory=RecorderSettings)
-    foxglove_bridge: FoxgloveBridgeSettings = Field(default_factory=FoxgloveBridgeSettings)
+    foxglove_bridge: FoxgloveBridgeSettings = Field(
+        default_factory=lambda: FoxgloveBridgeSettings.model_validate({})
+    )
     sim: CellParams = Field(default_factory=CellParams)
 
     @model_validator(mode="after")
@@ -227,7 +233,7 @@ class PipelineConfig(Strict):
                 f"services: unknown service(s) {unknown}; expected any of {list(SERVICE_NAMES)}"
             )
         for name in SERVICE_NAMES:
-            self.services.setdefault(name, ServiceSettings(enabled=name not in OPTIONAL_SERVICES))
+            self.services.setdefault(name, _service_default(name))
         self._check_ports()
         self._check_estimators()
         return self

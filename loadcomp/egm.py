@@ -7,6 +7,7 @@ Units on the wire: positions mm, joints degrees, quaternion (u0..u3) = (w, x, y,
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -88,49 +89,79 @@ def encode_robot(f: RobotFrame) -> bytes:
     return m.SerializeToString()
 
 
+_ACCEPTED_MTYPES = (egm_pb2.EgmHeader.MSGTYPE_UNDEFINED, egm_pb2.EgmHeader.MSGTYPE_DATA)
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
 def decode_robot(datagram: bytes, recv_time_ns: int, recv_mono_ns: int) -> loadcomp_pb2.Pose:
     """Decode an ``EgmRobot`` datagram into a :class:`Pose`; raise :class:`MalformedDatagram`.
 
-    Requires the header seqno and the feedback cartesian position (the fields the pipeline needs);
-    everything else is taken when present.
+    Required (else malformed): a parseable message; ``header.seqno``; ``header.mtype`` absent,
+    UNDEFINED or DATA (an ``EgmSensor`` COMMAND/CORRECTION sent to the wrong port parses as an
+    ``EgmRobot`` too); ``feedBack.cartesian.pos`` with x, y, z, all finite. Everything else is
+    taken when present and complete (an incomplete or non-finite optional part is left at 0).
+    ``recv_time_ns``: host wall clock at receive, ns; ``recv_mono_ns``: host monotonic clock, ns.
     """
     m = EgmRobot()
     try:
         m.ParseFromString(datagram)
-    except (DecodeError, RuntimeError, ValueError) as err:
+    except (DecodeError, RuntimeError, ValueError, TypeError) as err:
         raise MalformedDatagram(f"not an EgmRobot message: {err}") from None
     if not m.HasField("header") or not m.header.HasField("seqno"):
         raise MalformedDatagram("EgmRobot without header.seqno")
+    if m.header.mtype not in _ACCEPTED_MTYPES:
+        raise MalformedDatagram(f"EgmRobot header.mtype {m.header.mtype} is not DATA")
     fb = m.feedBack
     if not (m.HasField("feedBack") and fb.HasField("cartesian") and fb.cartesian.HasField("pos")):
         raise MalformedDatagram("EgmRobot without feedBack.cartesian.pos")
     pos = fb.cartesian.pos
     if not pos.IsInitialized():
         raise MalformedDatagram("EgmRobot feedBack.cartesian.pos lacks x, y or z")
+    if not _finite(pos.x, pos.y, pos.z):
+        raise MalformedDatagram("EgmRobot feedBack.cartesian.pos is not finite")
     p = loadcomp_pb2.Pose(
         seq=m.header.seqno,
         recv_time_ns=recv_time_ns,
         recv_mono_ns=recv_mono_ns,
         robot_tm_ms=m.header.tm,
+        mtype=m.header.mtype,
         x_mm=pos.x,
         y_mm=pos.y,
         z_mm=pos.z,
     )
-    if fb.HasField("time") and fb.time.IsInitialized():
-        p.source_time_ns = fb.time.sec * 1_000_000_000 + fb.time.usec * 1000
+    if fb.HasField("time") and fb.time.IsInitialized() and fb.time.usec < 1_000_000:
+        ns = fb.time.sec * 1_000_000_000 + fb.time.usec * 1000
+        if ns < 1 << 63:
+            p.source_time_ns = ns
     q = fb.cartesian.orient
-    if fb.cartesian.HasField("orient") and q.IsInitialized():
+    if fb.cartesian.HasField("orient") and q.IsInitialized() and _finite(q.u0, q.u1, q.u2, q.u3):
         p.qw, p.qx, p.qy, p.qz = q.u0, q.u1, q.u2, q.u3
-    p.joints_deg.extend(fb.joints.joints)
+    if _finite(*fb.joints.joints):
+        p.joints_deg.extend(fb.joints.joints)
     pl = m.planned
-    if pl.HasField("cartesian") and pl.cartesian.pos.IsInitialized():
-        pp = pl.cartesian.pos
-        p.planned_x_mm, p.planned_y_mm, p.planned_z_mm = pp.x, pp.y, pp.z
-    p.planned_joints_deg.extend(pl.joints.joints)
+    if pl.HasField("cartesian"):
+        pp, pq = pl.cartesian.pos, pl.cartesian.orient
+        if pl.cartesian.HasField("pos") and pp.IsInitialized() and _finite(pp.x, pp.y, pp.z):
+            p.planned_x_mm, p.planned_y_mm, p.planned_z_mm = pp.x, pp.y, pp.z
+        if pl.cartesian.HasField("orient") and pq.IsInitialized() and _finite(
+            pq.u0, pq.u1, pq.u2, pq.u3
+        ):
+            p.planned_qw, p.planned_qx, p.planned_qy, p.planned_qz = pq.u0, pq.u1, pq.u2, pq.u3
+    if _finite(*pl.joints.joints):
+        p.planned_joints_deg.extend(pl.joints.joints)
     if m.HasField("motorState"):
         p.motors_on = m.motorState.state == egm_pb2.EgmMotorState.MOTORS_ON
+    if m.HasField("mciState"):
+        p.mci_state = m.mciState.state
     if m.HasField("rapidExecState"):
         p.rapid_running = (
             m.rapidExecState.state == egm_pb2.EgmRapidCtrlExecState.RAPID_RUNNING
         )
+    if m.HasField("utilizationRate") and _finite(m.utilizationRate):
+        p.utilization_pct = m.utilizationRate
+    if m.HasField("moveIndex"):
+        p.move_index = m.moveIndex
     return p

@@ -9,6 +9,8 @@
 
 from __future__ import annotations
 
+import errno
+import os
 from collections import defaultdict
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -59,8 +61,10 @@ class RecordingWriter:
         chunk_size: int = 1 << 20,
         library: str = "loadcomp",
     ) -> None:
-        self._own = not hasattr(output, "write")
-        self._stream: IO[bytes] = open(output, "wb") if self._own else output  # type: ignore[arg-type]  # noqa: SIM115
+        self._own = isinstance(output, (str, Path))
+        self._stream: IO[bytes] = (
+            open(output, "wb") if isinstance(output, (str, Path)) else output  # noqa: SIM115
+        )
         self._writer = Writer(
             self._stream,
             chunk_size=chunk_size,
@@ -124,6 +128,31 @@ class RecordingWriter:
     def flush(self) -> None:
         self._stream.flush()
 
+    def checkpoint(self, *, fsync: bool = True) -> None:
+        """Close the open chunk (if it holds messages), write it out and, with ``fsync``, force it
+        to the disk: after this, a SIGKILL or power loss loses nothing written so far (``loadcomp
+        recover`` gets it back). Raises OSError (e.g. ENOSPC) like any write."""
+        self._writer.flush()
+        self._stream.flush()
+        if fsync:
+            try:
+                os.fsync(self._stream.fileno())
+            except OSError as err:
+                if err.errno not in (errno.EINVAL, errno.ENOTSUP):  # pipes, character devices
+                    raise
+            except (AttributeError, ValueError):  # in-memory streams have no descriptor
+                pass
+
+    def abandon(self) -> None:
+        """Stop using a file that failed (disk full, I/O error) without finishing it; never raises.
+        What reached the disk stays readable with ``loadcomp recover``."""
+        self.finished = True
+        if self._own:
+            try:
+                self._stream.close()
+            except OSError:
+                pass
+
     def finish(self) -> None:
         if self.finished:
             return
@@ -131,6 +160,18 @@ class RecordingWriter:
         self.finished = True
         if self._own:
             self._stream.close()
+
+
+def log_time_of(msg: Message, fallback_ns: int) -> int:
+    """MCAP ``log_time`` of a message, ns: its ``recv_time_ns``; for ``foxglove.Log`` its
+    ``timestamp``; ``fallback_ns`` for a message that carries neither."""
+    fields = msg.DESCRIPTOR.fields_by_name
+    if "recv_time_ns" in fields:
+        return int(msg.recv_time_ns)  # type: ignore[attr-defined]
+    if "timestamp" in fields and msg.HasField("timestamp"):
+        ts = msg.timestamp  # type: ignore[attr-defined]
+        return int(ts.seconds) * 1_000_000_000 + int(ts.nanos)
+    return fallback_ns
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,21 +1,21 @@
-"""Sequence-number bookkeeping for streams whose counters wrap (EGM seqno, RDT rdt_sequence: uint32).
+"""Sequence-number bookkeeping for streams whose counters wrap (EGM seqno, RDT rdt_sequence).
 
-Each arriving number ``seq`` is compared with the newest one seen, ``last``, modulo 2^32:
-
-``delta = (seq - last) mod 2^32``
+Each arriving uint32 ``seq`` is compared with the newest one seen, ``last``, modulo 2^32:
+``delta = (seq - last) mod 2^32``.
 
 - ``delta == 1``: in order.
 - ``delta == 0``: duplicate (dropped by the ingest, counted).
-- ``2 <= delta <= max_jump``: ``delta - 1`` numbers are missing (a gap; counted in ``gaps``, which is
-  the number of samples never received unless one of them turns up late).
-- a step backwards onto a number of a recent gap (at most ``reorder_window`` back): that sample arriving late (``reordered``; still delivered, and ``gaps`` drops by one
-  because it was not lost after all).
+- ``2 <= delta <= max_jump``: ``delta - 1`` numbers are missing (a gap, counted in ``gaps``:
+  the number of samples never received, unless one of them turns up late).
+- a step backwards onto a number of a recent gap (at most ``reorder_window`` back): that sample
+  arriving late (``reordered``; still delivered; ``gaps`` drops by one, it was not lost).
 - anything else (any other step backwards, or a jump forward beyond ``max_jump``): the source
-  started a new session (controller or box restart, EGM seqno back to 0); counted in ``restarts``,
-  delivered, and taken as the new reference. ``max_jump`` defaults to 2^20 numbers (70 min of EGM
-  at 250 Hz, 17 min of RDT at 1 kHz): a longer silence is a new session, not a gap. A stale copy of an
-  old datagram would also land here (and cost one false gap afterwards): on a point-to-point
-  cell network copies arrive back to back (``delta == 0``), so losing no data wins.
+  started a new session (controller or box restart, EGM seqno back to 0); counted in
+  ``restarts``, delivered, and taken as the new reference. ``max_jump`` defaults to 2^20 numbers
+  (70 min of EGM at 250 Hz, 17 min of RDT at 1 kHz): a longer silence is a new session, not a
+  gap. A stale copy of an old datagram would also land here (and cost one false gap afterwards):
+  on a point-to-point cell network copies arrive back to back (``delta == 0``), so losing no
+  data wins.
 
 Everything is integer arithmetic on the numbers themselves: no clock.
 """

@@ -50,6 +50,7 @@ class Service:
         self._diag_seq = 0
         self._next_diag_ns = 0
         self._token: object | None = None
+        self._session_hooks: list[Callable[[zenoh.Session], None]] = []
 
     # -- lifecycle -----------------------------------------------------------------------------------
     @property
@@ -68,7 +69,15 @@ class Service:
         if self._session is None:
             self._session = open_session(self.cfg.zenoh)
             self._diag_pub = Publisher(self._session, self.cfg.key("diag", self.name), "loadcomp.Diag")
+            for hook in self._session_hooks:
+                hook(self._session)
         return self._session
+
+    def on_session(self, hook: Callable[[zenoh.Session], None]) -> None:
+        """Call ``hook(session)`` once the Zenoh session is open (at once if it already is)."""
+        self._session_hooks.append(hook)
+        if self._session is not None:
+            hook(self._session)
 
     def ready(self) -> None:
         """Declare the liveliness token ``<cell>/alive/<service>``: set up and serving."""
@@ -153,6 +162,9 @@ def run_service(
         log.error("%s", err)
         return 2
     svc = Service(name, cfg, args)
+    from loadcomp.logbus import install_log_handler
+
+    log_handler = install_log_handler(svc)  # log records → <cell>/log/<name> (foxglove.Log)
 
     def _on_signal(signum: int, _frame: FrameType | None) -> None:
         svc.stop()
@@ -165,6 +177,7 @@ def run_service(
         log.exception("%s failed", name)
         return 1
     finally:
+        log_handler.close()  # publishes what is queued, before the session closes
         svc.close()
     return 0
 

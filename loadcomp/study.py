@@ -16,7 +16,10 @@ Metrics, both in mm/s², from the motion start on (the idle part covers every wa
   documented ``delay_samples`` (what the delay-matching compensator sees);
 - ``peak_dev_mm_s2``: mean over the compressions of (max of â within ±¼ period of the analytical
   peak) − (analytical peak); ``peak_dev_ci95_mm_s2`` its 95 % confidence half-width
-  t(0.975, n−1)·s/√n; ``peak_absdev_mm_s2`` the mean of |deviation|.
+  t(0.975, n−1)·s/√n; ``peak_absdev_mm_s2`` the mean of |deviation|. The metric compares
+  samples with the analytical peak: at 120 cpm every bottom falls half-way between two samples
+  (at 80 cpm a quarter), so even the exact acceleration, sampled, scores a''·(Ts/2)²/2 with
+  a'' = −5ω²·a_peak/2: −6.2 (50 mm) / −10.0 mm/s² (80 mm) at 120 cpm, a floor of the metric.
 
 Pure functions :func:`compression_signal`, :func:`compression_acceleration`, :func:`noise_sigma`
 and :func:`add_noise` are reusable elsewhere (simulators, tests).
@@ -93,9 +96,9 @@ def compression_signal(
     f = rate_cpm / 60.0
     t_end = idle_s + n_compressions / f
     n = int(math.floor(t_end / ts_s + 1e-9)) + 1
-    t = np.arange(n) * ts_s
+    t = np.asarray(np.arange(n) * ts_s, dtype=float)
     th = 2.0 * np.pi * f * (t - idle_s)
-    x = np.where(t >= idle_s, -(depth_mm / 4.0) * (1.0 - np.cos(th)) ** 2, 0.0)
+    x = np.asarray(np.where(t >= idle_s, -(depth_mm / 4.0) * (1.0 - np.cos(th)) ** 2, 0.0))
     a = compression_acceleration(t, depth_mm, rate_cpm, idle_s, n_compressions)
     return t, x, a
 
@@ -228,7 +231,7 @@ class CaseTrace:
 def build_estimator(
     name: str, ts_s: float, rate_cpm: float, params: dict[str, Any] | None = None
 ) -> Estimator:
-    """Estimator ``name`` with ``params``; trajectory-aware ones also get the case's ``rate_cpm``."""
+    """Estimator ``name`` with ``params``; trajectory-aware ones also get the case's rate."""
     p = dict(params or {})
     if name in ESTIMATORS and "rate_cpm" in inspect.signature(ESTIMATORS[name]).parameters:
         p.setdefault("rate_cpm", rate_cpm)
@@ -332,7 +335,9 @@ def write_plots(
         fig, ax = plt.subplots(figsize=(10, 5), constrained_layout=True)
         ax.plot(tr.t_s[sel], tr.a_true[sel] / 1000.0, "k-", lw=2.2, label="analytical")
         for name, a in tr.a_est.items():
-            ax.plot(tr.t_s[sel], a[sel] / 1000.0, lw=1.0, label=f"{name} ({tr.delays[name]:.1f} sa)")
+            ax.plot(
+                tr.t_s[sel], a[sel] / 1000.0, lw=1.0, label=f"{name} ({tr.delays[name]:.1f} sa)"
+            )
         ax.set_xlabel("t (s)")
         ax.set_ylabel("acceleration (m/s²)")
         ax.set_title(f"d = {tr.depth_mm:g} mm, {tr.rate_cpm:g} cpm, SNR {tr.snr_db:g} dB")

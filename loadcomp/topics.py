@@ -20,6 +20,9 @@ FORCE = "force"  # force/<estimator>
 PEAK = "peak"  # peak/<estimator>
 DIAG = "diag"  # diag/<service>
 LOG = "log"  # log/<service>: the service's Python log records as foxglove.Log
+STREAM = "stream"  # stream/<egm|rdt>: an input stream went stale / came back
+CMD = "cmd"  # cmd/<device>/<command>: commands to services
+CMD_NETFT_BIAS = "cmd/netft/bias"  # netft_ingest sends the RDT software-bias command
 
 # first path element(s) → message class
 _TYPES: dict[str, type[Message]] = {
@@ -33,6 +36,8 @@ _TYPES: dict[str, type[Message]] = {
     PEAK: pb.Peak,
     DIAG: pb.Diag,
     LOG: FoxgloveLog,
+    STREAM: pb.StreamState,
+    CMD: pb.Command,
 }
 
 
@@ -47,7 +52,7 @@ def message_class(topic: str) -> type[Message] | None:
     if rel in _TYPES:
         return _TYPES[rel]
     head = rel.split("/", 1)[0]
-    return _TYPES.get(head) if head in (ESTIMATE, FORCE, PEAK, DIAG, LOG) else None
+    return _TYPES.get(head) if head in (ESTIMATE, FORCE, PEAK, DIAG, LOG, STREAM, CMD) else None
 
 
 def leaf(topic: str) -> str:

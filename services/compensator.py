@@ -39,7 +39,6 @@ def body(svc: Service) -> None:
     k_wrench, k_state = f"{cell}/{WRENCH}", f"{cell}/{TEST_STATE}"
     inbox = svc.inbox([WRENCH, f"{ESTIMATE}/*", TEST_STATE])
     svc.ready()
-    wrench, est, state = pb.Wrench(), pb.Estimate(), pb.TestState()
     n_events = 0
     while not svc.stopping:
         r = inbox.get(timeout=0.1)
@@ -47,15 +46,12 @@ def body(svc: Service) -> None:
             svc.diag.received += 1
             try:
                 if r.key == k_wrench:
-                    wrench.ParseFromString(r.payload)
-                    out = comp.on_wrench(wrench)
+                    out = comp.on_wrench(pb.Wrench.FromString(r.payload))
                 elif r.key == k_state:
-                    state.ParseFromString(r.payload)
-                    comp.on_test_state(state)
+                    comp.on_test_state(pb.TestState.FromString(r.payload))
                     out = []
                 else:
-                    est.ParseFromString(r.payload)
-                    out = comp.on_estimate(est)
+                    out = comp.on_estimate(pb.Estimate.FromString(r.payload))
             except Exception as err:  # noqa: BLE001 - count, never crash
                 svc.diag.malformed += 1
                 svc.diag.error(f"{r.key}: {err}")

@@ -1,79 +1,382 @@
-"""recorder: every ``<cell>/**`` message → one MCAP file (protobuf, schemas embedded).
+"""recorder: every ``<cell>/**`` message → MCAP (protobuf, complete schemas embedded, chunked,
+compressed, indexed, with a summary).
 
-``log_time`` = the message's own ``recv_time_ns`` (host receive time of the sample it describes),
-``publish_time`` = when the recorder got it. Bounded queue (drops are counted, the live path never
-waits for the disk); the file is finished on SIGTERM/SIGINT.
+Files
+  - ``recorder.split_runs: false`` (default): one file per recorder session, ``--output FILE``
+    (what ``loadcomp run`` passes) or ``<recorder.directory>/<cell>-<UTC start>.mcap``.
+  - ``recorder.split_runs: true``: one file per test run, ``<run_id>.mcap`` beside the session
+    file (``run_id`` comes from ``<cell>/test/state`` when ``running`` rises and carries the run's
+    UTC start, e.g. ``cell1-20261213T184512Z``). A run file starts with the last ``preroll_s`` of
+    data (the compensator's tare window) and ends with the TestState where ``running`` falls.
+    What happens between runs goes to the session file when ``idle_files: true`` (every
+    TestState goes there too) and is not recorded otherwise.
+  - An existing non-empty file is never overwritten: a restarted recorder (or a retry after a
+    write error) continues in ``<stem>.1.mcap``, ``<stem>.2.mcap``, …
+
+Times: ``log_time`` = the message's own ``recv_time_ns`` (``foxglove.Log``: its timestamp),
+``publish_time`` = when the recorder got it (wall clock, ns).
+
+Crash safety: every ``flush_s`` the open chunk is closed, written and fsynced, so SIGKILL or power
+loss loses at most the last ``flush_s`` (``loadcomp recover`` rewrites the rest into a valid
+file); SIGTERM/SIGINT finish every file (summary, indexes).
+
+Never slows the live path: Zenoh callbacks only enqueue into a bounded queue (``queue_max``); what
+does not fit is dropped and counted. A write error (disk full, unwritable folder) marks the file
+broken, sets ``diag.state = "error"`` and ``diag.last_error``, counts what could not be written,
+and retries a new file every ``retry_s``; the recorder itself keeps running.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import re
 import sys
 import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 
+from google.protobuf.message import Message
+
 from loadcomp.config import PipelineConfig
-from loadcomp.mcapio import RecordingWriter
+from loadcomp.diag import DiagCounters
+from loadcomp.mcapio import RecordingWriter, log_time_of
+from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.service import Service, run_service, service_argparser, wall_ns
 from loadcomp.supervision import run_id_for
-from loadcomp.topics import message_class
+from loadcomp.topics import TEST_STATE, message_class
 
 log = logging.getLogger("loadcomp")
 
-QUEUE_MAX = 200_000
+STOP_DRAIN_S = 3.0  # after SIGTERM, keep writing what is queued for at most this long
 
 
 def default_output(cfg: PipelineConfig, now_ns: int) -> Path:
     return cfg.recorder.directory / f"{run_id_for(now_ns, cfg.cell)}.mcap"
 
 
+def safe_name(text: str) -> str:
+    """A file-name-safe form of an identifier that came off the bus."""
+    return re.sub(r"[^A-Za-z0-9_.\-]", "_", text).strip("._") or "run"
+
+
+def run_file_name(run_id: str, start_ns: int) -> str:
+    """``<run_id>.mcap``; the UTC start is appended when the identifier does not carry it."""
+    stamp = f"{datetime.fromtimestamp(start_ns / 1e9, UTC):%Y%m%dT%H%M%SZ}"
+    name = safe_name(run_id)
+    return f"{name}.mcap" if stamp in name else f"{name}-{stamp}.mcap"
+
+
+def continuation(path: Path, k: int) -> Path:
+    """``run.mcap`` → ``run.<k>.mcap`` (k ≥ 1); k = 0 is the path itself."""
+    return path if k == 0 else path.with_name(f"{path.stem}.{k}{path.suffix or '.mcap'}")
+
+
+@dataclass(slots=True)
+class Item:
+    topic: str
+    cls: type[Message]
+    payload: bytes
+    log_time: int
+    publish_time: int
+
+
+class Target:
+    """One logical output (the session file or one run file) and the files it took: the first,
+    and a continuation after each failure. An unwritable folder is an error on diag, not a crash.
+    """
+
+    def __init__(
+        self, path: Path, *, cfg: PipelineConfig, role: str, run_id: str, diag: DiagCounters,
+        mono: Callable[[], float],
+    ) -> None:
+        self.path = path
+        self.cfg = cfg
+        self.role = role
+        self.run_id = run_id
+        self.diag = diag
+        self.mono = mono
+        self.writer: RecordingWriter | None = None
+        self.current: Path | None = None
+        self.files: list[Path] = []
+        self.part = 0
+        self.next_retry = 0.0
+        self.broken = False
+        self.written = 0  # messages in files that were finished or checkpointed
+        self.pending = 0  # added since the last checkpoint (lost if the file fails now)
+        self.unwritten = 0  # could not be written (no usable file)
+        self.lost_on_error = 0  # were in the writer's buffer when its file failed
+
+    # -- files ------------------------------------------------------------------------------------
+    def _next_free(self) -> Path:
+        while True:
+            p = continuation(self.path, self.part)
+            self.part += 1
+            if not p.exists() or not p.is_file() or p.stat().st_size == 0:
+                return p
+
+    def open(self) -> bool:
+        """Open the first (or next) file now; False (and an error on diag) if it cannot be."""
+        return self.writer is not None or self._open()
+
+    def _open(self) -> bool:
+        rec = self.cfg.recorder
+        p = self._next_free()
+        try:
+            p.parent.mkdir(parents=True, exist_ok=True)
+            w = RecordingWriter(p, compression=rec.compression, chunk_size=rec.chunk_size)
+            w.metadata("pipeline", {
+                "config_json": self.cfg.model_dump_json(), "recorder_output": str(p),
+            })
+            w.metadata("recording", {
+                "role": self.role, "run_id": self.run_id, "part": str(len(self.files)),
+                "previous_file": str(self.files[-1]) if self.files else "",
+            })
+            w.checkpoint(fsync=rec.fsync)  # fail now (not later) if the folder or disk is unusable
+        except OSError as err:
+            self._fail(p, err)
+            try:
+                if p.is_file():  # it was absent or empty before this attempt: no litter
+                    p.unlink()
+                    self.part -= 1
+            except OSError:
+                pass
+            return False
+        self.writer, self.current = w, p
+        self.files.append(p)
+        if self.broken:
+            log.warning("recording again, to %s", p)
+        else:
+            log.info("recording %s to %s", self.role if not self.run_id else self.run_id, p)
+        self.broken = False
+        return True
+
+    def _fail(self, p: Path, err: OSError) -> None:
+        text = f"cannot write {p}: {err.strerror or err}"
+        if not self.broken:
+            log.error("%s; retrying every %g s, other services unaffected", text,
+                      self.cfg.recorder.retry_s)
+        self.diag.state = "error"
+        self.diag.error(text)
+        self.diag.extra["write_errors"] = self.diag.extra.get("write_errors", 0) + 1
+        self.broken = True
+        self.next_retry = self.mono() + self.cfg.recorder.retry_s
+        if self.writer is not None:
+            self.writer.abandon()
+            self.writer = None
+
+    # -- writing ----------------------------------------------------------------------------------
+    def write(self, item: Item) -> bool:
+        if self.writer is None:
+            if self.broken and self.mono() < self.next_retry:
+                self.unwritten += 1
+                return False
+            if not self._open():
+                self.unwritten += 1
+                return False
+        assert self.writer is not None and self.current is not None
+        try:
+            self.writer.write_raw(item.topic, item.cls.DESCRIPTOR, item.payload, item.log_time,
+                                  item.publish_time)
+        except OSError as err:
+            self.lost_on_error += self.pending
+            self.pending = 0
+            self.unwritten += 1
+            self._fail(self.current, err)
+            return False
+        self.pending += 1
+        return True
+
+    def checkpoint(self) -> None:
+        if self.writer is None or self.current is None:
+            return
+        try:
+            self.writer.checkpoint(fsync=self.cfg.recorder.fsync)
+        except OSError as err:
+            self.lost_on_error += self.pending
+            self.pending = 0
+            self._fail(self.current, err)
+            return
+        self.written += self.pending
+        self.pending = 0
+
+    def finish(self) -> None:
+        if self.writer is None or self.current is None:
+            return
+        try:
+            self.writer.finish()
+            self.written += self.pending
+            log.info("finished %s: %d messages", self.current, self.writer.messages)
+        except OSError as err:
+            self.lost_on_error += self.pending
+            self._fail(self.current, err)
+        self.pending = 0
+        self.writer = None
+
+
+class Recorder:
+    """Routes messages to the session file and the run files; socket-free (unit-testable).
+
+    ``wall`` gives ``publish_time`` (ns) and ``mono`` (s) paces flushes and retries; both injected.
+    """
+
+    def __init__(
+        self, cfg: PipelineConfig, session_path: Path, diag: DiagCounters, *,
+        wall: Callable[[], int] = wall_ns, mono: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.cfg = cfg
+        self.diag = diag
+        self.wall = wall
+        self.mono = mono
+        rec = cfg.recorder
+        self.split = rec.split_runs
+        self.session: Target | None = None
+        if not self.split or rec.idle_files:
+            self.session = self._target(session_path, role="session", run_id="")
+        self.run_dir = session_path.parent
+        self.run: Target | None = None
+        self.closed_runs: list[Target] = []
+        self.test_state_key = cfg.key(TEST_STATE)
+        self.preroll: deque[Item] = deque()
+        self.next_flush = mono() + rec.flush_s
+        self.not_recorded_idle = 0
+
+    def _target(self, path: Path, *, role: str, run_id: str) -> Target:
+        return Target(path, cfg=self.cfg, role=role, run_id=run_id, diag=self.diag, mono=self.mono)
+
+    @property
+    def targets(self) -> list[Target]:
+        out = [t for t in (self.session, self.run) if t is not None]
+        return out + self.closed_runs
+
+    # -- messages ---------------------------------------------------------------------------------
+    def on_message(self, key: str, payload: bytes) -> None:
+        cls = message_class(key)
+        if cls is None:
+            self.diag.rejected += 1
+            return
+        try:
+            msg = cls.FromString(payload)
+        except Exception as err:  # noqa: BLE001 - count, never crash
+            self.diag.malformed += 1
+            self.diag.error(f"{key}: undecodable {cls.DESCRIPTOR.full_name}: {err}")
+            return
+        now = self.wall()
+        item = Item(key, cls, payload, log_time_of(msg, now), now)
+        self.diag.received += 1
+        if self.split and key == self.test_state_key:
+            assert isinstance(msg, pb.TestState)
+            self._on_test_state(item, msg)
+            return
+        self._route(item)
+
+    def _route(self, item: Item) -> None:
+        if self.split:
+            self.preroll.append(item)
+            horizon = item.log_time - int(self.cfg.recorder.preroll_s * 1e9)
+            while self.preroll and self.preroll[0].log_time < horizon:
+                self.preroll.popleft()
+        target = self.run if self.run is not None else self.session
+        if target is None:
+            self.not_recorded_idle += 1
+            return
+        target.write(item)
+
+    def _on_test_state(self, item: Item, msg: pb.TestState) -> None:
+        if self.session is not None:
+            self.session.write(item)
+        if msg.running and (self.run is None or msg.run_id != self.run.run_id):
+            self._end_run()
+            path = self.run_dir / run_file_name(msg.run_id or self.cfg.cell, item.log_time)
+            self.run = self._target(path, role="run", run_id=msg.run_id)
+            horizon = item.log_time - int(self.cfg.recorder.preroll_s * 1e9)
+            for old in self.preroll:
+                if old.log_time >= horizon:
+                    self.run.write(old)
+            self.run.write(item)
+        elif self.run is not None:
+            self.run.write(item)
+            if not msg.running and msg.reachable:  # an unreachable controller does not end a run
+                self._end_run()
+
+    def _end_run(self) -> None:
+        if self.run is not None:
+            self.run.finish()
+            self.closed_runs.append(self.run)
+            self.run = None
+
+    # -- time -------------------------------------------------------------------------------------
+    def tick(self) -> None:
+        """Checkpoint (close the chunk, fsync) every ``flush_s``; refresh the counters."""
+        if self.mono() >= self.next_flush:
+            for t in (self.session, self.run):
+                if t is not None:
+                    t.checkpoint()
+            self.next_flush = self.mono() + self.cfg.recorder.flush_s
+        live = [t for t in (self.session, self.run) if t is not None]
+        if live and not any(t.broken for t in live) and self.diag.state == "error":
+            self.diag.state = "ok"  # last_error stays: it says what happened
+        ts = self.targets
+        self.diag.extra["unwritten"] = sum(t.unwritten for t in ts)
+        self.diag.extra["lost_on_error"] = sum(t.lost_on_error for t in ts)
+        self.diag.extra["files"] = sum(len(t.files) for t in ts)
+        self.diag.extra["runs"] = len(self.closed_runs) + (self.run is not None)
+        self.diag.extra["run_active"] = float(self.run is not None)
+        if self.split:
+            self.diag.extra["not_recorded_idle"] = self.not_recorded_idle
+
+    def unwritten(self) -> int:
+        return sum(t.unwritten + t.lost_on_error for t in self.targets)
+
+    def close(self) -> None:
+        self._end_run()
+        if self.session is not None:
+            self.session.finish()
+        self.tick()
+
+
 def body(svc: Service) -> None:
     cfg = svc.cfg
     out = Path(svc.args.output) if svc.args.output else default_output(cfg, wall_ns())
-    out.parent.mkdir(parents=True, exist_ok=True)
-    writer = RecordingWriter(out, compression=cfg.recorder.compression, chunk_size=cfg.recorder.chunk_size)
-    writer.metadata("pipeline", {"config_json": cfg.model_dump_json(), "recorder_output": str(out)})
-    inbox = svc.inbox(["**"], maxsize=QUEUE_MAX)
-    log.info("recording to %s", out)
+    rec = Recorder(cfg, out, svc.diag)
+    inbox = svc.inbox(["**"], maxsize=cfg.recorder.queue_max)
+    if rec.session is not None:
+        rec.session.open()  # an unusable folder shows on diag at once; the service still comes up
     svc.ready()
-    per_topic: dict[str, int] = {}
-    next_flush = time.monotonic() + cfg.recorder.flush_s
+    log.info("recorder up: session file %s%s", out,
+             f", one file per run in {rec.run_dir}" if rec.split else "")
+    stop_deadline: float | None = None
     try:
         while True:
             r = inbox.get(timeout=0.1)
-            if r is None:
-                if svc.stopping:
+            if r is not None:
+                rec.on_message(r.key, r.payload)
+            if svc.stopping:
+                if stop_deadline is None:
+                    stop_deadline = time.monotonic() + STOP_DRAIN_S
+                if r is None or time.monotonic() > stop_deadline:
                     break
-            else:
-                cls = message_class(r.key)
-                if cls is None:
-                    svc.diag.rejected += 1
-                else:
-                    try:
-                        msg = cls.FromString(r.payload)
-                        log_time = msg.recv_time_ns  # type: ignore[attr-defined]
-                        writer.write_raw(r.key, cls.DESCRIPTOR, r.payload, log_time, wall_ns())
-                        svc.diag.received += 1
-                        per_topic[r.key] = per_topic.get(r.key, 0) + 1
-                    except Exception as err:  # noqa: BLE001 - count, never crash
-                        svc.diag.malformed += 1
-                        svc.diag.error(f"{r.key}: {err}")
-            if time.monotonic() >= next_flush:
-                writer.flush()
-                next_flush = time.monotonic() + cfg.recorder.flush_s
-            svc.diag.dropped = inbox.dropped
+            rec.tick()
             svc.diag.extra["queue"] = inbox.qsize()
+            svc.diag.extra["queue_dropped"] = inbox.dropped
+            svc.diag.dropped = inbox.dropped + rec.unwritten()
             svc.publish_diag()
     finally:
         inbox.close()
-        writer.finish()
-        log.info("finished %s: %d messages", out, writer.messages)
+        rec.close()
+        svc.diag.dropped = inbox.dropped + rec.unwritten()
 
 
 def parser() -> argparse.ArgumentParser:
     p = service_argparser("recorder")
-    p.add_argument("--output", default=None, help="MCAP file to write (default: under recorder.directory)")
+    p.add_argument(
+        "--output", default=None,
+        help="session MCAP file (default: under recorder.directory); with recorder.split_runs the "
+        "run files go beside it",
+    )
     return p
 
 

@@ -1,4 +1,4 @@
-"""``loadcomp study`` (the acceleration-estimator simulation study) and ``loadcomp bench estimators``.
+"""``loadcomp study`` (simulation study of the estimators) and ``loadcomp bench estimators``.
 
 ``study`` runs every (depth, rate, SNR) case of the published study through every estimator and
 prints RMSE (raw, as published, and delay-matched) and the deviation at the acceleration peaks
@@ -255,9 +255,7 @@ def bench_estimators_command(
     ] = None,
     n_updates: Annotated[int, typer.Option(min=100, help="updates per timed run")] = 20_000,
     repeats: Annotated[int, typer.Option(min=1, help="timed runs (median)")] = 7,
-    batch_samples: Annotated[
-        int, typer.Option(min=1000, help="samples per batch run")
-    ] = 1_000_000,
+    batch_samples: Annotated[int, typer.Option(min=1000, help="samples per batch run")] = 1_000_000,
     baseline_samples: Annotated[
         int, typer.Option(min=100, help="samples per timed baseline run")
     ] = 2_000,

@@ -46,7 +46,9 @@ class Estimator(ABC):
     def update(self, t_ns: int, y_mm: float) -> Estimate:
         """Take sample k (time ``t_ns``, position ``y_mm``) and return the newest estimate."""
 
-    def batch(self, t_ns: NDArray[np.int64], y_mm: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def batch(
+        self, t_ns: NDArray[np.int64], y_mm: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Run over whole arrays from a fresh state; same numbers as repeated ``update``.
 
         Subclasses override this with vectorised code; this default loops.

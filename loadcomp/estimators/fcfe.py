@@ -43,7 +43,7 @@ class FastCurveFitting(Estimator):
     M⁻¹ is precomputed and folded with the derivative rows into 4 weights per output
     (:func:`fcfe_weights`), so an update is 4 multiply-adds. Exact for polynomials up to degree 4,
     hence no lag at low frequency (``delay_samples`` ≈ 0: the phase delay at 2.5 Hz), at the price
-    of a large noise gain (σ_a ≈ 72·σ_y/Ts²).
+    of a large noise gain (σ_a = 14.0·σ_y/Ts², diff's is √6 = 2.45).
 
     Warm-up: until 5 samples are in, returns (y, 0, 0) (``warmup_samples = 4``).
     """
@@ -70,7 +70,9 @@ class FastCurveFitting(Estimator):
     @property
     def delay_samples(self) -> float:
         _, ca = self.coefficients()
-        return phase_delay_samples(fir_response(ca, DELAY_REF_HZ, self.ts_s), DELAY_REF_HZ, self.ts_s)
+        return phase_delay_samples(
+            fir_response(ca, DELAY_REF_HZ, self.ts_s), DELAY_REF_HZ, self.ts_s
+        )
 
     def reset(self) -> None:
         self._n = 0

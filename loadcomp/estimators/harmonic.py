@@ -1,4 +1,4 @@
-"""``harmonic``: sliding-window least-squares fit of the compression harmonics (trajectory-aware)."""
+"""``harmonic``: sliding least-squares fit of the compression harmonics (trajectory-aware)."""
 
 from __future__ import annotations
 
@@ -54,7 +54,8 @@ class HarmonicFit(FirEstimator):
     fundamental, ≈ 0 for L = 0, L in general); the noise gain falls with N; a change (the start,
     a stop) is forgotten after N samples, unlike the exponential memory of a Kalman filter on the
     same model (``harmonic_kf``). With 5 parameters over 0.12 s (N = 30) it also behaves like a
-    local quartic fit, so a rate a few % off the commanded one costs little. Defaults N = 30,
+    local quartic fit, so a rate 5 % off the commanded one costs < 1 % of the peak acceleration
+    (10 % off: 2 %). Defaults N = 30,
     H = 2, L = 0 (chosen on the study at 100/80/60 dB: shorter windows are noisier, longer ones
     take longer to forget the start of the motion). ``rate_cpm`` must be the commanded rate
     (the study passes each case's rate).

@@ -41,10 +41,14 @@ class HarmonicKalman(Estimator):
 
     Because the model's poles lie on the unit circle at the harmonics, a steady motion at the
     commanded rate is tracked with no lag and no amplitude error (internal model principle):
-    ``delay_samples`` (phase delay of â at the fundamental) is ≈ 0. The price: a motion that
-    starts, stops or changes rate is tracked with a transient of about 1/(σ-dependent
-    bandwidth); ``q_harm_mm`` sets it (larger: faster lock-in, more noise). Anything outside the
-    model (other frequencies) is attenuated, not tracked.
+    ``delay_samples`` (phase delay of â at the fundamental) is ≈ 0, and once locked the
+    error is tiny (< 1 mm/s² RMS at 80 dB). The price is the lock-in: the start of a
+    compression series is a step of the phasors (0 → d/2, −d/8) that the filter's exponential
+    memory takes several compressions to follow (RMSE 250–850 mm/s² over the study's 30
+    compressions, worse than ``harmonic``'s finite window). ``q_harm_mm`` / ``q_bias_mm`` /
+    ``sigma_y_mm`` set the bandwidth (only their ratios matter); defaults 0.002 / 0.005 /
+    0.005 mm were the best of a grid on the study at 80 dB. Anything outside the model (other
+    frequencies) is attenuated, not tracked. ``rate_cpm`` must be the commanded rate.
     """
 
     name: ClassVar[str] = "harmonic_kf"
@@ -81,7 +85,11 @@ class HarmonicKalman(Estimator):
             raise ValueError(f"n_harmonics must be >= 1, got {n_harmonics}")
         if n_harmonics * rate_cpm / 60.0 >= 0.5 / self.ts_s:
             raise ValueError("the highest harmonic must stay below the Nyquist frequency")
-        for nm, val in (("q_harm_mm", q_harm_mm), ("q_bias_mm", q_bias_mm), ("sigma_y_mm", sigma_y_mm)):
+        for nm, val in (
+            ("q_harm_mm", q_harm_mm),
+            ("q_bias_mm", q_bias_mm),
+            ("sigma_y_mm", sigma_y_mm),
+        ):
             if val <= 0:
                 raise ValueError(f"{nm} must be > 0, got {val}")
         self.rate_cpm = float(rate_cpm)

@@ -114,7 +114,8 @@ class KalmanFilterCA(Estimator):
     (:func:`gain_sequence`, filterpy's formulas) until it converges to the steady state, so the
     per-sample work is the 3-state predict/correct in scalar arithmetic, and ``batch`` runs the
     converged (LTI) part in modal form. ``delay_samples``: phase delay of â at 2.5 Hz in steady
-    state (≈ 8 samples with the published tuning, which has a low bandwidth).
+    state, 10.6 samples with the published (low-bandwidth) tuning: 10.4 at DC, 11.1 at 4 Hz,
+    where the amplitude is also 1.2 % low. The gain converges in 172 samples.
     """
 
     name: ClassVar[str] = "kf"

@@ -27,9 +27,10 @@ class LinearDoubleDifferentiator(Estimator):
 
     As a matrix recursion s(k+1) = F·s(k) + G·y(k) with
     F = [[1, Ts, 0], [0, 1, Ts], [−Ts·β1R³, −Ts·β2R², 1 − Ts·β3R]], G = [0, 0, Ts·β1R³]ᵀ; batch
-    runs it in modal form. Latency: ``delay_samples`` is the phase delay of â at 2.5 Hz (≈ 5.5
-    samples with the defaults; the DC group delay of the continuous filter is β2/(β1·R) = 4.4
-    samples). Exact (after the transient) on polynomials up to degree 2.
+    runs it in modal form. Latency: ``delay_samples`` is the phase delay of â at 2.5 Hz:
+    2.47 samples with the defaults (2.44 at DC, 2.51 at 4 Hz; the continuous filter's DC group
+    delay β2/(β1·R) = 4.4 samples, less the sample the output runs ahead, less Euler's phase
+    advance). â converges to the exact acceleration of a quadratic (unit DC gain).
     """
 
     name: ClassVar[str] = "ldd"

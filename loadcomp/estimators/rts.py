@@ -28,11 +28,14 @@ class RtsSmoother(Estimator):
     Non-causal (``causal = False``): every estimate uses the whole recording, so it is for
     offline replay only. ``batch`` works; ``update`` raises NotImplementedError (a streaming
     call cannot know the future). In steady state it is the non-causal Wiener smoother of the
-    model, symmetric in time, but the model's a(k) is the acceleration held over the step
-    k−1 → k (G = [Ts²/2, Ts, 1]ᵀ), so â(k) is the true acceleration at k − ½: ``delay_samples``
-    ≈ 0.5 (computed: phase delay of the steady-state smoother at 2.5 Hz). Default j_max = 2·10⁵ mm/s³ (σw = 267 mm/s² per
-    sample; about the largest jerk of an 80 mm, 120 cpm compression), not ``kf``'s 17 000: a
-    smoother has no lag to trade, and a low j_max would flatten the peaks. Δy = 0.2 mm as ``kf``.
+    model, symmetric in time; but the model's a(k) is the acceleration held over the step
+    k−1 → k (G = [Ts²/2, Ts, 1]ᵀ), i.e. the true one at k − ½, so the reported acceleration is
+    interpolated to the sample instant (4-point cubic midpoint, (−â(k−1) + 9â(k) + 9â(k+1) −
+    â(k+2))/16; 2-point at the ends). ``delay_samples`` (phase delay at 2.5 Hz) is then 0.
+
+    Default j_max = 2·10⁵ mm/s³ (σw = 267 mm/s² per sample, about the largest jerk of an
+    80 mm, 120 cpm compression), not ``kf``'s 17 000: a smoother has no lag to trade, and a low
+    j_max would flatten the peaks. Δy = 0.2 mm as ``kf``.
     """
 
     name: ClassVar[str] = "rts"

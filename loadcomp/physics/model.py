@@ -149,7 +149,8 @@ class CellModel:
         keep = [s for s in self._segs if s.t0_s < t_h]
         keep.append(Segment(t_h, QUINTIC, float(z[0]),
                             coef=quintic(float(z[0]), float(v[0]), float(a[0]), z_stop,
-                                         p.halt_stop_s)))
+                                         p.halt_stop_s),
+                            period_s=p.halt_stop_s, ramp_out=True, dynamic=True))
         t_r = t_h + p.halt_stop_s
         keep.append(Segment(t_r, QUINTIC, z_stop,
                             coef=quintic(z_stop, 0.0, 0.0, self._z_start, p.retract_s)))
@@ -249,7 +250,7 @@ class CellModel:
         d = self._state(t)
         rng = self._rng((_EGM_KEY, b))
         noise = rng.standard_normal(BLOCK) * p.egm_noise_mm
-        jit = np.clip(rng.standard_normal(BLOCK), -4.0, 4.0) * p.egm_jitter_s
+        jit = np.minimum(np.abs(rng.standard_normal(BLOCK)), 4.0) * p.egm_jitter_s
         z = d["z_encoder_mm"] + noise
         zq = np.rint(z / p.egm_quantum_mm) * p.egm_quantum_mm if p.egm_quantum_mm > 0 else z
         d["send_t_s"] = t + jit

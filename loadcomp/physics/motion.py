@@ -37,6 +37,7 @@ class Segment:
     index: int = -1
     ramp_in: bool = False
     ramp_out: bool = False
+    dynamic: bool = False
     extras: dict[str, float] = field(default_factory=dict)
 
 
@@ -65,6 +66,7 @@ class Plan:
         self._per = np.array([s.period_s if s.period_s > 0 else 1.0 for s in segs])
         self._rin = np.array([s.ramp_in for s in segs])
         self._rout = np.array([s.ramp_out for s in segs])
+        self._dyn = np.array([1.0 if (s.dynamic or s.kind == COMP) else 0.0 for s in segs])
 
     def index(self, t: FloatArray) -> NDArray[np.intp]:
         """Segment index at plan times ``t`` (before 0: the first segment)."""
@@ -75,10 +77,12 @@ class Plan:
         """Planned z, v, a at plan times ``t`` (s), and the ramped acceleration ρ·a with its
         first two derivatives (mm/s², mm/s³, mm/s⁴).
 
-        ρ (0…1) lets the servo's dynamic terms (which follow the acceleration) build up over the
-        down-stroke of the first compression of a run and die out over the up-stroke of the last
-        one, like a real servo's transient; it keeps the encoder-side and true accelerations
-        continuous where a run starts or ends (ρ = 1 at every bottom and elsewhere).
+        ρ (0…1) weights the servo's dynamic terms (which follow the acceleration): 1 during
+        compressions, 0 on holds and approach/retract moves (slow; their terms would be
+        negligible). It builds up over the down-stroke of the first compression of a run and dies
+        out over the up-stroke of the last one (and over a halt's stop), like a real servo's
+        transient, so the encoder-side and true motion stay continuous where a run starts or ends
+        (ρ = 1 at every bottom).
         """
         i = self.index(t)
         kind = self._kind[i]
@@ -112,8 +116,9 @@ class Plan:
             a[mc] = q * w2 * (2 * c1 - 2 * c2)
             j[mc] = q * w2 * w * (-2 * s1 + 4 * s2)
             s[mc] = q * w2 * w2 * (-2 * c1 + 8 * c2)
-        r0, r1, r2 = a.copy(), j.copy(), s.copy()
-        mr = mc & (self._rin[i] | self._rout[i])
+        base = self._dyn[i]
+        r0, r1, r2 = base * a, base * j, base * s
+        mr = (base > 0) & (self._rin[i] | self._rout[i])
         if mr.any():
             ii = i[mr]
             per = self._per[ii]

@@ -111,11 +111,23 @@ def solve_contact(spring: Spring | None, comp: Compliance, depth_pre_mm: FloatAr
         zero = np.zeros_like(depth_pre_mm)
         return zero, zero.copy(), v_pre.copy(), a_pre.copy()
     u_pre = depth_pre_mm + spring.zero_offset_mm
-    f, kk = spring.force_u(u_pre)
-    for _ in range(8):  # Newton on G(F) = F − S(u_pre − δ(F)); G' = 1 + S'·δ' ≥ 1
-        d, d1, _ = comp(f)
-        s, kk = spring.force_u(u_pre - d)
-        f = np.maximum(f - (f - s) / (1.0 + kk * d1), 0.0)
+    f = np.zeros_like(u_pre)
+    act = np.nonzero(u_pre > 0)[0]  # out of contact F = 0 exactly
+    if len(act):
+        u_a = u_pre[act]
+        f_a = spring.force_u(u_a)[0]  # upper bound (δ ≥ 0)
+        f[act] = f_a
+        for _ in range(30):  # Newton on G(F) = F − S(u_pre − δ(F)); G' = 1 + S'·δ' ≥ 1
+            d, d1, _ = comp(f_a)
+            s, kk = spring.force_u(u_a - d)
+            step = (f_a - s) / (1.0 + kk * d1)
+            f_a = np.maximum(f_a - step, 0.0)
+            f[act] = f_a
+            # an element stops once converged, so its value never depends on its neighbours
+            go = np.abs(step) > 1e-11 * (1.0 + f_a)
+            if not go.any():
+                break
+            act, u_a, f_a = act[go], u_a[go], f_a[go]
     d, d1, d2 = comp(f)
     _, kk = spring.force_u(u_pre - d)
     den = 1.0 + kk * d1

@@ -300,7 +300,8 @@ class CellParams(BaseModel):
     egm_jitter_s: float = Field(
         default=2.0e-4, ge=0,
         description=(
-            "EGM send-time jitter, standard deviation (Gaussian, clipped at ±4σ), s."
+            "EGM send-time jitter: each message leaves |N(0, σ)| (clipped at 4σ) after its "
+            "cycle tick k·egm_period_s; this is σ, s."
         ),
     )
     egm_noise_mm: float = Field(

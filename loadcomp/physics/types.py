@@ -44,9 +44,11 @@ class Truth:
 class EgmSample:
     """One EGM feedback cycle ``k``.
 
-    ``t_s``: intended send time including send jitter, s. ``z_mm``: encoder-side TCP z as EGM
-    reports it (noise + quantisation), mm, up positive. ``x_mm``, ``y_mm``: constant TCP x/y, mm.
-    ``planned_z_mm``: the RAPID/EGM planned (commanded) z, mm. ``joints_deg``: 6 joint angles, deg.
+    ``t_s``: intended send time, s: the cycle tick k·egm_period_s plus the send jitter (≥ 0).
+    ``z_mm``: encoder-side TCP z at the tick as EGM reports it (noise + quantisation), mm, up
+    positive. ``x_mm``, ``y_mm``: constant TCP x/y, mm. ``planned_z_mm``: the planned
+    (commanded) z at the tick, mm. ``joints_deg``: 6 joint angles, deg (IRB 6620-like).
+    ``truth``: ground truth at the tick (``truth.t_s`` = k·egm_period_s, no jitter).
     """
 
     k: int
@@ -63,9 +65,11 @@ class EgmSample:
 class FtSample:
     """One Net F/T RDT record ``j``.
 
-    ``counts``: (Fx, Fy, Fz, Tx, Ty, Tz) in counts (force N × counts_per_force, torque N·m ×
-    counts_per_torque), raw sensor axes (see ``CellParams.fz_raw_sign``). ``status``: ATI status
-    word, 0 when healthy, ``0x80020000`` bits set on saturation.
+    ``t_s``: j / rate, s. ``counts``: (Fx, Fy, Fz, Tx, Ty, Tz) in counts (force N ×
+    counts_per_force, torque N·m × counts_per_torque), raw sensor axes: raw Fz =
+    fz_raw_sign × (compression-positive force) × cpf, so with the default −1 the free-air rest
+    reading is +m·g·cpf. ``status``: ATI status word, 0 when healthy, ``0x80020000`` on
+    saturation. ``truth``: ground truth at ``t_s``.
     """
 
     j: int

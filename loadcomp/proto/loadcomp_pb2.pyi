@@ -7,7 +7,7 @@ from typing import ClassVar as _ClassVar, Optional as _Optional
 DESCRIPTOR: _descriptor.FileDescriptor
 
 class Pose(_message.Message):
-    __slots__ = ("seq", "source_time_ns", "recv_time_ns", "recv_mono_ns", "robot_tm_ms", "x_mm", "y_mm", "z_mm", "qw", "qx", "qy", "qz", "planned_x_mm", "planned_y_mm", "planned_z_mm", "joints_deg", "planned_joints_deg", "gap_before", "stale_before", "motors_on", "rapid_running")
+    __slots__ = ("seq", "source_time_ns", "recv_time_ns", "recv_mono_ns", "robot_tm_ms", "x_mm", "y_mm", "z_mm", "qw", "qx", "qy", "qz", "planned_x_mm", "planned_y_mm", "planned_z_mm", "joints_deg", "planned_joints_deg", "gap_before", "stale_before", "motors_on", "rapid_running", "planned_qw", "planned_qx", "planned_qy", "planned_qz", "mci_state", "utilization_pct", "mtype", "move_index", "silent_ns_before", "restart_before")
     SEQ_FIELD_NUMBER: _ClassVar[int]
     SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
     RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
@@ -29,6 +29,16 @@ class Pose(_message.Message):
     STALE_BEFORE_FIELD_NUMBER: _ClassVar[int]
     MOTORS_ON_FIELD_NUMBER: _ClassVar[int]
     RAPID_RUNNING_FIELD_NUMBER: _ClassVar[int]
+    PLANNED_QW_FIELD_NUMBER: _ClassVar[int]
+    PLANNED_QX_FIELD_NUMBER: _ClassVar[int]
+    PLANNED_QY_FIELD_NUMBER: _ClassVar[int]
+    PLANNED_QZ_FIELD_NUMBER: _ClassVar[int]
+    MCI_STATE_FIELD_NUMBER: _ClassVar[int]
+    UTILIZATION_PCT_FIELD_NUMBER: _ClassVar[int]
+    MTYPE_FIELD_NUMBER: _ClassVar[int]
+    MOVE_INDEX_FIELD_NUMBER: _ClassVar[int]
+    SILENT_NS_BEFORE_FIELD_NUMBER: _ClassVar[int]
+    RESTART_BEFORE_FIELD_NUMBER: _ClassVar[int]
     seq: int
     source_time_ns: int
     recv_time_ns: int
@@ -50,10 +60,20 @@ class Pose(_message.Message):
     stale_before: bool
     motors_on: bool
     rapid_running: bool
-    def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., recv_mono_ns: _Optional[int] = ..., robot_tm_ms: _Optional[int] = ..., x_mm: _Optional[float] = ..., y_mm: _Optional[float] = ..., z_mm: _Optional[float] = ..., qw: _Optional[float] = ..., qx: _Optional[float] = ..., qy: _Optional[float] = ..., qz: _Optional[float] = ..., planned_x_mm: _Optional[float] = ..., planned_y_mm: _Optional[float] = ..., planned_z_mm: _Optional[float] = ..., joints_deg: _Optional[_Iterable[float]] = ..., planned_joints_deg: _Optional[_Iterable[float]] = ..., gap_before: _Optional[int] = ..., stale_before: _Optional[bool] = ..., motors_on: _Optional[bool] = ..., rapid_running: _Optional[bool] = ...) -> None: ...
+    planned_qw: float
+    planned_qx: float
+    planned_qy: float
+    planned_qz: float
+    mci_state: int
+    utilization_pct: float
+    mtype: int
+    move_index: int
+    silent_ns_before: int
+    restart_before: bool
+    def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., recv_mono_ns: _Optional[int] = ..., robot_tm_ms: _Optional[int] = ..., x_mm: _Optional[float] = ..., y_mm: _Optional[float] = ..., z_mm: _Optional[float] = ..., qw: _Optional[float] = ..., qx: _Optional[float] = ..., qy: _Optional[float] = ..., qz: _Optional[float] = ..., planned_x_mm: _Optional[float] = ..., planned_y_mm: _Optional[float] = ..., planned_z_mm: _Optional[float] = ..., joints_deg: _Optional[_Iterable[float]] = ..., planned_joints_deg: _Optional[_Iterable[float]] = ..., gap_before: _Optional[int] = ..., stale_before: _Optional[bool] = ..., motors_on: _Optional[bool] = ..., rapid_running: _Optional[bool] = ..., planned_qw: _Optional[float] = ..., planned_qx: _Optional[float] = ..., planned_qy: _Optional[float] = ..., planned_qz: _Optional[float] = ..., mci_state: _Optional[int] = ..., utilization_pct: _Optional[float] = ..., mtype: _Optional[int] = ..., move_index: _Optional[int] = ..., silent_ns_before: _Optional[int] = ..., restart_before: _Optional[bool] = ...) -> None: ...
 
 class Wrench(_message.Message):
-    __slots__ = ("seq", "source_time_ns", "recv_time_ns", "recv_mono_ns", "ft_sequence", "status", "fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm", "force_n", "saturated", "error", "gap_before")
+    __slots__ = ("seq", "source_time_ns", "recv_time_ns", "recv_mono_ns", "ft_sequence", "status", "fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm", "force_n", "saturated", "error", "gap_before", "latched", "stale_before", "session")
     SEQ_FIELD_NUMBER: _ClassVar[int]
     SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
     RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
@@ -70,6 +90,9 @@ class Wrench(_message.Message):
     SATURATED_FIELD_NUMBER: _ClassVar[int]
     ERROR_FIELD_NUMBER: _ClassVar[int]
     GAP_BEFORE_FIELD_NUMBER: _ClassVar[int]
+    LATCHED_FIELD_NUMBER: _ClassVar[int]
+    STALE_BEFORE_FIELD_NUMBER: _ClassVar[int]
+    SESSION_FIELD_NUMBER: _ClassVar[int]
     seq: int
     source_time_ns: int
     recv_time_ns: int
@@ -86,7 +109,10 @@ class Wrench(_message.Message):
     saturated: bool
     error: bool
     gap_before: int
-    def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., recv_mono_ns: _Optional[int] = ..., ft_sequence: _Optional[int] = ..., status: _Optional[int] = ..., fx_n: _Optional[float] = ..., fy_n: _Optional[float] = ..., fz_n: _Optional[float] = ..., tx_nm: _Optional[float] = ..., ty_nm: _Optional[float] = ..., tz_nm: _Optional[float] = ..., force_n: _Optional[float] = ..., saturated: _Optional[bool] = ..., error: _Optional[bool] = ..., gap_before: _Optional[int] = ...) -> None: ...
+    latched: bool
+    stale_before: bool
+    session: int
+    def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., recv_mono_ns: _Optional[int] = ..., ft_sequence: _Optional[int] = ..., status: _Optional[int] = ..., fx_n: _Optional[float] = ..., fy_n: _Optional[float] = ..., fz_n: _Optional[float] = ..., tx_nm: _Optional[float] = ..., ty_nm: _Optional[float] = ..., tz_nm: _Optional[float] = ..., force_n: _Optional[float] = ..., saturated: _Optional[bool] = ..., error: _Optional[bool] = ..., gap_before: _Optional[int] = ..., latched: _Optional[bool] = ..., stale_before: _Optional[bool] = ..., session: _Optional[int] = ...) -> None: ...
 
 class TestState(_message.Message):
     __slots__ = ("seq", "source_time_ns", "recv_time_ns", "running", "depth_mm", "rate_cpm", "count", "step", "run_id", "exec_state", "ctrl_state", "reachable")
@@ -260,3 +286,39 @@ class SimClock(_message.Message):
     recv_time_ns: int
     epoch_ns: int
     def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., epoch_ns: _Optional[int] = ...) -> None: ...
+
+class StreamState(_message.Message):
+    __slots__ = ("seq", "source_time_ns", "recv_time_ns", "stream", "stale", "silent_ns", "last_seq", "next_seq", "stale_periods")
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    STREAM_FIELD_NUMBER: _ClassVar[int]
+    STALE_FIELD_NUMBER: _ClassVar[int]
+    SILENT_NS_FIELD_NUMBER: _ClassVar[int]
+    LAST_SEQ_FIELD_NUMBER: _ClassVar[int]
+    NEXT_SEQ_FIELD_NUMBER: _ClassVar[int]
+    STALE_PERIODS_FIELD_NUMBER: _ClassVar[int]
+    seq: int
+    source_time_ns: int
+    recv_time_ns: int
+    stream: str
+    stale: bool
+    silent_ns: int
+    last_seq: int
+    next_seq: int
+    stale_periods: int
+    def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., stream: _Optional[str] = ..., stale: _Optional[bool] = ..., silent_ns: _Optional[int] = ..., last_seq: _Optional[int] = ..., next_seq: _Optional[int] = ..., stale_periods: _Optional[int] = ...) -> None: ...
+
+class Command(_message.Message):
+    __slots__ = ("seq", "source_time_ns", "recv_time_ns", "origin", "text")
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    ORIGIN_FIELD_NUMBER: _ClassVar[int]
+    TEXT_FIELD_NUMBER: _ClassVar[int]
+    seq: int
+    source_time_ns: int
+    recv_time_ns: int
+    origin: str
+    text: str
+    def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., origin: _Optional[str] = ..., text: _Optional[str] = ...) -> None: ...

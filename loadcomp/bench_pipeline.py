@@ -1,0 +1,250 @@
+"""``loadcomp bench pipeline``: latency, throughput, loss and footprint of the live pipeline.
+
+Every service runs as its own process on 127.0.0.1 (the simulated cell), exactly as ``loadcomp run``
+starts them. A probe subscribes to the poses, wrenches, estimates and forces and keeps, per message, the
+publisher's wall-clock stamp (the Zenoh attachment every :class:`loadcomp.bus.Publisher` adds). From the
+timestamps carried in the messages:
+
+- ingest hop     = publish(pose|wrench) − recv_time_ns (datagram arrival at the ingest)
+- estimator hop  = publish(estimate) − publish(pose)
+- compensator    = publish(force) − max(publish(wrench), publish(the estimate that released it))
+- recorder hop   = MCAP publish_time (recorder receipt) − publish(force)
+- processing     = publish(force) − max(wrench arrival, arrival of the pose that released it):
+                   from the last datagram the sample depends on to its publication (the estimator's
+                   alignment delay is inherent and reported separately, not counted here)
+- to recorder    = recorder receipt − the same reference.
+The estimate that releases a force sample at time t is the first with τ ≥ t + delay (the compensator's
+rule), found from the recorded estimates. Loss is counted at every hop from the services' own diag
+counters and the recording. CPU and RSS per service come from psutil.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+import tempfile
+import time
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import psutil
+import yaml
+
+from loadcomp.bus import Inbox, open_session
+from loadcomp.config import load_config
+from loadcomp.launcher import Launcher
+from loadcomp.mcapio import iter_messages
+from loadcomp.proto import loadcomp_pb2 as pb
+from loadcomp.testbed import loopback_pipeline
+
+TARGETS = {
+    "proc_p50_ms": 0.5,
+    "proc_p99_ms": 2.0,
+    "lost": 0,
+    "rss_growth_mb": 5.0,
+    "compensator_us_per_sample": 10.0,
+}
+
+
+def _pct(values: list[float], q: float) -> float:
+    return float(np.percentile(values, q)) if values else math.nan
+
+
+def _stats_ms(values_ns: list[int]) -> dict[str, float]:
+    v = [x / 1e6 for x in values_ns]
+    return {"p50_ms": _pct(v, 50), "p99_ms": _pct(v, 99), "max_ms": max(v) if v else math.nan,
+            "n": len(v)}
+
+
+@dataclass
+class _Footprint:
+    cpu_s: float
+    rss_mb: float
+
+
+def _footprint(proc: psutil.Process) -> _Footprint:
+    with proc.oneshot():
+        t = proc.cpu_times()
+        return _Footprint(t.user + t.system, proc.memory_info().rss / 2**20)
+
+
+def compensator_cost_us(n: int = 200_000) -> float:
+    """Per-sample cost of the compensator's work (wrench in, force out), µs, measured in-process."""
+    from loadcomp.compensation import Compensator
+
+    comp = Compensator(delays_ns={"diff": 4_000_000})
+    state = pb.TestState(running=False, recv_time_ns=0)
+    comp.on_test_state(state)
+    t0 = 10_000_000_000
+    for k in range(2000):  # a stationary tare window
+        comp.on_wrench(pb.Wrench(recv_time_ns=t0 + k * 1_000_000, force_n=-44.13))
+    comp.on_test_state(pb.TestState(running=True, recv_time_ns=t0 + 2_000_000_000))
+    wrenches = [pb.Wrench(seq=k, recv_time_ns=t0 + (2000 + k) * 1_000_000, force_n=100.0)
+                for k in range(n)]
+    ests = [pb.Estimate(estimator="diff", recv_time_ns=t0 + (2000 + 4 * j) * 1_000_000, a_mm_s2=1.0)
+            for j in range(n // 4 + 2)]
+    start = time.perf_counter_ns()
+    j = 0
+    for k, w in enumerate(wrenches):
+        comp.on_wrench(w)
+        if k % 4 == 0:
+            comp.on_estimate(ests[j])
+            j += 1
+    return (time.perf_counter_ns() - start) / n / 1e3
+
+
+def run_bench(duration_s: float = 60.0, rdt_rate_hz: float = 1000.0,
+              workdir: Path | None = None) -> dict[str, Any]:
+    tmp = Path(workdir or tempfile.mkdtemp(prefix="loadcomp-bench-"))
+    tmp.mkdir(parents=True, exist_ok=True)
+    raw = loopback_pipeline(tmp)
+    per = 60.0 / 100.0
+    raw["sim"].update({
+        "idle_before_s": 2.0, "idle_after_s": 2.0, "rdt_rate_hz": rdt_rate_hz,
+        "procedure": [{"depth_mm": 50, "rate_cpm": 100, "count": int(duration_s / per) + 5}],
+    })
+    cfg_path = tmp / "bench.yaml"
+    cfg_path.write_text(yaml.safe_dump(raw))
+    cfg = load_config(cfg_path)
+    out = tmp / "bench.mcap"
+    launcher = Launcher(cfg, cfg_path, output=out, quiet=True)
+    probe_session = None
+    probe: Inbox | None = None
+    fp_start: dict[str, _Footprint] = {}
+    fp_end: dict[str, _Footprint] = {}
+    procs: dict[str, psutil.Process] = {}
+    try:
+        launcher.start()
+        probe_session = open_session(cfg.zenoh)
+        probe = Inbox(probe_session, [cfg.key("robot", "pose"), cfg.key("ft", "wrench"),
+                                      cfg.key("estimate", "*"), cfg.key("force", "*")])
+        time.sleep(1.0)
+        for name, child in launcher.children.items():
+            if child.proc is not None:
+                procs[name] = psutil.Process(child.proc.pid)
+                fp_start[name] = _footprint(procs[name])
+        t_start = time.monotonic()
+        time.sleep(duration_s)
+        wall = time.monotonic() - t_start
+        for name, p in procs.items():
+            fp_end[name] = _footprint(p)
+    finally:
+        launcher.stop()
+        if probe is not None:
+            probe.close()
+        if probe_session is not None:
+            probe_session.close()
+    assert probe is not None
+    return _analyse(cfg, probe, out, wall, fp_start, fp_end, rdt_rate_hz, duration_s)
+
+
+def _analyse(cfg: Any, probe: Inbox, out: Path, wall: float, fp_start: dict[str, _Footprint],
+             fp_end: dict[str, _Footprint], rdt_rate_hz: float, duration_s: float) -> dict[str, Any]:
+    pose_pub: dict[int, int] = {}  # recv_time_ns → publish stamp
+    wrench_pub: dict[int, int] = {}
+    est_pub: dict[str, list[tuple[int, int]]] = defaultdict(list)  # estimator → (τ, publish)
+    forces: list[tuple[pb.Force, int]] = []
+    hops: dict[str, list[int]] = defaultdict(list)
+    probed: dict[str, int] = defaultdict(int)
+    while (r := probe.get_nowait()) is not None:
+        stamp = r.pub_time_ns or 0
+        rel = r.key.split("/", 1)[1]
+        probed[rel.split("/")[0]] += 1
+        if rel == "robot/pose":
+            p = pb.Pose.FromString(r.payload)
+            pose_pub[p.recv_time_ns] = stamp
+            hops["ingest_pose"].append(stamp - p.recv_time_ns)
+        elif rel == "ft/wrench":
+            w = pb.Wrench.FromString(r.payload)
+            wrench_pub[w.recv_time_ns] = stamp
+            hops["ingest_wrench"].append(stamp - w.recv_time_ns)
+        elif rel.startswith("estimate/"):
+            e = pb.Estimate.FromString(r.payload)
+            est_pub[e.estimator].append((e.recv_time_ns, stamp))
+            if e.recv_time_ns in pose_pub:
+                hops["estimator"].append(stamp - pose_pub[e.recv_time_ns])
+        else:
+            forces.append((pb.Force.FromString(r.payload), stamp))
+    delays = {s.label: s.delay_samples for s in cfg.estimator.estimators}
+    from loadcomp.estimators import make_estimator
+
+    delay_ns = {}
+    for spec in cfg.estimator.estimators:
+        d = delays[spec.label]
+        if d is None:
+            d = make_estimator(spec.name, cfg.estimator.ts_s, **spec.params).delay_samples
+        delay_ns[spec.label] = round(d * cfg.estimator.ts_s * 1e9)
+    recorder_time: dict[tuple[str, int], int] = {}
+    recorded: dict[str, int] = defaultdict(int)
+    last_diag: dict[str, pb.Diag] = {}
+    for m in iter_messages(out):
+        rel = m.topic.split("/", 1)[1]
+        recorded[rel] += 1
+        if rel.startswith("force/"):
+            recorder_time[(rel, m.message.seq)] = m.publish_time
+        elif rel.startswith("diag/"):
+            last_diag[m.message.service] = m.message
+    proc_ns: list[int] = []
+    to_rec_ns: list[int] = []
+    late = 0
+    tau_index = {name: [t for t, _ in v] for name, v in est_pub.items()}
+    for f, stamp in forces:
+        late += f.late
+        taus = est_pub.get(f.estimator, [])
+        target = f.recv_time_ns + delay_ns.get(f.estimator, 0)
+        i = bisect.bisect_left(tau_index.get(f.estimator, []), target)
+        if i >= len(taus):
+            continue
+        tau, est_stamp = taus[i]
+        dep = max(f.recv_time_ns, tau)
+        proc_ns.append(stamp - dep)
+        w_stamp = wrench_pub.get(f.recv_time_ns)
+        if w_stamp is not None:
+            hops["compensator"].append(stamp - max(w_stamp, est_stamp))
+        rec = recorder_time.get((f"force/{f.estimator}", f.seq))
+        if rec is not None:
+            hops["recorder"].append(rec - stamp)
+            to_rec_ns.append(rec - dep)
+    offered = int(last_diag["netft_sim"].published) if "netft_sim" in last_diag else 0
+    ingest = last_diag.get("netft_ingest")
+    received = int(ingest.received) if ingest else 0
+    published = int(ingest.published) if ingest else 0
+    rec_wrench = recorded.get("ft/wrench", 0)
+    rec_force = {k.split("/", 1)[1]: v for k, v in recorded.items() if k.startswith("force/")}
+    lost = max(0, offered - received) + max(0, published - rec_wrench)
+    pstats, rstats = _stats_ms(proc_ns), _stats_ms(to_rec_ns)
+    services = {}
+    for name, a in fp_start.items():
+        b = fp_end.get(name, a)
+        services[name] = {
+            "cpu_pct": 100.0 * (b.cpu_s - a.cpu_s) / wall,
+            "rss_start_mb": a.rss_mb, "rss_end_mb": b.rss_mb, "rss_growth_mb": b.rss_mb - a.rss_mb,
+        }
+    return {
+        "duration_s": duration_s,
+        "rdt_rate_hz": rdt_rate_hz,
+        "proc_p50_ms": pstats["p50_ms"],
+        "proc_p99_ms": pstats["p99_ms"],
+        "proc_max_ms": pstats["max_ms"],
+        "to_recorder_p50_ms": rstats["p50_ms"],
+        "to_recorder_p99_ms": rstats["p99_ms"],
+        "to_recorder_max_ms": rstats["max_ms"],
+        "hops": {k: _stats_ms(v) for k, v in hops.items()},
+        "alignment_delay_ms": {k: v / 1e6 for k, v in delay_ns.items()},
+        "offered": offered,
+        "received": received,
+        "published": published,
+        "recorded": rec_wrench,
+        "forces_recorded": rec_force,
+        "forces_late": late,
+        "lost": lost,
+        "recorder_dropped": int(last_diag["recorder"].dropped) if "recorder" in last_diag else 0,
+        "probe_received": dict(probed),
+        "compensator_us_per_sample": compensator_cost_us(),
+        "services": services,
+        "recording": str(out),
+    }
+

@@ -1,0 +1,20 @@
+"""Smoke run of `loadcomp bench pipeline`: it produces its figures (no timing assertions)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from tests.helpers import loadcomp
+
+
+def test_bench_pipeline_produces_figures() -> None:
+    proc = loadcomp("bench", "pipeline", "--duration", "4", "--json", timeout=180)
+    r = json.loads(proc.stdout)
+    for key in ("proc_p50_ms", "proc_p99_ms", "proc_max_ms", "offered", "lost", "services"):
+        assert key in r, key
+    assert r["offered"] > 2000 and r["recorded"] > 2000
+    assert not math.isnan(r["proc_p50_ms"]) and r["proc_p50_ms"] > 0
+    for svc in ("egm_ingest", "netft_ingest", "estimator", "compensator", "recorder"):
+        assert {"cpu_pct", "rss_growth_mb"} <= set(r["services"][svc])
+    assert r["hops"]["ingest_wrench"]["n"] > 2000

@@ -9,7 +9,6 @@ their own loop.
 from __future__ import annotations
 
 import json
-import os
 import queue
 import struct
 import time
@@ -40,14 +39,20 @@ def zenoh_config(settings: ZenohSettings, *, router: bool = False) -> zenoh.Conf
         conf.insert_json5("mode", json.dumps(settings.mode))
         conf.insert_json5("listen/endpoints", json.dumps(settings.listen))
         conf.insert_json5("connect/endpoints", json.dumps(settings.connect))
-    if settings.user and settings.password_env:
-        password = os.environ.get(settings.password_env, "")
+    password = settings.password()
+    if settings.user and password is not None:
+        conf.insert_json5("transport/auth/usrpwd/user", json.dumps(settings.user))
+        conf.insert_json5("transport/auth/usrpwd/password", json.dumps(password))
+    if router and settings.dictionary_file is not None:
         conf.insert_json5(
-            "transport/auth/usrpwd",
-            json.dumps({"user": settings.user, "password": password}),
+            "transport/auth/usrpwd/dictionary_file", json.dumps(str(settings.dictionary_file))
         )
+    tls = "transport/link/tls/"
     if settings.tls_root_ca is not None:
-        conf.insert_json5("transport/link/tls/root_ca_certificate", json.dumps(str(settings.tls_root_ca)))
+        conf.insert_json5(tls + "root_ca_certificate", json.dumps(str(settings.tls_root_ca)))
+    if router and settings.tls_certificate is not None and settings.tls_private_key is not None:
+        conf.insert_json5(tls + "listen_certificate", json.dumps(str(settings.tls_certificate)))
+        conf.insert_json5(tls + "listen_private_key", json.dumps(str(settings.tls_private_key)))
     for key, value in settings.extra.items():
         conf.insert_json5(key, json.dumps(value))
     return conf

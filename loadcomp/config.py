@@ -40,9 +40,22 @@ class ZenohSettings(Strict):
         description="endpoints every other service connects to",
     )
     listen: list[str] = Field(default_factory=list, description="extra listen endpoints (peer mode)")
-    user: str | None = None
+    user: str | None = Field(None, description="Zenoh user/password authentication: user name")
     password_env: str | None = Field(None, description="environment variable holding the password")
-    tls_root_ca: Path | None = None
+    password_file: Path | None = Field(None, description="file holding the password")
+    dictionary_file: Path | None = Field(
+        None, description="router only: file of `user:password` lines it accepts"
+    )
+    tls_root_ca: Path | None = Field(None, description="CA certificate for tls/ endpoints")
+    tls_certificate: Path | None = Field(None, description="router only: its TLS certificate")
+    tls_private_key: Path | None = Field(None, description="router only: its TLS private key")
+
+    def password(self) -> str | None:
+        if self.password_file is not None:
+            return self.password_file.read_text().strip()
+        if self.password_env:
+            return os.environ.get(self.password_env)
+        return None
     extra: dict[str, Any] = Field(
         default_factory=dict, description="raw Zenoh config keys (json5 paths) passed through"
     )
@@ -58,7 +71,13 @@ class RobotEndpoint(Strict):
         "LOADCOMP_RWS_PASSWORD", description="environment variable with the RWS password"
     )
     rws_password_file: Path | None = Field(None, description="file holding the RWS password")
-    rws_version: Literal[1, 2] = 1
+    rws_version: Literal[1, 2] = Field(
+        1, description="1: IRC5 (HTTP, digest); 2: OmniCore (HTTPS, basic auth)"
+    )
+    rws_verify: bool = Field(True, description="RWS 2.0: verify the controller's TLS certificate")
+    rws_ca_file: Path | None = Field(
+        None, description="RWS 2.0: CA bundle (e.g. the controller's self-signed certificate)"
+    )
 
     def rws_password(self) -> str:
         """Read the password from the file or the environment; default ABB's ``robotics``."""
@@ -82,6 +101,9 @@ class EgmIngestSettings(Strict):
         LOCALHOST, description="accept datagrams only from this address (null: any)"
     )
     stale_ms: float = Field(50.0, gt=0)
+    reorder_window: int = Field(
+        1024, ge=1, description="a seqno this far back is a late arrival, further a restart"
+    )
 
 
 class NetFtIngestSettings(Strict):
@@ -92,6 +114,9 @@ class NetFtIngestSettings(Strict):
     counts_per_torque: float | None = Field(None, gt=0, description="override netftapi2.xml cfgcpt")
     force_axis: Literal["fx", "fy", "fz"] = "fz"
     force_sign: Literal[1, -1] = Field(-1, description="compression = force_sign * axis reading")
+    force_unit: str = Field("N", description="unit of counts_per_force (box without web server)")
+    torque_unit: str = Field("N-m", description="unit of counts_per_torque (no web server)")
+    bias_at_start: bool = Field(False, description="send the RDT software-bias command at start")
 
 
 class RapidVariables(Strict):
@@ -110,7 +135,40 @@ class RwsSupervisorSettings(Strict):
     poll_hz: float = Field(20.0, gt=0, le=50)
     timeout_s: float = Field(1.0, gt=0)
     backoff_max_s: float = Field(5.0, gt=0)
+    backoff_base_s: float = Field(0.1, gt=0, description="first retry delay after a failure, s")
+    auth_retry_s: float = Field(
+        5.0, gt=0, description="after a 401: re-read the password and retry this often, s"
+    )
+    refresh_every: int = Field(
+        4, ge=2, description="every n-th poll reads the next parameter instead of the flag"
+    )
     rapid: RapidVariables = Field(default_factory=RapidVariables)
+
+
+class SimFaults(Strict):
+    """Fault injection of a simulator (tests): seeded datagram loss."""
+
+    drop_fraction: float = Field(0.0, ge=0, lt=1, description="fraction of datagrams not sent")
+    seed: int = Field(0, description="seed of the (pure, per-sequence-number) drop decision")
+
+
+class RobotSimSettings(Strict):
+    """The simulated IRC5 (services/robot_sim.py)."""
+
+    start_seqno: int = Field(
+        0, ge=0, lt=1 << 32, description="EGM seqno of cycle 0 (near 2^32: test the wrap)"
+    )
+    rws_max_sessions: int = Field(70, ge=1, description="RWS session pool size")
+    rws_delay_s: float = Field(0.0, ge=0, description="RWS response delay (slow controller), s")
+    rws_tls_cert: Path | None = Field(None, description="RWS 2.0: server certificate (PEM)")
+    rws_tls_key: Path | None = Field(None, description="RWS 2.0: server private key (PEM)")
+    faults: SimFaults = Field(default_factory=lambda: SimFaults.model_validate({}))
+
+
+class NetFtSimSettings(Strict):
+    """The simulated Net F/T box (services/netft_sim.py)."""
+
+    faults: SimFaults = Field(default_factory=lambda: SimFaults.model_validate({}))
 
 
 class EstimatorSpec(Strict):
@@ -224,6 +282,12 @@ class PipelineConfig(Strict):
         default_factory=lambda: FoxgloveBridgeSettings.model_validate({})
     )
     sim: CellParams = Field(default_factory=CellParams)
+    robot_sim: RobotSimSettings = Field(
+        default_factory=lambda: RobotSimSettings.model_validate({})
+    )
+    netft_sim: NetFtSimSettings = Field(
+        default_factory=lambda: NetFtSimSettings.model_validate({})
+    )
 
     @model_validator(mode="after")
     def _check(self) -> PipelineConfig:

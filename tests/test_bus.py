@@ -1,0 +1,62 @@
+"""Zenoh configs written by loadcomp: loopback only, no multicast, optional user/password auth."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import pytest
+
+from loadcomp.bus import Inbox, Publisher, open_session, publish_stamp, zenoh_config
+from loadcomp.config import ZenohSettings
+from loadcomp.proto import loadcomp_pb2 as pb
+from tests.helpers import free_port
+
+
+def _settings(port: int, **kw: object) -> ZenohSettings:
+    ep = f"tcp/127.0.0.1:{port}"
+    return ZenohSettings(router_listen=[ep], connect=[ep], **kw)  # type: ignore[arg-type]
+
+
+def test_configs_disable_multicast_and_use_loopback() -> None:
+    for router in (False, True):
+        conf = json.loads(zenoh_config(_settings(7447), router=router).get_json("scouting/multicast"))
+        assert conf["enabled"] is False
+        listen = json.loads(zenoh_config(_settings(7447), router=router).get_json("listen/endpoints"))
+        assert all("127.0.0.1" in ep for ep in listen)
+
+
+def test_messages_carry_the_publish_stamp() -> None:
+    st = _settings(free_port())
+    router, a, b = open_session(st, router=True), None, None
+    try:
+        a, b = open_session(st), open_session(st)
+        inbox = Inbox(b, ["t/**"])
+        pub = Publisher(a, "t/pose", "loadcomp.Pose")
+        time.sleep(0.3)
+        before = time.time_ns()
+        pub.put(pb.Pose(seq=7))
+        r = inbox.get(timeout=2.0)
+        assert r is not None and pb.Pose.FromString(r.payload).seq == 7
+        assert r.pub_time_ns is not None and before <= r.pub_time_ns <= r.arrival_ns
+        assert publish_stamp(None) is None
+    finally:
+        for s in (a, b, router):
+            if s is not None:
+                s.close()
+
+
+def test_user_password_authentication(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    (tmp_path / "users").write_text("cell:s3cret\n")
+    port = free_port()
+    monkeypatch.setenv("LC_ZPW", "s3cret")
+    good = _settings(port, user="cell", password_env="LC_ZPW", dictionary_file=tmp_path / "users")
+    router = open_session(good, router=True)
+    try:
+        open_session(good).close()
+        monkeypatch.setenv("LC_ZPW", "wrong")
+        with pytest.raises(Exception, match="Unable to connect"):
+            open_session(good)
+    finally:
+        router.close()

@@ -19,7 +19,6 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import lfilter
 
 from loadcomp.physics.params import NETFT_FILTER_CUTOFF_HZ, CellParams
 
@@ -67,6 +66,8 @@ class NetFtChannel:
             a = self.alpha
             if self._zi is None:
                 self._zi = (1.0 - a) * x[0]
+            from scipy.signal import lfilter  # deferred: scipy.signal takes ~1 s to import
+
             y, zf = lfilter([a], [1.0, a - 1.0], x, axis=0, zi=self._zi[None, :])
             self._zi = zf[0]
             x = np.asarray(y)

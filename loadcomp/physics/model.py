@@ -134,12 +134,27 @@ class CellModel:
         if self._spring is None:
             return None
         p = self.params
-        t = np.arange(self.t_running_on_s, self.t_running_off_s + p.servo_delay_s, _HALT_GRID_S)
-        st = self._state(t)
-        fz = (1.0 + p.ft_gain_error) * (st["contact_force_n"] - p.tool_mass_kg
-                                        * (G_M_S2 + st["a_true_mm_s2"] * 1e-3))
-        over = np.nonzero(np.abs(fz) > p.ft_full_scale_n)[0]
-        return float(t[over[0]]) if len(over) else None
+        comps = [s for s in self._segs if s.kind == COMP]
+        if comps:  # cheap bound first: can the reading reach the full scale at all?
+            depth = max(s.depth_mm for s in comps) + 2.0
+            acc = max(2.0 * s.depth_mm * s.omega_rad_s**2 for s in comps) * 1e-3
+            bound = (1.0 + p.ft_gain_error) * (float(self._spring.force(np.array([depth]))[0])
+                                               + p.tool_mass_kg * (G_M_S2 + acc))
+            if bound < p.ft_full_scale_n:
+                return None
+        t_end = self.t_running_off_s + p.servo_delay_s
+        chunk = 200_000 * _HALT_GRID_S
+        t0 = self.t_running_on_s
+        while t0 < t_end:
+            t = np.arange(t0, min(t0 + chunk, t_end), _HALT_GRID_S)
+            st = self._state(t)
+            fz = (1.0 + p.ft_gain_error) * (st["contact_force_n"] - p.tool_mass_kg
+                                            * (G_M_S2 + st["a_true_mm_s2"] * 1e-3))
+            over = np.nonzero(np.abs(fz) > p.ft_full_scale_n)[0]
+            if len(over):
+                return float(t[over[0]])
+            t0 += chunk
+        return None
 
     def _halt(self, t_h: float) -> None:
         """Halt at plan time ``t_h``: a quick stop (``halt_stop_s``), then retract to the start."""

@@ -31,6 +31,9 @@ def zenoh_config(settings: ZenohSettings, *, router: bool = False) -> zenoh.Conf
     """Build the Zenoh config of a service (``router=True``: the router service)."""
     conf = zenoh.Config()
     conf.insert_json5("scouting/multicast/enabled", "false")
+    # Low latency over throughput: a sample leaves at once instead of waiting up to 1 ms for a batch
+    # (the router forwards with its own config, so this matters there too).
+    conf.insert_json5("transport/link/tx/queue/batching/enabled", "false")
     if router:
         conf.insert_json5("mode", json.dumps("router"))
         conf.insert_json5("listen/endpoints", json.dumps(settings.router_listen))
@@ -86,6 +89,7 @@ class Publisher:
             key,
             encoding=zenoh.Encoding.APPLICATION_PROTOBUF.with_schema(type_name),
             congestion_control=zenoh.CongestionControl.BLOCK,
+            express=True,  # no batching: every sample leaves at once (latency over throughput)
         )
         self.count = 0
 

@@ -212,6 +212,7 @@ def _bench_table(res: BenchResult) -> Table:
         caption=(
             f"Baselines measured in the same run: filterpy KalmanFilter predict()+update() "
             f"{fp:.2f} µs/sample; FCFE with numpy.linalg.solve {fl:.2f} µs/sample. "
+            "× = baseline time / update time; n/a: non-causal, batch only. "
             f"Targets: update ≤ {be.TARGET_UPDATE_US:g} µs, batch ≥ "
             f"{be.TARGET_BATCH_SAMPLES_PER_S / 1e6:g} M samples/s, kf ≥ "
             f"{be.TARGET_KF_SPEEDUP_VS_FILTERPY:g}× filterpy."
@@ -221,12 +222,12 @@ def _bench_table(res: BenchResult) -> Table:
     for col in (
         "estimator",
         "update µs",
-        "≤ target",
+        "ok",
         "published µs",
-        "× faster than filterpy KF",
-        "× faster than linalg FCFE",
-        "batch M samples/s",
-        "≥ target",
+        "× filterpy",
+        "× linalg FCFE",
+        "batch Msa/s",
+        "ok ",
     ):
         table.add_column(col, justify="left" if col == "estimator" else "right", no_wrap=True)
     for name, fig in res.estimators.items():
@@ -237,7 +238,7 @@ def _bench_table(res: BenchResult) -> Table:
         pub = be.PUBLISHED_UPDATE_US.get(name)
         table.add_row(
             name,
-            "n/a (non-causal)" if upd is None else f"{upd:.3f}",
+            "n/a" if upd is None else f"{upd:.3f}",
             ok_u,
             "" if pub is None else f"{pub:g}",
             "" if upd is None else f"{fp / upd:.1f}",

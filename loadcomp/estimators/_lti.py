@@ -93,32 +93,43 @@ class ModalRunner:
         return lam, win, cout
 
     def run(self, x_init: FloatArray, u: FloatArray) -> FloatArray:
-        """Outputs o(0..N−1) for inputs u(0..N−1) starting from x(−1) = ``x_init``.
-
-        Returns an (N, q) array.
-        """
+        """Outputs o(0..N−1) for inputs u(0..N−1) (shape (N,) or (N, m)) starting from
+        x(−1) = ``x_init``. Returns an (N, q) array (a transposed view of :meth:`run_rows`)."""
         u2 = np.asarray(u, dtype=float)
-        if u2.ndim == 1:
-            u2 = u2[:, None]
-        n = u2.shape[0]
+        rows = u2[None, :] if u2.ndim == 1 else u2.T
+        return self.run_rows(x_init, rows).T
+
+    def run_rows(self, x_init: FloatArray, u_rows: FloatArray) -> FloatArray:
+        """As :meth:`run` with inputs as rows, shape (m, N); returns outputs as rows (q, N)."""
+        ur = np.asarray(u_rows, dtype=float)
+        if ur.ndim == 1:
+            ur = ur[None, :]
+        n = ur.shape[1]
         if n == 0:
-            return np.zeros((0, self.n_out))
+            return np.zeros((self.n_out, 0))
         z0 = self._vinv @ np.asarray(x_init, dtype=float)
-        u2 = np.ascontiguousarray(u2)
-        u1 = u2[:, 0] if self.n_in == 1 else None
-        rows = []  # real rows: Re z and Im z of each complex mode, z of each real mode
+        u1 = ur[0] if self.n_in == 1 else None
+        zr = np.empty((self._cr.shape[1], n))  # Re z, Im z of each complex mode; z of a real one
+        row = 0
         for i, lam in enumerate(self._lam):
+            bi = self._bm[i]
+            if u1 is not None:
+                wr = u1 * float(bi[0].real)
+                wi = u1 * float(bi[0].imag)
+            else:
+                wr = bi.real @ ur
+                wi = bi.imag @ ur
             if self._real[i]:
-                w = u1 * float(self._bm[i, 0].real) if u1 is not None else u2 @ self._bm[i].real
                 lr = float(lam.real)
-                rows.append(lfilter([1.0], [1.0, -lr], w, zi=[lr * float(z0[i].real)])[0])
+                zr[row] = lfilter([1.0], [1.0, -lr], wr, zi=[lr * float(z0[i].real)])[0]
+                row += 1
             else:
                 # complex input with a unit numerator: lfilter's fast path
-                wc = u1 * complex(self._bm[i, 0]) if u1 is not None else u2 @ self._bm[i]
-                zc = lfilter([1.0], [1.0, -lam], wc, zi=[lam * z0[i]])[0]
-                rows.append(zc.real)
-                rows.append(zc.imag)
-        out: FloatArray = (self._cr @ np.array(rows)).T  # o = Re(C·Z), as (N, q)
+                zc = lfilter([1.0], [1.0, -lam], wr + 1j * wi, zi=[lam * z0[i]])[0]
+                zr[row] = zc.real
+                zr[row + 1] = zc.imag
+                row += 2
+        out: FloatArray = self._cr @ zr  # o = Re(C·Z)
         return out
 
 

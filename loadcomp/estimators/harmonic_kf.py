@@ -164,10 +164,10 @@ class HarmonicKalman(Estimator):
         self.reset()
         y = np.asarray(y_mm, dtype=float)
         n = len(y)
-        out = np.zeros((n, 3))
+        out = np.zeros((3, n))  # rows p, v, a
         if n == 0:
-            return out[:, 0], out[:, 1], out[:, 2]
+            return out[0], out[1], out[2]
         y0 = float(y[0])
-        out[1:] = self._runner.run(np.zeros(self._runner.n_states), y[1:] - y0)
-        out[:, 0] += y0
-        return out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy()
+        out[:, 1:] = self._runner.run_rows(np.zeros(self._runner.n_states), y[1:] - y0)
+        out[0] += y0
+        return out[0], out[1], out[2]

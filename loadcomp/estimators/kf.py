@@ -232,25 +232,28 @@ class KalmanFilterCA(Estimator):
         self._a = a = a + k2 * e
         return p, v, a
 
-    def batch(
-        self, t_ns: NDArray[np.int64], y_mm: FloatArray
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def batch_rows(self, y_mm: FloatArray) -> FloatArray:
+        """Posterior states of the whole array as rows (3, N): p, v, a (see :meth:`batch`)."""
         self.reset()
         y = np.asarray(y_mm, dtype=float)
         n = len(y)
-        out = np.empty((n, 3))
-        if n == 0:
-            return out[:, 0], out[:, 1], out[:, 2]
+        out = np.empty((3, n))
         # time-varying part (samples 0 .. ng−1): the streaming code itself
         m = min(n, self._ng)
         for i in range(m):
-            out[i] = self.update(0, float(y[i]))
+            out[:, i] = self.update(0, float(y[i]))
         if n > m:
             # converged part: x(k) = Φ x(k−1) + K y(k), run on y − y0 for conditioning
             y0 = float(y[0])
             phi, kss = self._closed_loop(self._kss)
-            x_init = out[m - 1] - np.array([y0, 0.0, 0.0])
-            out[m:] = ModalRunner(phi, kss, np.eye(3)).run(x_init, y[m:] - y0)
-            out[m:, 0] += y0
+            x_init = out[:, m - 1] - np.array([y0, 0.0, 0.0])
+            out[:, m:] = ModalRunner(phi, kss, np.eye(3)).run_rows(x_init, y[m:] - y0)
+            out[0, m:] += y0
         self.reset()
-        return out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy()
+        return out
+
+    def batch(
+        self, t_ns: NDArray[np.int64], y_mm: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        out = self.batch_rows(y_mm)
+        return out[0], out[1], out[2]

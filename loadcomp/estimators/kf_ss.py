@@ -116,11 +116,11 @@ class SteadyStateKalmanCA(Estimator):
         self.reset()
         y = np.asarray(y_mm, dtype=float)
         n = len(y)
-        out = np.zeros((n, 3))
+        out = np.zeros((3, n))  # rows p, v, a
         if n == 0:
-            return out[:, 0], out[:, 1], out[:, 2]
+            return out[0], out[1], out[2]
         y0 = float(y[0])
         phi, k = self.closed_loop()
-        out[1:] = ModalRunner(phi, k, np.eye(3)).run(np.zeros(3), y[1:] - y0)
-        out[:, 0] += y0
-        return out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy()
+        out[:, 1:] = ModalRunner(phi, k, np.eye(3)).run_rows(np.zeros(3), y[1:] - y0)
+        out[0] += y0
+        return out[0], out[1], out[2]

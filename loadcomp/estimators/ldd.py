@@ -100,6 +100,6 @@ class LinearDoubleDifferentiator(Estimator):
         f, g = self._matrices()
         y0 = float(y[0])
         # translation invariance: run on y − y0 (better conditioned), add y0 back to p
-        runner = ModalRunner(f, g, np.eye(3))
-        out = runner.run(np.zeros(3), y - y0)
-        return out[:, 0] + y0, out[:, 1].copy(), out[:, 2].copy()
+        out = ModalRunner(f, g, np.eye(3)).run_rows(np.zeros(3), y - y0)
+        out[0] += y0
+        return out[0], out[1], out[2]

@@ -110,28 +110,29 @@ class RtsSmoother(Estimator):
         n = len(y)
         if n == 0:
             return y.copy(), y.copy(), y.copy()
-        xf = np.column_stack(self._kf.batch(t_ns, y))
+        xf = self._kf.batch_rows(y)  # forward posteriors as rows (3, N)
         y0 = float(y[0])
-        xf[:, 0] -= y0  # translation invariance: smooth relative to the first sample
+        xf[0] -= y0  # translation invariance: smooth relative to the first sample
         a = ca_model(self.ts_s, self.j_max_mm_s3, self.k_sigma, self.dy_mm)[0]
         js, j_ss = self.smoother_gains()
         ng = len(js)
         xs = np.empty_like(xf)
-        xs[n - 1] = xf[n - 1]
+        xs[:, n - 1] = xf[:, n - 1]
         # steady part, k = n−2 … ng: xs(k) = (I − J A) xf(k) + J xs(k+1), in reversed time
         k_lo = min(ng, n - 1)
         if n - 2 >= k_lo:
             runner = ModalRunner(j_ss, np.eye(3) - j_ss @ a, np.eye(3))
-            u = xf[n - 2 : k_lo - 1 if k_lo > 0 else None : -1]
-            xs[n - 2 : k_lo - 1 if k_lo > 0 else None : -1] = runner.run(xf[n - 1], u)
+            rev = slice(n - 2, k_lo - 1 if k_lo > 0 else None, -1)
+            u = np.ascontiguousarray(xf[:, rev])
+            xs[:, rev] = runner.run_rows(xf[:, n - 1], u)
         for k in range(k_lo - 1, -1, -1):
             j = js[k]
-            xs[k] = xf[k] + j @ (xs[k + 1] - a @ xf[k])
-        xs[:, 0] += y0
+            xs[:, k] = xf[:, k] + j @ (xs[:, k + 1] - a @ xf[:, k])
+        xs[0] += y0
         # â(k) belongs to k − ½: report the acceleration at the sample instant, by 4-point
         # (cubic) midpoint interpolation, 2-point at the edges
-        s = xs[:, 2]
+        s = xs[2]
         acc = s.copy()
         acc[:-1] = 0.5 * (s[:-1] + s[1:])
         acc[1:-2] = (9.0 * (s[1:-2] + s[2:-1]) - (s[:-3] + s[3:])) / 16.0
-        return xs[:, 0].copy(), xs[:, 1].copy(), acc
+        return xs[0], xs[1], acc

@@ -191,12 +191,59 @@ class EstimatorSettings(Strict):
 
 
 class CompensatorSettings(Strict):
+    """Calibration, tare, clocks and delay matching (see loadcomp.compensation, loadcomp.node)."""
+
     g_m_s2: float = Field(9.80665, gt=0)
     tare_window_s: float = Field(1.0, gt=0, description="free-air window before the test start")
+    tare_margin_s: float = Field(0.1, ge=0, description="window ends this long before the start, s")
     tare_max_std_n: float = Field(1.0, gt=0, description="stationarity limit of the window")
+    tare_max_motion_mm: float = Field(
+        0.05, gt=0, description="largest pose z range (peak to peak) in the tare window, mm"
+    )
+    tool_mass_expected_kg: float | None = Field(
+        None, gt=0, description="refuse a tare whose mass is further than the tolerance from this"
+    )
+    tool_mass_tolerance_kg: float = Field(0.5, gt=0)
     bound_ms: float = Field(200.0, gt=0, description="longest wait for the matching estimate")
+    state_wait_ms: float = Field(
+        100.0, gt=0, description="a tare applies this long after the test start (state latency)"
+    )
     gain: float = Field(1.0, gt=0, description="load-cell static gain (reading / reference)")
     offset_n: float = 0.0
+    calibration_csv: Path | None = Field(
+        None, description="static spring-rate CSV: gain and compliance from it (loadcomp spring-rate)"
+    )
+    loadcell_filter_hz: float | None = Field(
+        8.0, gt=0, description="Net F/T low-pass cutoff to invert (index 7 = 8 Hz); null: none"
+    )
+    loadcell_rate_hz: float = Field(1000.0, gt=0, description="RDT output rate, Hz")
+    compliance_mm_per_kgf: float = Field(
+        0.0, ge=0, description="arm compliance: true z = encoder z + C·F (0: no correction)"
+    )
+    compliance_table: list[tuple[float, float]] | None = Field(
+        None, description="(force N, deflection mm) points; replaces compliance_mm_per_kgf"
+    )
+    align_clocks: bool = Field(True, description="map both streams' source clocks to the host's")
+    clock_block_s: float = Field(1.0, gt=0, description="minimum-delay block length, s")
+    clock_window_blocks: int = Field(30, ge=1, description="blocks in the clock fit window")
+    delay_matching: bool = Field(True, description="pair force t with the estimate for t")
+
+
+class PeakSettings(Strict):
+    """Per-compression peaks (loadcomp.peaks)."""
+
+    hysteresis_mm: float = Field(5.0, gt=0, description="cycle detection hysteresis on pose z")
+    close_after_s: float = Field(0.3, gt=0, description="a top with no new maximum this long")
+    fit_half_window_s: float = Field(0.025, gt=0, description="local quadratic fit half-width")
+    count_last: int = Field(30, ge=1, description="count the last N compressions of a step")
+    skip_first: int = Field(30, ge=0, description="when the step count is unknown: skip these")
+    free_air_threshold_n: float = Field(2.0, gt=0, description="reference peak below: free air")
+    spring_rate_n_mm: float | None = Field(
+        None, gt=0, description="reference = preload + rate·true depth when no truth is recorded"
+    )
+    preload_n: float = Field(0.0, ge=0)
+    reference_u_rel: float = Field(0.0, ge=0, description="relative std. uncertainty of it")
+    tolerance_kgf: float = Field(0.4, gt=0, description="pass/fail limit of the mean deviation")
 
 
 class RecorderSettings(Strict):
@@ -277,6 +324,7 @@ class PipelineConfig(Strict):
     rws_supervisor: RwsSupervisorSettings = Field(default_factory=RwsSupervisorSettings)
     estimator: EstimatorSettings = Field(default_factory=EstimatorSettings)
     compensator: CompensatorSettings = Field(default_factory=CompensatorSettings)
+    peaks: PeakSettings = Field(default_factory=PeakSettings)
     recorder: RecorderSettings = Field(default_factory=RecorderSettings)
     foxglove_bridge: FoxgloveBridgeSettings = Field(
         default_factory=lambda: FoxgloveBridgeSettings.model_validate({})
@@ -337,10 +385,24 @@ class PipelineConfig(Strict):
 
         labels = [spec.label for spec in self.estimator.estimators]
         for i, spec in enumerate(self.estimator.estimators):
+            where = f"estimator.estimators[{i}]"
             if spec.name not in ESTIMATORS:
                 raise ValueError(
-                    f"estimator.estimators[{i}].name: unknown estimator {spec.name!r}; "
+                    f"{where}.name: unknown estimator {spec.name!r}; "
                     f"expected one of {sorted(ESTIMATORS)}"
+                )
+            if not ESTIMATORS[spec.name].causal:
+                raise ValueError(
+                    f"{where}.name: {spec.name!r} is non-causal (it needs future samples); "
+                    "use it in `loadcomp replay`, not in the live pipeline"
+                )
+            from loadcomp.estimators import estimator_params
+
+            unknown = sorted(set(spec.params) - set(estimator_params(spec.name)))
+            if unknown:
+                raise ValueError(
+                    f"{where}.params: unknown parameter(s) {unknown} for {spec.name!r}; "
+                    f"expected some of {sorted(estimator_params(spec.name))}"
                 )
         if len(set(labels)) != len(labels):
             raise ValueError(f"estimator.estimators: duplicate names {labels}")

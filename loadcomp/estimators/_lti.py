@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import solve_discrete_are
-from scipy.signal import lfilter
 
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
@@ -101,6 +99,8 @@ class ModalRunner:
 
     def run_rows(self, x_init: FloatArray, u_rows: FloatArray) -> FloatArray:
         """As :meth:`run` with inputs as rows, shape (m, N); returns outputs as rows (q, N)."""
+        from scipy.signal import lfilter  # deferred: scipy.signal takes ~1 s to import
+
         ur = np.asarray(u_rows, dtype=float)
         if ur.ndim == 1:
             ur = ur[None, :]
@@ -168,6 +168,8 @@ def steady_state_gain(
     P⁻ solves the DARE  P = A P Aᵀ − A P Cᵀ (C P Cᵀ + R)⁻¹ C P Aᵀ + Q
     (``scipy.linalg.solve_discrete_are(Aᵀ, Cᵀ, Q, R)``); K = P⁻Cᵀ (C P⁻ Cᵀ + R)⁻¹.
     """
+    from scipy.linalg import solve_discrete_are  # deferred (import time)
+
     c2 = np.atleast_2d(c)
     p = solve_discrete_are(a.T, c2.T, q, np.array([[r]]))
     p = 0.5 * (p + p.T)

@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import ClassVar
 
 import numpy as np
-from scipy.signal import savgol_coeffs
 
 from loadcomp.estimators._fir import FirEstimator
 from loadcomp.estimators._lti import DELAY_REF_HZ, fir_response, phase_delay_samples
@@ -56,7 +55,7 @@ class SavitzkyGolay(FirEstimator):
         self.lag = lag
         pos = window - 1 - lag
         rows = [
-            savgol_coeffs(window, polyorder, deriv=d, delta=self.ts_s, pos=pos, use="dot")[::-1]
+            _savgol_coeffs()(window, polyorder, deriv=d, delta=self.ts_s, pos=pos, use="dot")[::-1]
             for d in (0, 1, 2)
         ]
         self._set_taps(np.array(rows, dtype=float))
@@ -66,3 +65,10 @@ class SavitzkyGolay(FirEstimator):
     def delay_samples(self) -> float:
         h = fir_response(self._taps[2], DELAY_REF_HZ, self.ts_s)
         return phase_delay_samples(h, DELAY_REF_HZ, self.ts_s)
+
+
+def _savgol_coeffs():  # type: ignore[no-untyped-def]
+    """scipy.signal.savgol_coeffs, imported on first use (scipy.signal takes ~1 s to import)."""
+    from scipy.signal import savgol_coeffs
+
+    return savgol_coeffs

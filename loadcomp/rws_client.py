@@ -192,7 +192,7 @@ class RwsClient:
         self._user = user
         self._auth: AuthBase = self._make_auth(user, password)
         self._session = requests.Session()
-        self._session.verify = verify
+        self._verify = verify  # passed per request: REQUESTS_CA_BUNDLE must not override it
         if version == 2:
             self._session.headers["Accept"] = "application/hal+json;v=2.0"
         self.requests_sent = 0
@@ -213,7 +213,8 @@ class RwsClient:
         params = {"json": "1"} if self.version == 1 else None
         self.requests_sent += 1
         try:
-            res = self._session.get(url, params=params, auth=self._auth, timeout=self.timeout_s)
+            res = self._session.get(url, params=params, auth=self._auth,
+                                    timeout=self.timeout_s, verify=self._verify)
         except requests.exceptions.SSLError as err:
             raise RwsUnavailable(f"GET {path}: TLS failure ({_tls_reason(err)})") from None
         except (requests.Timeout, requests.ConnectionError) as err:

@@ -7,7 +7,8 @@ tick (``poll_hz``, default 20 Hz) issues exactly **one** RWS request on the one 
 - on that tick instead, the next of the other six items round-robin (depth, rate, count, step,
   RAPID execution state, controller state): each is at most 6·refresh_every ticks old (1.2 s);
 - when the flag changes (test start/stop) and after every (re)connection: all six at once, right
-  away, so the published state carries fresh parameters (6 extra requests per change).
+  away, so the published state carries fresh parameters (6 extra requests per change); when the
+  step number changes, depth, rate and count at once (3 extra requests per procedure step).
 
 So the steady request rate is ``poll_hz`` requests/s (20/s at the default; the flag is sampled
 at ¾ of that, 15 Hz, i.e. at most 100 ms between reads). Set ``poll_hz: 10`` to halve it.
@@ -109,8 +110,12 @@ class Poller:
             self._fetch_all()
             return self.snapshot
         if self.refresh_every > 0 and self.tick % self.refresh_every == 0:
-            self._fetch(ITEMS[self._next_item])
+            item, step = ITEMS[self._next_item], self.snapshot.step
             self._next_item = (self._next_item + 1) % len(ITEMS)
+            self._fetch(item)
+            if item == "step" and self.snapshot.step != step:  # a new procedure step
+                for other in ("depth", "rate", "count"):
+                    self._fetch(other)
             return self.snapshot
         was = self.snapshot.running
         self._fetch("running")

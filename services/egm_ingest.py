@@ -1,7 +1,12 @@
 """egm_ingest: EgmRobot datagrams (UDP) → ``<cell>/robot/pose``.
 
-Drains the socket continuously (UDP does not wait for the reader), stamps each datagram with the host
-receive time at once, and publishes a Pose per datagram; garbage is counted on ``<cell>/diag/egm_ingest``.
+Binds ``egm_ingest.bind_host:port`` (the PC is the UDP server of the EGM position stream), drains
+the socket continuously (UDP does not wait for the reader), stamps each datagram with the host
+receive time at once (wall and monotonic ns) and publishes one Pose per accepted datagram.
+Datagrams from an address other than ``egm_ingest.robot_address`` are rejected, garbage is counted
+as malformed, sequence gaps/duplicates/late arrivals/restarts are counted across the 32-bit wrap;
+silence longer than ``stale_ms`` publishes a ``<cell>/stream/egm`` event (and again when data
+returns) and a diag at once. Counters on ``<cell>/diag/egm_ingest`` (see :mod:`loadcomp.ingest`).
 """
 
 from __future__ import annotations
@@ -9,42 +14,62 @@ from __future__ import annotations
 import logging
 import sys
 
+from loadcomp.bus import Publisher
 from loadcomp.ingest import EgmIngestCore
 from loadcomp.service import Service, mono_ns, run_service, wall_ns
-from loadcomp.topics import POSE
+from loadcomp.topics import POSE, STREAM
 from loadcomp.udp import bind_udp
 
 log = logging.getLogger("loadcomp")
 
+RECV_TIMEOUT_S = 0.005
+"""Socket timeout: the staleness check runs at least this often, s."""
+
+
+def _publish_events(core: EgmIngestCore, pub: Publisher, svc: Service) -> None:
+    for ev in core.monitor.take_events():
+        pub.put(ev)
+        if ev.stale:
+            log.warning("EGM stream stale: no datagram for %.0f ms after seqno %d",
+                        ev.silent_ns / 1e6, ev.last_seq)
+        else:
+            log.info("EGM stream back after %.0f ms: seqno %d → %d", ev.silent_ns / 1e6,
+                     ev.last_seq, ev.next_seq)
+        svc.publish_diag(force=True)
+
 
 def body(svc: Service) -> None:
     st = svc.cfg.egm_ingest
-    core = EgmIngestCore(st.robot_address, int(st.stale_ms * 1e6))
+    core = EgmIngestCore(st.robot_address, int(st.stale_ms * 1e6), st.reorder_window)
     svc.diag = core.diag
     pub = svc.publisher(POSE, type_name="loadcomp.Pose")
-    sock = bind_udp(st.bind_host, st.port, timeout_s=0.01)
-    log.info("listening for EGM on udp %s:%d", st.bind_host, st.port)
+    events = svc.publisher(STREAM, "egm", type_name="loadcomp.StreamState")
+    try:
+        sock = bind_udp(st.bind_host, st.port, timeout_s=RECV_TIMEOUT_S)
+    except OSError as err:
+        log.error("cannot bind udp %s:%d for EGM: %s", st.bind_host, st.port, err)
+        raise SystemExit(1) from None
+    log.info("listening for EGM on udp %s:%d (accepting %s)", st.bind_host, st.port,
+             st.robot_address or "any address")
     svc.ready()
     try:
         while not svc.stopping:
             try:
                 data, addr = sock.recvfrom(65535)
             except TimeoutError:
-                if core.watch.poll(mono_ns()):
-                    log.warning("EGM stream stale (no datagram for %.0f ms)", st.stale_ms)
-                    svc.publish_diag(force=True)
-                svc.publish_diag()
-                continue
+                data = None
             except OSError as err:
                 core.diag.error(f"recvfrom: {err}")
-                continue
-            t_wall, t_mono = wall_ns(), mono_ns()
-            pose = core.on_datagram(data, addr[0], t_wall, t_mono)
-            if pose is not None:
-                pub.put(pose)
-                core.diag.published += 1
-            if core.watch.poll(t_mono):
-                svc.publish_diag(force=True)
+                svc.wait(RECV_TIMEOUT_S)
+                data = None
+            if data is not None:
+                pose = core.on_datagram(data, addr[0], wall_ns(), mono_ns())
+                if pose is not None:
+                    pub.put(pose)
+                    core.diag.published += 1
+            core.monitor.poll(mono_ns(), wall_ns())
+            if core.monitor.events:
+                _publish_events(core, events, svc)
             svc.publish_diag()
     finally:
         sock.close()
@@ -56,4 +81,3 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-

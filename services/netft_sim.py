@@ -1,14 +1,25 @@
 """netft_sim: a simulated ATI Net F/T box — RDT over UDP and ``/netftapi2.xml`` over HTTP.
 
-Answers RDT requests from one client (a new client's command takes the stream over), streams 36-byte
-records at the RDT rate while started, applies the software bias, and serves the calibration page.
-The force comes from the same :class:`loadcomp.physics.CellModel` as the robot's motion, evaluated at
-``t = now − epoch``.
+RDT as ATI specifies it: requests of 8 bytes (``!HHI``: 0x1234, command, sample count); start
+real-time streaming (0x0002, one 36-byte record per datagram), buffered streaming (0x0003,
+``comrdtbsiz`` records per datagram), multi-unit (0x0004, served like real-time); the high-bit
+forms (0x8002 + IPv4 + port) stream to that address; sample count 0 = until stopped; stop
+(0x0000); reset threshold latch (0x0041); software bias (0x0042). The box answers the address and
+port that sent the command and serves one client: a new start command takes the stream over, and
+``rdt_sequence`` starts at 1 for every start. ``ft_sequence`` counts the internal 7 kHz clock from
+the sim epoch. Garbage requests are counted as malformed and ignored.
+
+The force comes from the same :class:`loadcomp.physics.CellModel` as the robot's motion, evaluated
+at ``t = now − epoch``; a restarted simulator with the same ``--epoch-ns`` resumes the timeline.
+``netft_sim.faults``: drop a seeded fraction of records (decided per ft_sequence by
+:func:`loadcomp.udp.drop_decision`); ``diag.dropped``, ``extra.dropped_tail`` (dropped since the
+last record sent in the current stream).
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import socket
 import sys
 import threading
@@ -16,18 +27,20 @@ import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 from loadcomp.netft_xml import NetFtCalibration, render_netftapi2
-from loadcomp.physics import CellModel
+from loadcomp.physics import CellModel, FtSample
 from loadcomp.rdt import (
+    CMD_RESET_LATCH,
     CMD_SET_BIAS,
     CMD_START_BUFFERED,
-    CMD_START_REALTIME,
     CMD_STOP,
     FT_CLOCK_HZ,
+    STREAMING,
     MalformedRecord,
     pack_record,
     unpack_request,
 )
 from loadcomp.service import Service, run_service, wall_ns
+from loadcomp.udp import DropFilter
 
 log = logging.getLogger("loadcomp")
 
@@ -58,24 +71,62 @@ def xml_server(host: str, port: int, page: str) -> ThreadingHTTPServer:
 class RdtSession:
     """The box's streaming state: who gets records, how many are left, the sequence counter."""
 
-    def __init__(self) -> None:
+    def __init__(self, buffer_size: int = 40) -> None:
         self.client: tuple[str, int] | None = None
         self.remaining: int | None = None  # None = forever
         self.rdt_sequence = 0
+        self.buffered = False
+        self.buffer_size = max(1, buffer_size)
+        self.pending: list[bytes] = []
+        self.counts = {"start": 0, "stop": 0, "bias": 0, "reset_latch": 0}
 
     def command(self, data: bytes, addr: tuple[str, int]) -> int | None:
-        """Apply a request; returns the command (or None for garbage)."""
+        """Apply a request; returns the command (or None for garbage, which changes nothing)."""
         try:
             req = unpack_request(data)
         except MalformedRecord:
             return None
-        if req.command in (CMD_START_REALTIME, CMD_START_BUFFERED):
-            self.client = addr
+        if req.command in STREAMING:
+            self.client = req.destination or addr
             self.remaining = req.sample_count or None
             self.rdt_sequence = 0
+            self.buffered = req.command == CMD_START_BUFFERED
+            self.pending = []
+            self.counts["start"] += 1
         elif req.command == CMD_STOP:
             self.client = None
+            self.pending = []
+            self.counts["stop"] += 1
+        elif req.command == CMD_SET_BIAS:
+            self.counts["bias"] += 1
+        elif req.command == CMD_RESET_LATCH:
+            self.counts["reset_latch"] += 1
         return req.command
+
+    def record(self, f: FtSample, ft_seq: int) -> bytes | None:
+        """The next record for the client; None while a buffered datagram is being filled."""
+        self.rdt_sequence += 1
+        rec = pack_record(self.rdt_sequence, ft_seq, f.status, f.counts)
+        if self.remaining is not None:
+            self.remaining -= 1
+        if not self.buffered:
+            return rec
+        self.pending.append(rec)
+        if len(self.pending) < self.buffer_size and self.remaining != 0:
+            return None
+        out, self.pending = b"".join(self.pending), []
+        return out
+
+    def finished(self) -> bool:
+        """The requested sample count has been sent."""
+        return self.remaining is not None and self.remaining <= 0
+
+
+def ft_sequence_of(j: int, rate_hz: float) -> int:
+    """ft_sequence of record j: the box's 7 kHz clock at t = j / rate (integer when it can be)."""
+    if float(rate_hz).is_integer():
+        return j * FT_CLOCK_HZ // int(rate_hz)
+    return int(j * FT_CLOCK_HZ / rate_hz)
 
 
 def body(svc: Service) -> None:
@@ -84,14 +135,21 @@ def body(svc: Service) -> None:
     model = CellModel(p)
     ft = model.ft_stream()
     cal = NetFtCalibration(p.counts_per_force, p.counts_per_torque, rdt_rate_hz=int(p.rdt_rate_hz),
-                           product="Net F/T (loadcomp simulator)")
-    httpd = xml_server(cfg.netft.host, cfg.netft.http_port, render_netftapi2(cal)) if cfg.netft.http_port else None
+                           product="Net F/T (loadcomp simulator)", serial="FT-SIM-0001")
+    httpd = None
+    if cfg.netft.http_port:
+        httpd = xml_server(cfg.netft.host, cfg.netft.http_port, render_netftapi2(cal))
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind((cfg.netft.host, cfg.netft.rdt_port))
     sock.setblocking(False)
-    session = RdtSession()
-    log.info("RDT on udp %s:%d at %g Hz", cfg.netft.host, cfg.netft.rdt_port, p.rdt_rate_hz)
+    session = RdtSession(cal.buffer_size)
+    faults = cfg.netft_sim.faults
+    drops = DropFilter(faults.drop_fraction, faults.seed)
+    d = svc.diag
     epoch_ns = svc.sim_epoch_ns()
+    ft.j = max(0, math.floor((wall_ns() - epoch_ns) / 1e9 * p.rdt_rate_hz))  # resume the timeline
+    log.info("RDT on udp %s:%d at %g Hz from record %d", cfg.netft.host, cfg.netft.rdt_port,
+             p.rdt_rate_hz, ft.j)
     svc.ready()
     try:
         while not svc.stopping:
@@ -104,34 +162,55 @@ def body(svc: Service) -> None:
                     data, addr = sock.recvfrom(64)
                 except (BlockingIOError, InterruptedError):
                     break
-                except OSError:
+                except OSError as err:  # ICMP errors from a vanished client
+                    d.error(f"recvfrom: {err}")
                     break
                 cmd = session.command(data, addr)
                 if cmd is None:
-                    svc.diag.malformed += 1
+                    d.malformed += 1
+                    d.error(f"garbage RDT request of {len(data)} bytes from {addr[0]}")
                     continue
-                svc.diag.received += 1
-                if cmd == CMD_SET_BIAS:
+                d.received += 1
+                if cmd in STREAMING:
+                    drops.new_session()
+                elif cmd == CMD_SET_BIAS:
                     ft.bias()
+            _counters(svc, session, drops)
             svc.publish_diag()
             if session.client is None:
                 continue
-            session.rdt_sequence += 1
-            ft_seq = int(f.t_s * FT_CLOCK_HZ)
-            try:
-                sock.sendto(pack_record(session.rdt_sequence, ft_seq, f.status, f.counts), session.client)
-                svc.diag.published += 1
-            except OSError as err:
-                svc.diag.error(f"sendto: {err}")
-            if session.remaining is not None:
-                session.remaining -= 1
-                if session.remaining <= 0:
-                    session.client = None
+            ft_seq = ft_sequence_of(f.j, p.rdt_rate_hz)
+            if drops.drops(ft_seq):
+                session.rdt_sequence += 1  # the record exists, it just never arrives
+                if session.remaining is not None:
+                    session.remaining -= 1
+                payload = None
+            else:
+                payload = session.record(f, ft_seq)
+            if payload is not None:
+                try:
+                    sock.sendto(payload, session.client)
+                    d.published += 1
+                except OSError as err:
+                    d.error(f"sendto {session.client}: {err}")
+            if session.finished():
+                session.client = None
     finally:
+        _counters(svc, session, drops)
         sock.close()
         if httpd is not None:
             httpd.shutdown()
             httpd.server_close()
+
+
+def _counters(svc: Service, session: RdtSession, drops: DropFilter) -> None:
+    x = svc.diag.extra
+    for k, v in session.counts.items():
+        x[f"{k}_commands"] = v
+    x["streaming"] = 1 if session.client is not None else 0
+    x["client_port"] = session.client[1] if session.client else 0
+    x["dropped_tail"] = drops.tail
+    svc.diag.dropped = drops.dropped
 
 
 def main(argv: list[str] | None = None) -> int:

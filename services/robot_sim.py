@@ -1,14 +1,26 @@
-"""robot_sim: a simulated IRC5 — EGM position stream (UDP) and Robot Web Services 1.0 (HTTP).
+"""robot_sim: a simulated IRC5 — EGM position stream (UDP) and Robot Web Services (HTTP/HTTPS).
 
-Streams ``EgmRobot`` at the EGM cycle to the ingest's address, serves the RAPID test variables over
-RWS with digest authentication, and publishes the ground truth on ``<cell>/sim/truth``. The physics
-(and so every number) comes from :class:`loadcomp.physics.CellModel`, evaluated at the sim time
-``t = now − epoch``.
+Streams ``EgmRobot`` every EGM cycle to ``egm_ingest.bind_host:port`` (from ``robot.host``), serves
+the RAPID test variables over RWS 1.0 (digest) or 2.0 (``robot.rws_version: 2``: HTTPS with
+``robot_sim.rws_tls_cert``/``rws_tls_key``, basic auth), and publishes the ground truth on
+``<cell>/sim/truth``. The physics (and so every number) comes from
+:class:`loadcomp.physics.CellModel`, evaluated at the sim time ``t = now − epoch``.
+
+- EGM seqno of cycle k is ``(robot_sim.start_seqno + k) mod 2^32`` (a start near 2^32 crosses the
+  wrap). A restarted simulator with the same ``--epoch-ns`` resumes the timeline at the current
+  cycle, so the cycles it was down for are a seqno gap.
+- ``robot_sim.faults``: drop a seeded fraction of datagrams (decided per seqno by
+  :func:`loadcomp.udp.drop_decision`); ``diag.dropped`` counts them, ``extra.dropped_head`` /
+  ``dropped_tail`` the ones before the first / after the last datagram actually sent.
+- ``robot_sim.rws_delay_s`` (slow controller), ``rws_max_sessions`` (session pool).
+RWS counters in ``extra``: rws_requests, rws_logins, rws_sessions, rws_auth_failures,
+rws_session_limit.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import socket
 import sys
 import time
@@ -20,6 +32,7 @@ from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.rws_server import ControllerState, RwsServer, RwsServerConfig
 from loadcomp.service import Service, mono_ns, run_service, wall_ns
 from loadcomp.topics import TRUTH
+from loadcomp.udp import DropFilter
 
 log = logging.getLogger("loadcomp")
 
@@ -51,6 +64,7 @@ def frame(s: EgmSample, seqno: int, tm_ms: int, epoch_ns: int, running: bool) ->
         planned_joints_deg=s.joints_deg,
         rapid_running=True,
         mci_running=running,
+        move_index=s.k,
     )
 
 
@@ -64,26 +78,51 @@ def truth_message(s: EgmSample, epoch_ns: int) -> pb.Truth:
     )
 
 
+def make_rws(cfg: PipelineConfig, state: ControllerState) -> RwsServer:
+    """The RWS server of the configured version (2: HTTPS with the configured cert and key)."""
+    sim, robot = cfg.robot_sim, cfg.robot
+    tls = None
+    if robot.rws_version == 2:
+        if sim.rws_tls_cert is None or sim.rws_tls_key is None:
+            raise SystemExit("robot.rws_version 2 needs robot_sim.rws_tls_cert and rws_tls_key")
+        tls = (sim.rws_tls_cert, sim.rws_tls_key)
+    server_cfg = RwsServerConfig(
+        user=robot.rws_user, password=robot.rws_password(), max_sessions=sim.rws_max_sessions,
+        version=robot.rws_version, delay_s=sim.rws_delay_s, tls=tls,
+    )
+    return RwsServer(robot.host, robot.rws_port, state, server_cfg)
+
+
 def body(svc: Service) -> None:
     cfg = svc.cfg
+    sim = cfg.robot_sim
     model = CellModel(cfg.sim)
     egm = model.egm_stream()
     names = cfg.rws_supervisor.rapid
     state = ControllerState()
     for name, lit in rapid_literals(cfg, model.test_status(0.0)).items():
         state.set(names.task, names.module, name, lit)
-    rws = RwsServer(
-        cfg.robot.host, cfg.robot.rws_port, state,
-        RwsServerConfig(user=cfg.robot.rws_user, password=cfg.robot.rws_password()),
-    ).start()
-    log.info("RWS on http://%s:%d", cfg.robot.host, rws.port)
-    dest_host = cfg.egm_ingest.bind_host if cfg.egm_ingest.bind_host != "0.0.0.0" else "127.0.0.1"
-    dest = (dest_host, cfg.egm_ingest.port)
+    try:
+        rws = make_rws(cfg, state).start()
+    except OSError as err:
+        log.error("cannot serve RWS on %s:%d: %s", cfg.robot.host, cfg.robot.rws_port, err)
+        raise SystemExit(1) from None
+    scheme = "https" if cfg.robot.rws_version == 2 else "http"
+    log.info("RWS %d.0 on %s://%s:%d", cfg.robot.rws_version, scheme, cfg.robot.host, rws.port)
+    ingest = cfg.egm_ingest
+    dest = (ingest.bind_host if ingest.bind_host != "0.0.0.0" else "127.0.0.1", ingest.port)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind((cfg.robot.host, 0))
+    drops = DropFilter(sim.faults.drop_fraction, sim.faults.seed)
     truth_pub = svc.publisher(TRUTH, type_name="loadcomp.Truth")
     boot_mono = mono_ns()
     epoch_ns = svc.sim_epoch_ns()
+    period = cfg.sim.egm_period_s
+    egm.k = max(0, math.floor((wall_ns() - epoch_ns) / 1e9 / period))  # resume the timeline
+    log.info("EGM to udp %s:%d from cycle %d (seqno %d)", *dest, egm.k,
+             (sim.start_seqno + egm.k) % (1 << 32))
+    d = svc.diag
+    d.extra["first_seq"] = (sim.start_seqno + egm.k) % (1 << 32)
     svc.ready()
     last_literals: dict[str, str] = {}
     try:
@@ -98,18 +137,33 @@ def body(svc: Service) -> None:
                 for name, lit in literals.items():
                     state.set(names.task, names.module, name, lit)
                 last_literals = literals
-            tm_ms = (mono_ns() - boot_mono) // 1_000_000
-            payload = encode_robot(frame(s, s.k + 1, tm_ms, epoch_ns, status.running))
-            try:
-                sock.sendto(payload, dest)
-                svc.diag.published += 1
-            except OSError as err:
-                svc.diag.error(f"sendto {dest}: {err}")
+            seqno = (sim.start_seqno + s.k) % (1 << 32)
+            d.extra["last_seq"] = seqno
+            if drops.drops(seqno):
+                d.dropped = drops.dropped
+            else:
+                tm_ms = (mono_ns() - boot_mono) // 1_000_000
+                payload = encode_robot(frame(s, seqno, tm_ms, epoch_ns, status.running))
+                try:
+                    sock.sendto(payload, dest)
+                    d.published += 1
+                except OSError as err:
+                    d.error(f"sendto {dest}: {err}")
             truth_pub.put(truth_message(s, epoch_ns))
+            _rws_counters(svc, rws, drops)
             svc.publish_diag()
     finally:
+        _rws_counters(svc, rws, drops)
         sock.close()
         rws.stop()
+
+
+def _rws_counters(svc: Service, rws: RwsServer, drops: DropFilter) -> None:
+    st, x = rws.stats, svc.diag.extra
+    x["rws_requests"], x["rws_logins"], x["rws_sessions"] = st.requests, st.logins, st.sessions
+    x["rws_auth_failures"], x["rws_session_limit"] = st.auth_failures, st.session_limit
+    x["dropped_head"], x["dropped_tail"] = drops.head, drops.tail
+    svc.diag.dropped = drops.dropped
 
 
 def main(argv: list[str] | None = None) -> int:

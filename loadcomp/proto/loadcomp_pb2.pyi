@@ -143,7 +143,7 @@ class TestState(_message.Message):
     def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., running: _Optional[bool] = ..., depth_mm: _Optional[float] = ..., rate_cpm: _Optional[float] = ..., count: _Optional[int] = ..., step: _Optional[int] = ..., run_id: _Optional[str] = ..., exec_state: _Optional[str] = ..., ctrl_state: _Optional[str] = ..., reachable: _Optional[bool] = ...) -> None: ...
 
 class Estimate(_message.Message):
-    __slots__ = ("estimator", "seq", "source_time_ns", "recv_time_ns", "p_mm", "v_mm_s", "a_mm_s2", "delay_s", "causal")
+    __slots__ = ("estimator", "seq", "source_time_ns", "recv_time_ns", "p_mm", "v_mm_s", "a_mm_s2", "delay_s", "causal", "time_ns", "z_corr_mm", "late")
     ESTIMATOR_FIELD_NUMBER: _ClassVar[int]
     SEQ_FIELD_NUMBER: _ClassVar[int]
     SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
@@ -153,6 +153,9 @@ class Estimate(_message.Message):
     A_MM_S2_FIELD_NUMBER: _ClassVar[int]
     DELAY_S_FIELD_NUMBER: _ClassVar[int]
     CAUSAL_FIELD_NUMBER: _ClassVar[int]
+    TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    Z_CORR_MM_FIELD_NUMBER: _ClassVar[int]
+    LATE_FIELD_NUMBER: _ClassVar[int]
     estimator: str
     seq: int
     source_time_ns: int
@@ -162,10 +165,13 @@ class Estimate(_message.Message):
     a_mm_s2: float
     delay_s: float
     causal: bool
-    def __init__(self, estimator: _Optional[str] = ..., seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., p_mm: _Optional[float] = ..., v_mm_s: _Optional[float] = ..., a_mm_s2: _Optional[float] = ..., delay_s: _Optional[float] = ..., causal: _Optional[bool] = ...) -> None: ...
+    time_ns: int
+    z_corr_mm: float
+    late: bool
+    def __init__(self, estimator: _Optional[str] = ..., seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., p_mm: _Optional[float] = ..., v_mm_s: _Optional[float] = ..., a_mm_s2: _Optional[float] = ..., delay_s: _Optional[float] = ..., causal: _Optional[bool] = ..., time_ns: _Optional[int] = ..., z_corr_mm: _Optional[float] = ..., late: _Optional[bool] = ...) -> None: ...
 
 class Force(_message.Message):
-    __slots__ = ("estimator", "seq", "source_time_ns", "recv_time_ns", "fz_mes_n", "fz_comp_n", "a_mm_s2", "m_tool_kg", "tared", "late")
+    __slots__ = ("estimator", "seq", "source_time_ns", "recv_time_ns", "fz_mes_n", "fz_comp_n", "a_mm_s2", "m_tool_kg", "tared", "late", "time_ns", "fz_cal_n")
     ESTIMATOR_FIELD_NUMBER: _ClassVar[int]
     SEQ_FIELD_NUMBER: _ClassVar[int]
     SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
@@ -176,6 +182,8 @@ class Force(_message.Message):
     M_TOOL_KG_FIELD_NUMBER: _ClassVar[int]
     TARED_FIELD_NUMBER: _ClassVar[int]
     LATE_FIELD_NUMBER: _ClassVar[int]
+    TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    FZ_CAL_N_FIELD_NUMBER: _ClassVar[int]
     estimator: str
     seq: int
     source_time_ns: int
@@ -186,10 +194,12 @@ class Force(_message.Message):
     m_tool_kg: float
     tared: bool
     late: bool
-    def __init__(self, estimator: _Optional[str] = ..., seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., fz_mes_n: _Optional[float] = ..., fz_comp_n: _Optional[float] = ..., a_mm_s2: _Optional[float] = ..., m_tool_kg: _Optional[float] = ..., tared: _Optional[bool] = ..., late: _Optional[bool] = ...) -> None: ...
+    time_ns: int
+    fz_cal_n: float
+    def __init__(self, estimator: _Optional[str] = ..., seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., fz_mes_n: _Optional[float] = ..., fz_comp_n: _Optional[float] = ..., a_mm_s2: _Optional[float] = ..., m_tool_kg: _Optional[float] = ..., tared: _Optional[bool] = ..., late: _Optional[bool] = ..., time_ns: _Optional[int] = ..., fz_cal_n: _Optional[float] = ...) -> None: ...
 
 class Peak(_message.Message):
-    __slots__ = ("estimator", "cycle", "source_time_ns", "recv_time_ns", "raw_peak_force_n", "peak_force_n", "depth_mm", "reference_force_n", "counted")
+    __slots__ = ("estimator", "cycle", "source_time_ns", "recv_time_ns", "raw_peak_force_n", "peak_force_n", "depth_mm", "reference_force_n", "counted", "time_ns", "free_air", "step", "cycle_in_step", "causal")
     ESTIMATOR_FIELD_NUMBER: _ClassVar[int]
     CYCLE_FIELD_NUMBER: _ClassVar[int]
     SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
@@ -199,6 +209,11 @@ class Peak(_message.Message):
     DEPTH_MM_FIELD_NUMBER: _ClassVar[int]
     REFERENCE_FORCE_N_FIELD_NUMBER: _ClassVar[int]
     COUNTED_FIELD_NUMBER: _ClassVar[int]
+    TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    FREE_AIR_FIELD_NUMBER: _ClassVar[int]
+    STEP_FIELD_NUMBER: _ClassVar[int]
+    CYCLE_IN_STEP_FIELD_NUMBER: _ClassVar[int]
+    CAUSAL_FIELD_NUMBER: _ClassVar[int]
     estimator: str
     cycle: int
     source_time_ns: int
@@ -208,7 +223,12 @@ class Peak(_message.Message):
     depth_mm: float
     reference_force_n: float
     counted: bool
-    def __init__(self, estimator: _Optional[str] = ..., cycle: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., raw_peak_force_n: _Optional[float] = ..., peak_force_n: _Optional[float] = ..., depth_mm: _Optional[float] = ..., reference_force_n: _Optional[float] = ..., counted: _Optional[bool] = ...) -> None: ...
+    time_ns: int
+    free_air: bool
+    step: int
+    cycle_in_step: int
+    causal: bool
+    def __init__(self, estimator: _Optional[str] = ..., cycle: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., raw_peak_force_n: _Optional[float] = ..., peak_force_n: _Optional[float] = ..., depth_mm: _Optional[float] = ..., reference_force_n: _Optional[float] = ..., counted: _Optional[bool] = ..., time_ns: _Optional[int] = ..., free_air: _Optional[bool] = ..., step: _Optional[int] = ..., cycle_in_step: _Optional[int] = ..., causal: _Optional[bool] = ...) -> None: ...
 
 class Diag(_message.Message):
     __slots__ = ("service", "seq", "source_time_ns", "recv_time_ns", "state", "received", "published", "rejected", "malformed", "gaps", "duplicates", "reordered", "stale_periods", "dropped", "last_error", "extra")

@@ -100,7 +100,10 @@ class RecoverReport:
 
     @property
     def anything_lost(self) -> bool:
-        return bool(self.cut_holds_data or self.lost_chunks or self.orphan_messages)
+        """Data is known or likely lost: a cut data record, bad chunks, orphans, or a file that
+        stops without its data end (the writer's unflushed chunk never reached the disk)."""
+        return bool(self.cut_holds_data or self.lost_chunks or self.orphan_messages
+                    or not self.data_end)
 
     def lines(self) -> list[str]:
         out = [
@@ -113,11 +116,17 @@ class RecoverReport:
                 f"log time: {self.first_ns / 1e9:.6f} … {self.last_ns / 1e9:.6f} "
                 f"({(self.last_ns - self.first_ns) / 1e9:.3f} s)"
             )
-        if self.complete:
+        if self.complete and not self.anything_lost:
             out.append("lost: nothing (the source was a finished file)")
             return out
-        if not self.anything_lost:
+        if self.data_end and not self.anything_lost:
             out.append("lost: nothing (data section complete; summary rebuilt)")
+        elif not self.lost_bytes and not self.data_end:
+            last = f"{self.last_ns / 1e9:.6f}" if self.last_ns is not None else "-"
+            out.append(
+                "lost: what the writer still held when it stopped (the file ends between records, "
+                f"without its data end; nothing after log time {last} reached the disk)"
+            )
         if self.lost_bytes and not self.cut_holds_data:
             out.append(f"lost: nothing with data (the file ends in an unfinished {self.cut_record} "
                        "record; indexes are rebuilt)")

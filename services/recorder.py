@@ -141,7 +141,8 @@ class Target:
             try:
                 if p.is_file():  # it was absent or empty before this attempt: no litter
                     p.unlink()
-                    self.part -= 1
+                if not p.exists() and not p.is_symlink():
+                    self.part -= 1  # the name is still free: retry it
             except OSError:
                 pass
             return False
@@ -155,7 +156,7 @@ class Target:
         return True
 
     def _fail(self, p: Path, err: OSError) -> None:
-        text = f"cannot write {p}: {err.strerror or err}"
+        text = f"{err.strerror or err}: cannot write {p}"  # the cause first (live view: 40 chars)
         if not self.broken:
             log.error("%s; retrying every %g s, other services unaffected", text,
                       self.cfg.recorder.retry_s)
@@ -366,8 +367,12 @@ def body(svc: Service) -> None:
             svc.publish_diag()
     finally:
         inbox.close()
+        left = inbox.qsize()  # still queued after STOP_DRAIN_S: not written, counted
+        if left:
+            log.warning("stopping with %d messages still queued; they are not recorded", left)
         rec.close()
-        svc.diag.dropped = inbox.dropped + rec.unwritten()
+        svc.diag.extra["unwritten_at_stop"] = left
+        svc.diag.dropped = inbox.dropped + rec.unwritten() + left
 
 
 def parser() -> argparse.ArgumentParser:

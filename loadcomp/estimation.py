@@ -1,59 +1,123 @@
-"""Running several estimators side by side on a pose stream (live service and replay alike)."""
+"""Several acceleration estimators side by side on one pose stream (live node and replay alike).
+
+Each estimator (see :mod:`loadcomp.estimators`) takes the compliance-corrected tool position z
+(mm, up positive) at pose times τ (common timeline, ns) and returns (p mm, v mm/s, a mm/s²). Its
+output at τ describes τ − D: D (s) is the matching delay, the estimator's own ``delay_samples``
+× Ts unless the configuration overrides it (``delay_samples``, e.g. identified by
+``loadcomp identify-delay``). Non-causal smoothers (``rts``) run only over a whole recording
+(:meth:`EstimatorBank.batch_outputs`); the live services refuse them.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
-from loadcomp.config import EstimatorSettings
+import numpy as np
+from numpy.typing import NDArray
+
+from loadcomp.config import EstimatorSettings, EstimatorSpec
 from loadcomp.estimators import make_estimator
 from loadcomp.estimators.base import Estimator
-from loadcomp.proto import loadcomp_pb2 as pb
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 
 class NonCausalEstimatorError(ValueError):
-    """A smoother was configured for the live estimator service."""
+    """A smoother was configured where only causal estimators can run (live service)."""
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorConfig:
+    """One configured estimator: output ``label``, registry ``name``, params, delay override."""
+
+    label: str
+    name: str
+    params: tuple[tuple[str, Any], ...] = ()
+    delay_samples: float | None = None
+
+    @classmethod
+    def from_spec(cls, spec: EstimatorSpec) -> EstimatorConfig:
+        return cls(spec.label, spec.name, tuple(sorted(spec.params.items())), spec.delay_samples)
+
+    def build(self, ts_s: float) -> Estimator:
+        return make_estimator(self.name, ts_s, **dict(self.params))
+
+    def describe(self) -> dict[str, Any]:
+        return {"label": self.label, "name": self.name, "params": dict(self.params),
+                "delay_samples": self.delay_samples}
 
 
 @dataclass
 class EstimatorBank:
-    """Named estimators fed the same poses; yields one :class:`Estimate` per estimator and pose."""
+    """Named estimators fed the same corrected positions."""
 
     estimators: dict[str, Estimator]
     delays_s: dict[str, float]
+    ts_s: float
+
+    @classmethod
+    def build(cls, configs: Sequence[EstimatorConfig], ts_s: float, *, live: bool,
+              delay_matching: bool = True) -> EstimatorBank:
+        ests: dict[str, Estimator] = {}
+        delays: dict[str, float] = {}
+        for c in configs:
+            est = c.build(ts_s)
+            if live and not est.causal:
+                raise NonCausalEstimatorError(
+                    f"estimator {c.name!r} is non-causal (it needs future samples): use it in "
+                    "`loadcomp replay`, not in the live services"
+                )
+            if c.label in ests:
+                raise ValueError(f"duplicate estimator label {c.label!r}")
+            ests[c.label] = est
+            d = c.delay_samples if c.delay_samples is not None else est.delay_samples
+            delays[c.label] = d * ts_s if delay_matching else 0.0
+        return cls(ests, delays, ts_s)
 
     @classmethod
     def from_settings(cls, st: EstimatorSettings, *, live: bool) -> EstimatorBank:
-        ests: dict[str, Estimator] = {}
-        delays: dict[str, float] = {}
-        for spec in st.estimators:
-            est = make_estimator(spec.name, st.ts_s, **spec.params)
-            if live and not est.causal:
-                raise NonCausalEstimatorError(
-                    f"estimator {spec.name!r} is non-causal (it needs future samples): use it in "
-                    "`loadcomp replay`, not in the live estimator service"
-                )
-            ests[spec.label] = est
-            d = spec.delay_samples if spec.delay_samples is not None else est.delay_samples
-            delays[spec.label] = d * st.ts_s
-        return cls(ests, delays)
+        return cls.build([EstimatorConfig.from_spec(s) for s in st.estimators], st.ts_s, live=live)
 
     @property
     def names(self) -> list[str]:
         return list(self.estimators)
 
+    def causal(self, name: str) -> bool:
+        return bool(self.estimators[name].causal)
+
     def delays_ns(self) -> dict[str, int]:
         return {k: round(v * 1e9) for k, v in self.delays_s.items()}
 
-    def update(self, pose: pb.Pose) -> list[pb.Estimate]:
-        t = pose.recv_time_ns
-        out = []
+    def update(self, t_ns: int, z_mm: float) -> list[tuple[str, float, float, float]]:
+        """Feed one corrected position to every causal estimator: [(name, p, v, a)]."""
+        return [(name, *est.update(t_ns, z_mm)) for name, est in self.estimators.items()
+                if est.causal]
+
+    def batch_outputs(self, t_ns: IntArray, z_mm: FloatArray
+                      ) -> Mapping[str, tuple[FloatArray, FloatArray, FloatArray]]:
+        """(p, v, a) arrays per estimator over a whole recording.
+
+        Causal estimators run their streaming ``update`` sample by sample (the live code itself,
+        so the numbers are those of the live service); non-causal ones their ``batch``.
+        """
+        out: dict[str, tuple[FloatArray, FloatArray, FloatArray]] = {}
+        ts = t_ns.tolist()
+        zs = z_mm.tolist()
         for name, est in self.estimators.items():
-            p, v, a = est.update(t, pose.z_mm)
-            out.append(
-                pb.Estimate(
-                    estimator=name, seq=pose.seq, source_time_ns=pose.source_time_ns,
-                    recv_time_ns=t, p_mm=p, v_mm_s=v, a_mm_s2=a,
-                    delay_s=self.delays_s[name], causal=est.causal,
-                )
-            )
+            if est.causal:
+                est.reset()
+                upd = est.update
+                res = np.array([upd(t, z) for t, z in zip(ts, zs, strict=True)], dtype=np.float64)
+                res = res.reshape(len(ts), 3)
+                est.reset()
+                out[name] = (res[:, 0].copy(), res[:, 1].copy(), res[:, 2].copy())
+            else:
+                p, v, a = est.batch(t_ns, z_mm)
+                out[name] = (np.asarray(p, float), np.asarray(v, float), np.asarray(a, float))
         return out
+
+
+__all__ = ["EstimatorBank", "EstimatorConfig", "NonCausalEstimatorError"]

@@ -186,7 +186,16 @@ class Launcher:
         return [n for n in names if n not in self._alive]
 
     def start(self) -> None:
-        self.log_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as err:  # e.g. an unwritable recordings folder: the recorder reports it
+            import tempfile
+
+            fallback = Path(tempfile.mkdtemp(prefix="loadcomp-logs-"))
+            self.console.log(f"cannot write logs to {self.log_dir} ({err.strerror}); using {fallback}")
+            self.log_dir = fallback
+            for child in self.children.values():
+                child.log_path = fallback / child.log_path.name
         self.epoch_ns = time.time_ns()
         for group in START_GROUPS:
             names = tuple(n for n in group if n in self.services)

@@ -1,71 +1,99 @@
-"""compensator: wrench + estimates + test state → ``<cell>/force/<estimator>``.
+"""compensator: wrenches + estimates (+ poses, test state, truth) → force and peak channels.
 
-``F_comp = F_mes + a_est · m_tool`` with the tool mass tared before the test; pairing of each force
-sample with its delay-matched estimate by timestamps only (see :mod:`loadcomp.compensation`).
+Runs :class:`loadcomp.node.CompensationNode`: the calibrated, de-filtered force, the tare (from a
+stationary free-air window before the test start; refused, with a diag event, when the window
+was not stationary), and per estimator ``F_comp = F_mes + m_tool·a_est(t)`` with the estimate for
+the force sample's own time t (delay-matched by timestamps only: a sample waits until an estimate
+with time ≥ t + delay exists, at most ``bound_ms``; one that hit the bound is flagged ``late`` and
+counted) → ``<cell>/force/<estimator>``; per compression the peaks of the raw and compensated
+forces, the depth and the reference (``sim/truth`` or a known spring) → ``<cell>/peak/<estimator>``.
 """
 
 from __future__ import annotations
 
 import logging
 import sys
+from pathlib import Path
 
-from loadcomp.compensation import Compensator
-from loadcomp.estimation import EstimatorBank
+from google.protobuf.message import Message
+
+from loadcomp.node import CompensationNode, NodeSettings
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.service import Service, run_service
-from loadcomp.topics import ESTIMATE, FORCE, TEST_STATE, WRENCH
+from loadcomp.topics import ESTIMATE, FORCE, PEAK, POSE, TEST_STATE, TRUTH, WRENCH
 
 log = logging.getLogger("loadcomp")
 
 
-def make_compensator(svc: Service) -> Compensator:
-    st = svc.cfg.compensator
-    bank = EstimatorBank.from_settings(svc.cfg.estimator, live=True)
-    return Compensator(
-        delays_ns=bank.delays_ns(),
-        bound_ns=round(st.bound_ms * 1e6),
-        tare_window_ns=round(st.tare_window_s * 1e9),
-        tare_max_std_n=st.tare_max_std_n,
-        g_m_s2=st.g_m_s2,
-        gain=st.gain,
-        offset_n=st.offset_n,
-    )
+def make_node(svc: Service) -> CompensationNode:
+    """The node of this service (the same settings as the estimator's)."""
+    return CompensationNode(NodeSettings.from_config(svc.cfg, base_dir=Path.cwd()), live=True)
 
 
 def body(svc: Service) -> None:
-    comp = make_compensator(svc)
-    pubs = {name: svc.publisher(FORCE, name, type_name="loadcomp.Force") for name in comp.matchers}
+    node = make_node(svc)
+    forces = {n: svc.publisher(FORCE, n, type_name="loadcomp.Force") for n in node.names}
+    peaks = {n: svc.publisher(PEAK, n, type_name="loadcomp.Peak") for n in node.names}
     cell = svc.cfg.cell
-    k_wrench, k_state = f"{cell}/{WRENCH}", f"{cell}/{TEST_STATE}"
-    inbox = svc.inbox([WRENCH, f"{ESTIMATE}/*", TEST_STATE])
+    keys = {f"{cell}/{WRENCH}": "wrench", f"{cell}/{POSE}": "pose",
+            f"{cell}/{TEST_STATE}": "state", f"{cell}/{TRUTH}": "truth"}
+    inbox = svc.inbox([WRENCH, f"{ESTIMATE}/*", POSE, TEST_STATE, TRUTH])
     svc.ready()
+    msgs: dict[str, Message] = {"wrench": pb.Wrench(), "pose": pb.Pose(),
+                                "state": pb.TestState(), "truth": pb.Truth()}
+    est = pb.Estimate()
     n_events = 0
+    d = svc.diag
     while not svc.stopping:
         r = inbox.get(timeout=0.1)
         if r is not None:
-            svc.diag.received += 1
+            d.received += 1
+            kind = keys.get(r.key, "estimate")
+            out: list[Message]
             try:
-                if r.key == k_wrench:
-                    out = comp.on_wrench(pb.Wrench.FromString(r.payload))
-                elif r.key == k_state:
-                    comp.on_test_state(pb.TestState.FromString(r.payload))
-                    out = []
+                if kind == "estimate":
+                    est.ParseFromString(r.payload)
+                    out = node.on_estimate(est)
                 else:
-                    out = comp.on_estimate(pb.Estimate.FromString(r.payload))
+                    m = msgs[kind]
+                    m.ParseFromString(r.payload)
+                    if kind == "wrench":
+                        out = node.on_wrench(m)  # type: ignore[arg-type]
+                    elif kind == "pose":
+                        out = node.on_pose(m)  # type: ignore[arg-type]
+                    elif kind == "truth":
+                        out = node.on_truth(m)  # type: ignore[arg-type]
+                    else:
+                        node.on_test_state(m)  # type: ignore[arg-type]
+                        out = []
             except Exception as err:  # noqa: BLE001 - count, never crash
-                svc.diag.malformed += 1
-                svc.diag.error(f"{r.key}: {err}")
+                d.malformed += 1
+                d.error(f"{r.key}: {err}")
                 continue
-            for f in out:
-                pubs[f.estimator].put(f)
-                svc.diag.published += 1
-        while n_events < len(comp.events):
-            log.info("%s", comp.events[n_events])
-            svc.diag.error(comp.events[n_events]) if "refused" in comp.events[n_events] else None
+            for o in out:
+                name = o.estimator  # type: ignore[attr-defined]
+                (peaks if isinstance(o, pb.Peak) else forces)[name].put(o)
+                d.published += 1
+        events = node.tare.events
+        while n_events < len(events):
+            log.info("%s", events[n_events])
+            if "refused" in events[n_events] or "later" in events[n_events]:
+                d.error(events[n_events])
+                d.state = "not-compensating" if "refused" in events[n_events] else d.state
+            elif events[n_events].startswith("tared"):
+                d.state = "ok"
             n_events += 1
-        svc.diag.extra["late"] = sum(m.late for m in comp.matchers.values())
-        if comp.tare is not None:
-            svc.diag.extra["m_tool_kg"] = comp.tare.m_tool_kg
+        c = node.counters
+        d.extra["late"] = c.late_forces
+        d.extra["late_states"] = c.late_states
+        d.extra["peaks"] = c.peaks
+        tare = node.tare.results[-1] if node.tare.results else None
+        if tare is not None:
+            d.extra["m_tool_kg"] = tare.m_tool_kg
+            d.extra["tare_ok"] = 1.0 if tare.ok else 0.0
+        line = node.force.ft.line
+        if line is not None:
+            d.extra["ft_clock_slope_ppm"] = line.slope * 1e6
         svc.publish_diag()
     inbox.close()
 

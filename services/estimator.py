@@ -1,38 +1,79 @@
-"""estimator: ``<cell>/robot/pose`` → ``<cell>/estimate/<estimator>`` for every configured estimator.
+"""estimator: poses (+ wrenches, test state) → ``<cell>/estimate/<estimator>`` per estimator.
 
-Estimators run side by side on the same poses; the sample time is the pose's ``recv_time_ns`` (the
-host receive time), the same field replay uses. Non-causal estimators are refused here.
+Runs :class:`loadcomp.node.EstimationNode`: both streams on the common (host) timeline, the
+force calibrated and de-filtered, the tare, and every configured estimator fed the
+compliance-corrected tool position z + δ(F) once the force at the pose's time is known (a wrench
+at or after it has arrived; ≤ 1 ms on a live cell). Each estimate carries the pose's mapped time
+(``time_ns``) and describes ``time_ns − delay_s``. Non-causal estimators are refused here.
 """
 
 from __future__ import annotations
 
+import logging
 import sys
+from pathlib import Path
 
-from loadcomp.estimation import EstimatorBank
+from loadcomp.node import EstimationNode, NodeSettings
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.service import Service, run_service
-from loadcomp.topics import ESTIMATE, POSE
+from loadcomp.topics import ESTIMATE, POSE, TEST_STATE, WRENCH
+
+log = logging.getLogger("loadcomp")
+
+
+def make_node(svc: Service) -> EstimationNode:
+    """The node of this service (the same settings as the compensator's)."""
+    return EstimationNode(NodeSettings.from_config(svc.cfg, base_dir=Path.cwd()), live=True)
 
 
 def body(svc: Service) -> None:
-    bank = EstimatorBank.from_settings(svc.cfg.estimator, live=True)
-    pubs = {name: svc.publisher(ESTIMATE, name, type_name="loadcomp.Estimate") for name in bank.names}
-    inbox = svc.inbox([POSE])
+    node = make_node(svc)
+    pubs = {n: svc.publisher(ESTIMATE, n, type_name="loadcomp.Estimate")
+            for n in node.bank.names}
+    cell = svc.cfg.cell
+    k_pose, k_wrench, k_state = (f"{cell}/{POSE}", f"{cell}/{WRENCH}", f"{cell}/{TEST_STATE}")
+    inbox = svc.inbox([POSE, WRENCH, TEST_STATE])
     svc.ready()
-    pose = pb.Pose()
+    pose, wrench, state = pb.Pose(), pb.Wrench(), pb.TestState()
+    n_events = 0
+    d = svc.diag
     while not svc.stopping:
         r = inbox.get(timeout=0.1)
         if r is not None:
-            svc.diag.received += 1
+            d.received += 1
             try:
-                pose.ParseFromString(r.payload)
+                if r.key == k_pose:
+                    pose.ParseFromString(r.payload)
+                    out = node.on_pose(pose)
+                elif r.key == k_wrench:
+                    wrench.ParseFromString(r.payload)
+                    out = node.on_wrench(wrench)
+                elif r.key == k_state:
+                    state.ParseFromString(r.payload)
+                    node.on_test_state(state)
+                    out = []
+                else:
+                    d.rejected += 1
+                    continue
             except Exception as err:  # noqa: BLE001 - count, never crash
-                svc.diag.malformed += 1
-                svc.diag.error(f"pose: {err}")
+                d.malformed += 1
+                d.error(f"{r.key}: {err}")
                 continue
-            for est in bank.update(pose):
+            for est in out:
                 pubs[est.estimator].put(est)
-                svc.diag.published += 1
+                d.published += 1
+        events = node.tare.events
+        while n_events < len(events):
+            log.info("%s", events[n_events])
+            if "refused" in events[n_events] or "later" in events[n_events]:
+                d.error(events[n_events])
+            n_events += 1
+        c = node.counters
+        d.extra["late_poses"] = c.late_poses
+        d.extra["late_states"] = c.late_states
+        line = node.egm.line
+        if line is not None:
+            d.extra["egm_clock_slope_ppm"] = line.slope * 1e6
         svc.publish_diag()
     inbox.close()
 

@@ -1,9 +1,10 @@
 """``loadcomp bench pipeline``: latency, throughput, loss and footprint of the live pipeline.
 
 Every service runs as its own process on 127.0.0.1 (the simulated cell), exactly as ``loadcomp run``
-starts them. A probe subscribes to the poses, wrenches, estimates and forces and keeps, per message, the
-publisher's wall-clock stamp (the Zenoh attachment every :class:`loadcomp.bus.Publisher` adds). From the
-timestamps carried in the messages:
+starts them. A probe subscribes to the poses, wrenches, estimates and forces and keeps, per message,
+the
+publisher's wall-clock stamp (the Zenoh attachment every :class:`loadcomp.bus.Publisher` adds). From
+the timestamps carried in the messages:
 
 - ingest hop     = publish(pose|wrench) − recv_time_ns (datagram arrival at the ingest)
 - estimator hop  = publish(estimate) − publish(pose)
@@ -13,7 +14,8 @@ timestamps carried in the messages:
                    from the last datagram the sample depends on to its publication (the estimator's
                    alignment delay is inherent and reported separately, not counted here)
 - to recorder    = recorder receipt − the same reference.
-The estimate that releases a force sample at time t is the first with τ ≥ t + delay (the compensator's
+The estimate that releases a force sample at time t is the first with τ ≥ t + delay (the
+compensator's
 rule), found from the recorded estimates. Loss is counted at every hop from the services' own diag
 counters and the recording. CPU and RSS per service come from psutil.
 """
@@ -55,8 +57,12 @@ def _pct(values: list[float], q: float) -> float:
 
 def _stats_ms(values_ns: list[int]) -> dict[str, float]:
     v = [x / 1e6 for x in values_ns]
-    return {"p50_ms": _pct(v, 50), "p99_ms": _pct(v, 99), "max_ms": max(v) if v else math.nan,
-            "n": len(v)}
+    return {
+        "p50_ms": _pct(v, 50),
+        "p99_ms": _pct(v, 99),
+        "max_ms": max(v) if v else math.nan,
+        "n": len(v),
+    }
 
 
 @dataclass
@@ -82,10 +88,13 @@ def compensator_cost_us(n: int = 200_000) -> float:
     for k in range(2000):  # a stationary tare window
         comp.on_wrench(pb.Wrench(recv_time_ns=t0 + k * 1_000_000, force_n=-44.13))
     comp.on_test_state(pb.TestState(running=True, recv_time_ns=t0 + 2_000_000_000))
-    wrenches = [pb.Wrench(seq=k, recv_time_ns=t0 + (2000 + k) * 1_000_000, force_n=100.0)
-                for k in range(n)]
-    ests = [pb.Estimate(estimator="diff", recv_time_ns=t0 + (2000 + 4 * j) * 1_000_000, a_mm_s2=1.0)
-            for j in range(n // 4 + 2)]
+    wrenches = [
+        pb.Wrench(seq=k, recv_time_ns=t0 + (2000 + k) * 1_000_000, force_n=100.0) for k in range(n)
+    ]
+    ests = [
+        pb.Estimate(estimator="diff", recv_time_ns=t0 + (2000 + 4 * j) * 1_000_000, a_mm_s2=1.0)
+        for j in range(n // 4 + 2)
+    ]
     start = time.perf_counter_ns()
     j = 0
     for k, w in enumerate(wrenches):
@@ -96,16 +105,21 @@ def compensator_cost_us(n: int = 200_000) -> float:
     return (time.perf_counter_ns() - start) / n / 1e3
 
 
-def run_bench(duration_s: float = 60.0, rdt_rate_hz: float = 1000.0,
-              workdir: Path | None = None) -> dict[str, Any]:
+def run_bench(
+    duration_s: float = 60.0, rdt_rate_hz: float = 1000.0, workdir: Path | None = None
+) -> dict[str, Any]:
     tmp = Path(workdir or tempfile.mkdtemp(prefix="loadcomp-bench-"))
     tmp.mkdir(parents=True, exist_ok=True)
     raw = loopback_pipeline(tmp)
     per = 60.0 / 100.0
-    raw["sim"].update({
-        "idle_before_s": 2.0, "idle_after_s": 2.0, "rdt_rate_hz": rdt_rate_hz,
-        "procedure": [{"depth_mm": 50, "rate_cpm": 100, "count": int(duration_s / per) + 5}],
-    })
+    raw["sim"].update(
+        {
+            "idle_before_s": 2.0,
+            "idle_after_s": 2.0,
+            "rdt_rate_hz": rdt_rate_hz,
+            "procedure": [{"depth_mm": 50, "rate_cpm": 100, "count": int(duration_s / per) + 5}],
+        }
+    )
     cfg_path = tmp / "bench.yaml"
     cfg_path.write_text(yaml.safe_dump(raw))
     cfg = load_config(cfg_path)
@@ -119,8 +133,15 @@ def run_bench(duration_s: float = 60.0, rdt_rate_hz: float = 1000.0,
     try:
         launcher.start()
         probe_session = open_session(cfg.zenoh)
-        probe = Inbox(probe_session, [cfg.key("robot", "pose"), cfg.key("ft", "wrench"),
-                                      cfg.key("estimate", "*"), cfg.key("force", "*")])
+        probe = Inbox(
+            probe_session,
+            [
+                cfg.key("robot", "pose"),
+                cfg.key("ft", "wrench"),
+                cfg.key("estimate", "*"),
+                cfg.key("force", "*"),
+            ],
+        )
         time.sleep(1.0)
         for name, child in launcher.children.items():
             if child.proc is not None:
@@ -141,8 +162,16 @@ def run_bench(duration_s: float = 60.0, rdt_rate_hz: float = 1000.0,
     return _analyse(cfg, probe, out, wall, fp_start, fp_end, rdt_rate_hz, duration_s)
 
 
-def _analyse(cfg: Any, probe: Inbox, out: Path, wall: float, fp_start: dict[str, _Footprint],
-             fp_end: dict[str, _Footprint], rdt_rate_hz: float, duration_s: float) -> dict[str, Any]:
+def _analyse(
+    cfg: Any,
+    probe: Inbox,
+    out: Path,
+    wall: float,
+    fp_start: dict[str, _Footprint],
+    fp_end: dict[str, _Footprint],
+    rdt_rate_hz: float,
+    duration_s: float,
+) -> dict[str, Any]:
     pose_pub: dict[int, int] = {}  # recv_time_ns → publish stamp
     wrench_pub: dict[int, int] = {}
     est_pub: dict[str, list[tuple[int, int]]] = defaultdict(list)  # estimator → (τ, publish)
@@ -221,7 +250,9 @@ def _analyse(cfg: Any, probe: Inbox, out: Path, wall: float, fp_start: dict[str,
         b = fp_end.get(name, a)
         services[name] = {
             "cpu_pct": 100.0 * (b.cpu_s - a.cpu_s) / wall,
-            "rss_start_mb": a.rss_mb, "rss_end_mb": b.rss_mb, "rss_growth_mb": b.rss_mb - a.rss_mb,
+            "rss_start_mb": a.rss_mb,
+            "rss_end_mb": b.rss_mb,
+            "rss_growth_mb": b.rss_mb - a.rss_mb,
         }
     return {
         "duration_s": duration_s,
@@ -247,4 +278,3 @@ def _analyse(cfg: Any, probe: Inbox, out: Path, wall: float, fp_start: dict[str,
         "services": services,
         "recording": str(out),
     }
-

@@ -1,9 +1,9 @@
 """Zenoh plumbing: one config builder, protobuf publishers and a queue-backed subscriber.
 
-Every session disables multicast scouting and uses explicit loopback endpoints unless the pipeline file
-says otherwise (network rule: traffic stays on 127.0.0.0/8 by default). Callbacks only enqueue
-(O(µs), never calling Zenoh), so a slow consumer cannot stall the Zenoh link; services read the queue in
-their own loop.
+Every session disables multicast scouting and uses explicit loopback endpoints unless the pipeline
+file says otherwise (network rule: traffic stays on 127.0.0.0/8 by default). Callbacks only enqueue
+(O(µs), never calling Zenoh), so a slow consumer cannot stall the Zenoh link; services read the
+queue in their own loop.
 """
 
 from __future__ import annotations
@@ -114,7 +114,9 @@ class Received:
 class Inbox:
     """Several subscriptions feeding one FIFO queue, in arrival order."""
 
-    def __init__(self, session: zenoh.Session, key_exprs: Iterable[str], *, maxsize: int = 0) -> None:
+    def __init__(
+        self, session: zenoh.Session, key_exprs: Iterable[str], *, maxsize: int = 0
+    ) -> None:
         """``maxsize`` > 0 bounds the queue: what does not fit is dropped and counted."""
         self._q: queue.SimpleQueue[Received] | queue.Queue[Received] = (
             queue.Queue(maxsize) if maxsize > 0 else queue.SimpleQueue()
@@ -127,8 +129,11 @@ class Inbox:
         try:
             self._q.put_nowait(
                 Received(
-                    str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding),
-                    publish_stamp(sample.attachment), time.time_ns(),
+                    str(sample.key_expr),
+                    sample.payload.to_bytes(),
+                    str(sample.encoding),
+                    publish_stamp(sample.attachment),
+                    time.time_ns(),
                 )
             )
         except queue.Full:

@@ -16,26 +16,62 @@ class ServiceSpec:
 CATALOG: dict[str, ServiceSpec] = {
     s.name: s
     for s in (
-        ServiceSpec("router", "Zenoh router of the cell (the other services connect to it)",
-                    (), ()),
-        ServiceSpec("robot_sim", "simulated IRC5: EgmRobot over UDP, RWS 1.0 over HTTP",
-                    ("sim/epoch",), ("udp:EgmRobot → egm_ingest", "http:RWS", "sim/truth")),
-        ServiceSpec("netft_sim", "simulated ATI Net F/T: RDT over UDP, /netftapi2.xml",
-                    ("sim/epoch", "udp:RDT requests"), ("udp:RDT records", "http:netftapi2.xml")),
-        ServiceSpec("egm_ingest", "EGM datagrams → poses (gaps, garbage, stale counted)",
-                    ("udp:EgmRobot",), ("robot/pose",)),
-        ServiceSpec("netft_ingest", "RDT streaming control and records → wrenches",
-                    ("udp:RDT records", "http:netftapi2.xml"), ("ft/wrench",)),
-        ServiceSpec("rws_supervisor", "polls the RAPID test flag and parameters over RWS",
-                    ("http:RWS",), ("test/state",)),
-        ServiceSpec("estimator", "tool acceleration from the poses, every configured estimator",
-                    ("robot/pose",), ("estimate/<estimator>",)),
-        ServiceSpec("compensator", "tare, delay matching, F_comp = F_mes + a·m_tool, peaks",
-                    ("ft/wrench", "estimate/<estimator>", "test/state"),
-                    ("force/<estimator>", "peak/<estimator>")),
-        ServiceSpec("recorder", "every message → MCAP (protobuf, schemas embedded)",
-                    ("**",), ("file:recordings/*.mcap",)),
-        ServiceSpec("foxglove_bridge", "Foxglove WebSocket server relaying the live topics",
-                    ("**",), ("ws://127.0.0.1:8765",)),
+        ServiceSpec(
+            "router", "Zenoh router of the cell (the other services connect to it)", (), ()
+        ),
+        ServiceSpec(
+            "robot_sim",
+            "simulated IRC5: EgmRobot over UDP, RWS 1.0 over HTTP",
+            ("sim/epoch",),
+            ("udp:EgmRobot → egm_ingest", "http:RWS", "sim/truth"),
+        ),
+        ServiceSpec(
+            "netft_sim",
+            "simulated ATI Net F/T: RDT over UDP, /netftapi2.xml",
+            ("sim/epoch", "udp:RDT requests"),
+            ("udp:RDT records", "http:netftapi2.xml"),
+        ),
+        ServiceSpec(
+            "egm_ingest",
+            "EGM datagrams → poses (gaps, garbage, stale counted)",
+            ("udp:EgmRobot",),
+            ("robot/pose",),
+        ),
+        ServiceSpec(
+            "netft_ingest",
+            "RDT streaming control and records → wrenches",
+            ("udp:RDT records", "http:netftapi2.xml"),
+            ("ft/wrench",),
+        ),
+        ServiceSpec(
+            "rws_supervisor",
+            "polls the RAPID test flag and parameters over RWS",
+            ("http:RWS",),
+            ("test/state",),
+        ),
+        ServiceSpec(
+            "estimator",
+            "tool acceleration from the poses, every configured estimator",
+            ("robot/pose",),
+            ("estimate/<estimator>",),
+        ),
+        ServiceSpec(
+            "compensator",
+            "tare, delay matching, F_comp = F_mes + a·m_tool, peaks",
+            ("ft/wrench", "estimate/<estimator>", "test/state"),
+            ("force/<estimator>", "peak/<estimator>"),
+        ),
+        ServiceSpec(
+            "recorder",
+            "every message → MCAP (protobuf, schemas embedded)",
+            ("**",),
+            ("file:recordings/*.mcap",),
+        ),
+        ServiceSpec(
+            "foxglove_bridge",
+            "Foxglove WebSocket server relaying the live topics",
+            ("**",),
+            ("ws://127.0.0.1:8765",),
+        ),
     )
 }

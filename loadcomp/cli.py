@@ -15,7 +15,9 @@ from rich.table import Table
 from loadcomp.config import ConfigError, PipelineConfig, load_config
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, help=__doc__)
-bench = typer.Typer(no_args_is_help=True, help="Benchmarks: figures, with baselines measured in the same run.")
+bench = typer.Typer(
+    no_args_is_help=True, help="Benchmarks: figures, with baselines measured in the same run."
+)
 app.add_typer(bench, name="bench")
 
 err_console = Console(stderr=True)
@@ -31,15 +33,20 @@ def _load(path: Path) -> PipelineConfig:
 
 @app.command()
 def run(
-    config: Annotated[Path, typer.Option("--config", "-c", help="pipeline file")] = Path("pipeline.yaml"),
+    config: Annotated[Path, typer.Option("--config", "-c", help="pipeline file")] = Path(
+        "pipeline.yaml"
+    ),
     sim: Annotated[
-        bool, typer.Option("--sim", help="the simulated cell (pipeline.yaml of the repo); the default")
+        bool,
+        typer.Option("--sim", help="the simulated cell (pipeline.yaml of the repo); the default"),
     ] = False,
     duration: Annotated[
         float | None,
         typer.Option(help="stop after this many seconds (default: the simulated session's length)"),
     ] = None,
-    output: Annotated[Path | None, typer.Option("--output", "-o", help="MCAP file to write")] = None,
+    output: Annotated[
+        Path | None, typer.Option("--output", "-o", help="MCAP file to write")
+    ] = None,
     only: Annotated[list[str] | None, typer.Option(help="run only these services")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no live view")] = False,
 ) -> None:
@@ -53,7 +60,9 @@ def run(
     cfg = _load(config)
     unknown = sorted(set(only or []) - set(cfg.services))
     if unknown:
-        err_console.print(f"[red]--only: unknown service(s) {unknown}[/red]; see `loadcomp services`")
+        err_console.print(
+            f"[red]--only: unknown service(s) {unknown}[/red]; see `loadcomp services`"
+        )
         raise typer.Exit(2)
     if output is None:
         output = cfg.recorder.directory / f"{run_id_for(time.time_ns(), cfg.cell)}.mcap"
@@ -73,7 +82,9 @@ def run(
 
 
 @app.command()
-def check(config: Annotated[Path, typer.Argument(help="pipeline file")] = Path("pipeline.yaml")) -> None:
+def check(
+    config: Annotated[Path, typer.Argument(help="pipeline file")] = Path("pipeline.yaml"),
+) -> None:
     """Validate a pipeline file without starting anything."""
     cfg = _load(config)
     err_console.print(f"{config}: valid; services: {', '.join(cfg.enabled_services())}")
@@ -81,9 +92,11 @@ def check(config: Annotated[Path, typer.Argument(help="pipeline file")] = Path("
 
 @app.command()
 def services(
-    config: Annotated[Path, typer.Option("--config", "-c", help="pipeline file")] = Path("pipeline.yaml"),
+    config: Annotated[Path, typer.Option("--config", "-c", help="pipeline file")] = Path(
+        "pipeline.yaml"
+    ),
 ) -> None:
-    """List the services with what they consume and produce, and whether the pipeline enables them."""
+    """List the services, what each consumes and produces, and whether it is enabled."""
     from loadcomp.catalog import CATALOG
 
     cfg = _load(config)
@@ -92,7 +105,9 @@ def services(
         spec = CATALOG.get(name)
         ins = ", ".join(spec.inputs) if spec else ""
         outs = ", ".join(spec.outputs) if spec else ""
-        t.add_row(name, "yes" if settings.enabled else "no", ins, outs, spec.summary if spec else "")
+        t.add_row(
+            name, "yes" if settings.enabled else "no", ins, outs, spec.summary if spec else ""
+        )
     out = Console() if sys.stdout.isatty() else Console(width=200)
     out.print(t)
     out.print(f"topics are under the cell prefix {cfg.cell!r} (e.g. {cfg.key('robot', 'pose')})")
@@ -113,12 +128,23 @@ def info(
         raise typer.Exit(1) from None
     if as_json:
         doc = {
-            "path": fi.path, "library": fi.library, "messages": fi.messages,
-            "start_ns": fi.start_ns, "end_ns": fi.end_ns, "duration_s": fi.duration_s,
-            "chunks": fi.chunks, "compression": fi.compression, "metadata": fi.metadata,
+            "path": fi.path,
+            "library": fi.library,
+            "messages": fi.messages,
+            "start_ns": fi.start_ns,
+            "end_ns": fi.end_ns,
+            "duration_s": fi.duration_s,
+            "chunks": fi.chunks,
+            "compression": fi.compression,
+            "metadata": fi.metadata,
             "channels": [
-                {"topic": c.topic, "schema": c.schema, "encoding": c.encoding, "count": c.count,
-                 "rate_hz": c.rate_hz}
+                {
+                    "topic": c.topic,
+                    "schema": c.schema,
+                    "encoding": c.encoding,
+                    "count": c.count,
+                    "rate_hz": c.rate_hz,
+                }
                 for c in fi.channels
             ],
         }

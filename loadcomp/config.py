@@ -1,9 +1,10 @@
 """``pipeline.yaml``: the one config model of a cell (pydantic v2).
 
-Every section forbids unknown keys, so a typo is reported with its field path instead of being ignored.
+Every section forbids unknown keys, so a typo is reported with its field path instead of being
+ignored.
 Validation also checks cross-field facts a single field cannot: ports that clash, estimator names.
-Addresses default to 127.0.0.1; credentials never live in the file (an environment variable or a file
-path names where they are).
+Addresses default to 127.0.0.1; credentials never live in the file (an environment variable or a
+file path names where they are).
 """
 
 from __future__ import annotations
@@ -39,7 +40,9 @@ class ZenohSettings(Strict):
         default_factory=lambda: [f"tcp/{LOCALHOST}:7447"],
         description="endpoints every other service connects to",
     )
-    listen: list[str] = Field(default_factory=list, description="extra listen endpoints (peer mode)")
+    listen: list[str] = Field(
+        default_factory=list, description="extra listen endpoints (peer mode)"
+    )
     user: str | None = Field(None, description="Zenoh user/password authentication: user name")
     password_env: str | None = Field(None, description="environment variable holding the password")
     password_file: Path | None = Field(None, description="file holding the password")
@@ -56,6 +59,7 @@ class ZenohSettings(Strict):
         if self.password_env:
             return os.environ.get(self.password_env)
         return None
+
     extra: dict[str, Any] = Field(
         default_factory=dict, description="raw Zenoh config keys (json5 paths) passed through"
     )
@@ -211,7 +215,8 @@ class CompensatorSettings(Strict):
     gain: float = Field(1.0, gt=0, description="load-cell static gain (reading / reference)")
     offset_n: float = 0.0
     calibration_csv: Path | None = Field(
-        None, description="static spring-rate CSV: gain and compliance from it (loadcomp spring-rate)"
+        None,
+        description="static spring-rate CSV: gain and compliance from it (loadcomp spring-rate)",
     )
     loadcell_filter_hz: float | None = Field(
         8.0, gt=0, description="Net F/T low-pass cutoff to invert (index 7 = 8 Hz); null: none"
@@ -330,12 +335,8 @@ class PipelineConfig(Strict):
         default_factory=lambda: FoxgloveBridgeSettings.model_validate({})
     )
     sim: CellParams = Field(default_factory=CellParams)
-    robot_sim: RobotSimSettings = Field(
-        default_factory=lambda: RobotSimSettings.model_validate({})
-    )
-    netft_sim: NetFtSimSettings = Field(
-        default_factory=lambda: NetFtSimSettings.model_validate({})
-    )
+    robot_sim: RobotSimSettings = Field(default_factory=lambda: RobotSimSettings.model_validate({}))
+    netft_sim: NetFtSimSettings = Field(default_factory=lambda: NetFtSimSettings.model_validate({}))
 
     @model_validator(mode="after")
     def _check(self) -> PipelineConfig:
@@ -414,9 +415,7 @@ class PipelineConfig(Strict):
     def enabled_services(self, only: Iterable[str] | None = None) -> list[str]:
         chosen = set(only) if only else None
         return [
-            n
-            for n in SERVICE_NAMES
-            if self.services[n].enabled and (chosen is None or n in chosen)
+            n for n in SERVICE_NAMES if self.services[n].enabled and (chosen is None or n in chosen)
         ]
 
 
@@ -428,7 +427,7 @@ def _endpoint_host_port(endpoint: str) -> tuple[str, int] | None:
 
 
 class ConfigError(Exception):
-    """pipeline.yaml is unreadable or invalid; the message names each field and what was expected."""
+    """pipeline.yaml is unreadable or invalid; the message names each field and the fix."""
 
 
 def format_validation_error(err: ValidationError, source: str) -> str:

@@ -2,7 +2,8 @@
 
 Start order (each group waits for the liveliness tokens ``<cell>/alive/<service>`` of the previous
 one): router → recorder → ingest, supervision, estimation → simulators. Stop order is the reverse of
-the data flow (simulators first, recorder and router last) so the recording holds everything the other
+the data flow (simulators first, recorder and router last) so the recording holds everything the
+other
 services published. Children run in their own process group: Ctrl-C reaches only the launcher, which
 then stops them in order with SIGTERM. A child that dies is restarted with backoff when its policy
 says ``on-failure``.
@@ -61,8 +62,12 @@ class Child:
     def start(self) -> None:
         log = open(self.log_path, "ab")  # noqa: SIM115 - handed to the child
         self.proc = subprocess.Popen(
-            self.argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            start_new_session=True, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            self.argv,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
         )
         log.close()
         self.exit_code = None
@@ -152,7 +157,7 @@ class Launcher:
         self.last_event = ""
         self.peaks: dict[str, pb.Peak] = {}
 
-    # -- processes -----------------------------------------------------------------------------------
+    # -- processes --------------------------------------------------------------------------------
     def _argv(self, name: str) -> list[str]:
         argv = [sys.executable, "-m", f"services.{name}", "--config", str(self.config_path)]
         if name in SIM_SERVICES:
@@ -162,7 +167,9 @@ class Launcher:
         return argv
 
     def _spawn(self, name: str) -> None:
-        child = self.children.get(name) or Child(name, self._argv(name), self.log_dir / f"{name}.log")
+        child = self.children.get(name) or Child(
+            name, self._argv(name), self.log_dir / f"{name}.log"
+        )
         self.children[name] = child
         child.start()
 
@@ -192,7 +199,9 @@ class Launcher:
             import tempfile
 
             fallback = Path(tempfile.mkdtemp(prefix="loadcomp-logs-"))
-            self.console.log(f"cannot write logs to {self.log_dir} ({err.strerror}); using {fallback}")
+            self.console.log(
+                f"cannot write logs to {self.log_dir} ({err.strerror}); using {fallback}"
+            )
             self.log_dir = fallback
             for child in self.children.values():
                 child.log_path = fallback / child.log_path.name
@@ -220,15 +229,23 @@ class Launcher:
         assert self._session is not None
         self.epoch_ns = time.time_ns() + 200_000_000
         pub = Publisher(self._session, self.cfg.key(SIM_EPOCH), "loadcomp.SimClock")
-        pub.put(pb.SimClock(seq=1, source_time_ns=self.epoch_ns, recv_time_ns=self.epoch_ns,
-                            epoch_ns=self.epoch_ns))
+        pub.put(
+            pb.SimClock(
+                seq=1,
+                source_time_ns=self.epoch_ns,
+                recv_time_ns=self.epoch_ns,
+                epoch_ns=self.epoch_ns,
+            )
+        )
 
     def _connect_router(self) -> None:
         ep = self.cfg.zenoh.connect[0] if self.cfg.zenoh.connect else ""
         hostport = ep.split("/", 1)[-1]
         host, _, port = hostport.rpartition(":")
         if port.isdigit() and not _wait_port(host.strip("[]"), int(port), 15.0):
-            raise RuntimeError(f"Zenoh router at {ep} did not come up; see {self.log_dir}/router.log")
+            raise RuntimeError(
+                f"Zenoh router at {ep} did not come up; see {self.log_dir}/router.log"
+            )
         self._session = open_session(self.cfg.zenoh)
         self._session.liveliness().declare_subscriber(
             self.cfg.key("alive", "*"), self._on_alive, history=True
@@ -252,7 +269,7 @@ class Launcher:
             self._session.close()
             self._session = None
 
-    # -- watching ------------------------------------------------------------------------------------
+    # -- watching ---------------------------------------------------------------------------------
     def _drain(self) -> None:
         if self._inbox is None:
             return
@@ -287,8 +304,14 @@ class Launcher:
         self._next_diag = now + 1.0
         self._diag_seq += 1
         t = time.time_ns()
-        d = pb.Diag(service="launcher", seq=self._diag_seq, source_time_ns=t, recv_time_ns=t,
-                    state="ok", last_error=self.last_event)
+        d = pb.Diag(
+            service="launcher",
+            seq=self._diag_seq,
+            source_time_ns=t,
+            recv_time_ns=t,
+            state="ok",
+            last_error=self.last_event,
+        )
         for name, n in self.restarts.items():
             d.extra[f"restarts.{name}"] = n
         for name in self.services:
@@ -305,13 +328,17 @@ class Launcher:
             if policy.restart != "on-failure" or child.restarts >= policy.max_restarts:
                 if child.next_restart != -1.0:
                     child.next_restart = -1.0
-                    self._event(f"{name} exited with {child.exit_code}; not restarted "
-                                f"(policy {policy.restart}, {child.restarts} restarts)")
+                    self._event(
+                        f"{name} exited with {child.exit_code}; not restarted "
+                        f"(policy {policy.restart}, {child.restarts} restarts)"
+                    )
                 continue
             if child.next_restart == 0.0:
                 child.next_restart = now + min(5.0, 0.5 * 2**child.restarts)
-                self._event(f"{name} exited with {child.exit_code}; restarting in "
-                            f"{child.next_restart - now:.1f} s")
+                self._event(
+                    f"{name} exited with {child.exit_code}; restarting in "
+                    f"{child.next_restart - now:.1f} s"
+                )
             elif now >= child.next_restart:
                 child.restarts += 1
                 self.restarts[name] = child.restarts
@@ -323,8 +350,18 @@ class Launcher:
 
     def table(self) -> Table:
         t = Table(title=f"loadcomp run → {self.output}", expand=False)
-        for col in ("service", "state", "msg/s", "received", "published", "bad", "gaps", "drops",
-                    "restarts", "last error"):
+        for col in (
+            "service",
+            "state",
+            "msg/s",
+            "received",
+            "published",
+            "bad",
+            "gaps",
+            "drops",
+            "restarts",
+            "last error",
+        ):
             t.add_column(col)
         for name in self.services:
             v, child = self.views[name], self.children.get(name)
@@ -340,9 +377,15 @@ class Launcher:
             d = v.last
             bad = (d.malformed + d.rejected) if d else 0
             t.add_row(
-                name, state, f"{v.rate:.0f}", str(d.received if d else 0),
-                str(d.published if d else 0), str(bad), str(d.gaps if d else 0),
-                str(d.dropped if d else 0), str(self.restarts.get(name, 0)),
+                name,
+                state,
+                f"{v.rate:.0f}",
+                str(d.received if d else 0),
+                str(d.published if d else 0),
+                str(bad),
+                str(d.gaps if d else 0),
+                str(d.dropped if d else 0),
+                str(self.restarts.get(name, 0)),
                 (d.last_error[:40] if d else ""),
             )
         lines = []
@@ -354,7 +397,10 @@ class Launcher:
                 f"count {ts.count}"
             )
         for name, pk in sorted(self.peaks.items()):
-            line = f"{name}: cycle {pk.cycle}  peak {pk.peak_force_n:.1f} N (raw {pk.raw_peak_force_n:.1f} N)"
+            line = (
+                f"{name}: cycle {pk.cycle}  peak {pk.peak_force_n:.1f} N "
+                f"(raw {pk.raw_peak_force_n:.1f} N)"
+            )
             if pk.HasField("reference_force_n"):
                 dev = pk.peak_force_n - pk.reference_force_n
                 line += f"  deviation {dev:+.2f} N ({dev / 9.80665:+.3f} kgf)"
@@ -375,9 +421,15 @@ class Launcher:
         old_term = signal.signal(signal.SIGTERM, _on_signal)
         try:
             self.start()
-            self.console.log(f"all services up: {', '.join(self.services)}; recording to {self.output}")
+            self.console.log(
+                f"all services up: {', '.join(self.services)}; recording to {self.output}"
+            )
             deadline = None if duration_s is None else time.monotonic() + duration_s
-            live = None if self.quiet else Live(self.table(), console=self.console, refresh_per_second=2)
+            live = (
+                None
+                if self.quiet
+                else Live(self.table(), console=self.console, refresh_per_second=2)
+            )
             if live is not None:
                 live.start()
             try:

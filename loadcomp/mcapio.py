@@ -1,8 +1,9 @@
 """MCAP recordings: protobuf channels with complete FileDescriptorSets, explicit times.
 
-- One schema per message type (name = full protobuf name, data = serialized FileDescriptorSet with the
-  file and all its imports), one channel per topic, ``message_encoding = "protobuf"``: Foxglove and any
-  third-party reader can decode every message from the file alone.
+- One schema per message type (name = full protobuf name, data = serialized FileDescriptorSet with
+the
+  file and all its imports), one channel per topic, ``message_encoding = "protobuf"``: Foxglove and
+  any third-party reader can decode every message from the file alone.
 - ``log_time`` = the host receive time carried in the message (``recv_time_ns``), ``publish_time`` =
   when the recorder got it (the writer is told both; it never reads a clock itself).
 """
@@ -47,7 +48,11 @@ def file_descriptor_set(descriptor: Descriptor) -> bytes:
     return fds.SerializeToString()
 
 
-_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+_COMPRESSION = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
 
 
 class RecordingWriter:
@@ -111,9 +116,14 @@ class RecordingWriter:
         )
         self.messages += 1
 
-    def write(self, topic: str, msg: Message, log_time: int, publish_time: int | None = None) -> None:
+    def write(
+        self, topic: str, msg: Message, log_time: int, publish_time: int | None = None
+    ) -> None:
         self.write_raw(
-            topic, msg.DESCRIPTOR, msg.SerializeToString(), log_time,
+            topic,
+            msg.DESCRIPTOR,
+            msg.SerializeToString(),
+            log_time,
             log_time if publish_time is None else publish_time,
         )
 
@@ -230,13 +240,15 @@ class FileInfo:
 
 
 def file_info(path: str | Path) -> FileInfo:
-    """Summary of an MCAP file, like ``mcap info``; per-channel first/last times from the messages."""
+    """Summary of an MCAP file, like ``mcap info`` (per-channel times from the messages)."""
     with open(path, "rb") as f:
         reader = make_reader(f)
         header = reader.get_header()
         summary = reader.get_summary()
         if summary is None:
-            raise ValueError(f"{path}: no summary section (unfinished file? try `loadcomp recover`)")
+            raise ValueError(
+                f"{path}: no summary section (unfinished file? try `loadcomp recover`)"
+            )
         stats = summary.statistics
         channels: dict[int, ChannelInfo] = {}
         for cid, ch in summary.channels.items():

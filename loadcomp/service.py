@@ -52,7 +52,7 @@ class Service:
         self._token: object | None = None
         self._session_hooks: list[Callable[[zenoh.Session], None]] = []
 
-    # -- lifecycle -----------------------------------------------------------------------------------
+    # -- lifecycle --------------------------------------------------------------------------------
     @property
     def stopping(self) -> bool:
         return self._stop.is_set()
@@ -68,7 +68,9 @@ class Service:
     def session(self) -> zenoh.Session:
         if self._session is None:
             self._session = open_session(self.cfg.zenoh)
-            self._diag_pub = Publisher(self._session, self.cfg.key("diag", self.name), "loadcomp.Diag")
+            self._diag_pub = Publisher(
+                self._session, self.cfg.key("diag", self.name), "loadcomp.Diag"
+            )
             for hook in self._session_hooks:
                 hook(self._session)
         return self._session
@@ -93,7 +95,7 @@ class Service:
                 self._session.close()
                 self._session = None
 
-    # -- helpers ------------------------------------------------------------------------------------
+    # -- helpers ----------------------------------------------------------------------------------
     def publisher(self, *topic: str, type_name: str) -> Publisher:
         return Publisher(self.session, self.cfg.key(*topic), type_name)
 
@@ -101,7 +103,7 @@ class Service:
         return Inbox(self.session, [self.cfg.key(t) for t in topics], maxsize=maxsize)
 
     def sim_epoch_ns(self) -> int:
-        """The simulators' time zero: ``--epoch-ns``, now, or (``-1``) the one ``loadcomp run`` sends."""
+        """The simulators' time zero: ``--epoch-ns``, now, or (``-1``) the launcher's one."""
         given = self.args.epoch_ns
         if given is None:
             return wall_ns()
@@ -139,7 +141,9 @@ def service_argparser(name: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=f"python -m services.{name}")
     p.add_argument("--config", default="pipeline.yaml", help="pipeline file")
     p.add_argument(
-        "--epoch-ns", type=int, default=None,
+        "--epoch-ns",
+        type=int,
+        default=None,
         help="simulation epoch (wall ns); default: now, or -1 to wait for <cell>/sim/epoch",
     )
     return p
@@ -151,9 +155,11 @@ def run_service(
     argv: list[str] | None = None,
     parser: argparse.ArgumentParser | None = None,
 ) -> int:
-    """Parse args, load the config, run ``body`` until SIGTERM/SIGINT; exit code 0 on a clean stop."""
+    """Parse args, load the config, run ``body`` until SIGTERM/SIGINT (exit code 0 when clean)."""
     logging.basicConfig(
-        level=logging.INFO, stream=sys.stderr, format=f"%(asctime)s {name} %(levelname)s %(message)s"
+        level=logging.INFO,
+        stream=sys.stderr,
+        format=f"%(asctime)s {name} %(levelname)s %(message)s",
     )
     args = (parser or service_argparser(name)).parse_args(argv)
     try:

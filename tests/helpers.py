@@ -36,11 +36,18 @@ def write_pipeline(tmp: Path, **overrides: Any) -> Path:
     return path
 
 
-def loadcomp(*args: str, timeout: float = 120, check: bool = True) -> subprocess.CompletedProcess[str]:
+def loadcomp(
+    *args: str, timeout: float = 120, check: bool = True
+) -> subprocess.CompletedProcess[str]:
     proc = subprocess.run(
         [sys.executable, "-m", "loadcomp.cli", *args],
-        capture_output=True, text=True, timeout=timeout, cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
     )
     if check and proc.returncode != 0:
-        raise AssertionError(f"loadcomp {' '.join(args)} failed ({proc.returncode}):\n{proc.stderr}")
+        raise AssertionError(
+            f"loadcomp {' '.join(args)} failed ({proc.returncode}):\n{proc.stderr}"
+        )
     return proc

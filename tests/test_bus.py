@@ -21,9 +21,13 @@ def _settings(port: int, **kw: object) -> ZenohSettings:
 
 def test_configs_disable_multicast_and_use_loopback() -> None:
     for router in (False, True):
-        conf = json.loads(zenoh_config(_settings(7447), router=router).get_json("scouting/multicast"))
+        conf = json.loads(
+            zenoh_config(_settings(7447), router=router).get_json("scouting/multicast")
+        )
         assert conf["enabled"] is False
-        listen = json.loads(zenoh_config(_settings(7447), router=router).get_json("listen/endpoints"))
+        listen = json.loads(
+            zenoh_config(_settings(7447), router=router).get_json("listen/endpoints")
+        )
         assert all("127.0.0.1" in ep for ep in listen)
 
 

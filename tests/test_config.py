@@ -23,12 +23,17 @@ def test_the_shipped_pipeline_is_valid() -> None:
     [
         ({"egm_ingest": {"prot": 1}}, "egm_ingest.prot: unknown key"),
         ({"egm_ingest": {"port": "six"}}, "egm_ingest.port: Input should be a valid integer"),
-        ({"netft": {"rdt_port": 70000}}, "netft.rdt_port: Input should be less than or equal to 65535"),
+        (
+            {"netft": {"rdt_port": 70000}},
+            "netft.rdt_port: Input should be less than or equal to 65535",
+        ),
         ({"estimator": {"estimators": [{"name": "magic"}]}}, "unknown estimator 'magic'"),
         ({"services": {"robot_simm": {}}}, "unknown service(s) ['robot_simm']"),
         ({"estimator": {"estimators": [{"name": "rts"}]}}, "'rts' is non-causal"),
-        ({"estimator": {"estimators": [{"name": "ldd", "params": {"gain": 1}}]}},
-         "estimator.estimators[0].params: unknown parameter(s) ['gain']"),
+        (
+            {"estimator": {"estimators": [{"name": "ldd", "params": {"gain": 1}}]}},
+            "estimator.estimators[0].params: unknown parameter(s) ['gain']",
+        ),
         ({"netft": {"rdt_port": 6510}}, "port clash: egm_ingest.port and netft.rdt_port"),
         ({"sim": {"tool_mass_kg": "heavy"}}, "sim.tool_mass_kg"),
     ],
@@ -41,7 +46,9 @@ def test_errors_name_the_field(data: dict, expected: str) -> None:
 
 def test_run_refuses_an_invalid_file_and_starts_nothing(tmp_path: Path) -> None:
     bad = tmp_path / "pipeline.yaml"
-    bad.write_text(yaml.safe_dump({"recorder": {"directory": str(tmp_path / "rec")}, "cell": "a b"}))
+    bad.write_text(
+        yaml.safe_dump({"recorder": {"directory": str(tmp_path / "rec")}, "cell": "a b"})
+    )
     proc = loadcomp("run", "--config", str(bad), "--duration", "1", "--quiet", check=False)
     assert proc.returncode == 2
     assert "cell" in proc.stderr and "pattern" in proc.stderr

@@ -37,9 +37,23 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list]:
     cfg = write_pipeline(tmp, sim=SHORT_SIM)
     out = tmp / "run.mcap"
     proc = subprocess.run(
-        [sys.executable, "-m", "loadcomp.cli", "run", "--config", str(cfg), "--duration", "12",
-         "--quiet", "--output", str(out)],
-        capture_output=True, text=True, timeout=120, cwd=ROOT,
+        [
+            sys.executable,
+            "-m",
+            "loadcomp.cli",
+            "run",
+            "--config",
+            str(cfg),
+            "--duration",
+            "12",
+            "--quiet",
+            "--output",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
     )
     assert proc.returncode == 0, proc.stderr
     assert out.exists()
@@ -69,8 +83,16 @@ def test_test_state_and_compensated_force(recording: dict[str, list]) -> None:
 
 
 def test_every_service_reported_diag(recording: dict[str, list]) -> None:
-    for svc in ("egm_ingest", "netft_ingest", "rws_supervisor", "estimator", "compensator",
-                "robot_sim", "netft_sim", "router"):
+    for svc in (
+        "egm_ingest",
+        "netft_ingest",
+        "rws_supervisor",
+        "estimator",
+        "compensator",
+        "robot_sim",
+        "netft_sim",
+        "router",
+    ):
         assert recording[f"cell1/diag/{svc}"], svc
 
 
@@ -79,9 +101,23 @@ def test_garbage_datagrams_are_counted_and_nothing_is_lost(tmp_path: Path) -> No
     cfg = yaml.safe_load(cfg_path.read_text())
     out = tmp_path / "garbage.mcap"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "loadcomp.cli", "run", "--config", str(cfg_path), "--duration", "5",
-         "--quiet", "--output", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+        [
+            sys.executable,
+            "-m",
+            "loadcomp.cli",
+            "run",
+            "--config",
+            str(cfg_path),
+            "--duration",
+            "5",
+            "--quiet",
+            "--output",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
     )
     try:
         assert proc.stderr is not None

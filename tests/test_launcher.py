@@ -18,9 +18,24 @@ from tests.test_end_to_end import SHORT_SIM
 
 def _start_run(cfg: Path, out: Path, duration: float, *extra: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, "-m", "loadcomp.cli", "run", "--config", str(cfg), "--duration",
-         str(duration), "--quiet", "--output", str(out), *extra],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+        [
+            sys.executable,
+            "-m",
+            "loadcomp.cli",
+            "run",
+            "--config",
+            str(cfg),
+            "--duration",
+            str(duration),
+            "--quiet",
+            "--output",
+            str(out),
+            *extra,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
     )
 
 
@@ -64,8 +79,19 @@ def test_a_killed_service_is_restarted_and_the_restart_is_recorded(tmp_path: Pat
 def test_only_runs_the_named_services(tmp_path: Path) -> None:
     cfg = write_pipeline(tmp_path, sim=SHORT_SIM)
     out = tmp_path / "only.mcap"
-    proc = _start_run(cfg, out, 3.0, "--only", "router", "--only", "robot_sim",
-                      "--only", "egm_ingest", "--only", "recorder")
+    proc = _start_run(
+        cfg,
+        out,
+        3.0,
+        "--only",
+        "router",
+        "--only",
+        "robot_sim",
+        "--only",
+        "egm_ingest",
+        "--only",
+        "recorder",
+    )
     _, err = proc.communicate(timeout=90)
     assert proc.returncode == 0, err
     topics = set(decode_with_embedded_schemas(out))

@@ -55,16 +55,39 @@ def two_hosts() -> Iterator[tuple[str, str, str, str]]:
         subprocess.run(["ip", "netns", "del", b], capture_output=True)
 
 
-def _run_in(ns: str, cfg: Path, out: Path, duration: float, services: list[str]) -> subprocess.Popen[str]:
+def _run_in(
+    ns: str, cfg: Path, out: Path, duration: float, services: list[str]
+) -> subprocess.Popen[str]:
     only = [arg for s in services for arg in ("--only", s)]
     return subprocess.Popen(
-        ["ip", "netns", "exec", ns, sys.executable, "-m", "loadcomp.cli", "run", "--config",
-         str(cfg), "--duration", str(duration), "--quiet", "--output", str(out), *only],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+        [
+            "ip",
+            "netns",
+            "exec",
+            ns,
+            sys.executable,
+            "-m",
+            "loadcomp.cli",
+            "run",
+            "--config",
+            str(cfg),
+            "--duration",
+            str(duration),
+            "--quiet",
+            "--output",
+            str(out),
+            *only,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
     )
 
 
-def test_split_deployment_records_everything(tmp_path: Path, two_hosts: tuple[str, str, str, str]) -> None:
+def test_split_deployment_records_everything(
+    tmp_path: Path, two_hosts: tuple[str, str, str, str]
+) -> None:
     ns_a, ns_b, _addr_a, addr_b = two_hosts
     endpoint = f"tcp/{addr_b}:7447"
     base = pipeline_dict(tmp_path, sim=SHORT_SIM)
@@ -79,8 +102,13 @@ def test_split_deployment_records_everything(tmp_path: Path, two_hosts: tuple[st
         for line in host_b.stderr:
             if "all services up" in line:
                 break
-        host_a = _run_in(ns_a, cfg, tmp_path / "unused.mcap", 8,
-                         ["robot_sim", "netft_sim", "egm_ingest", "netft_ingest", "rws_supervisor"])
+        host_a = _run_in(
+            ns_a,
+            cfg,
+            tmp_path / "unused.mcap",
+            8,
+            ["robot_sim", "netft_sim", "egm_ingest", "netft_ingest", "rws_supervisor"],
+        )
         _, err_a = host_a.communicate(timeout=120)
         assert host_a.returncode == 0, err_a
         host_b.terminate()  # like Ctrl-C on host B

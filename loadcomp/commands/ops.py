@@ -25,7 +25,9 @@ def print_pipeline_report(r: dict[str, Any], console: Console) -> None:
 
     def row(name: str, value: float, target: float | None, unit: str = "") -> None:
         ok = "" if target is None else ("yes" if value <= target else "NO")
-        t.add_row(name, f"{_fmt(value)} {unit}", "" if target is None else f"≤ {target:g} {unit}", ok)
+        t.add_row(
+            name, f"{_fmt(value)} {unit}", "" if target is None else f"≤ {target:g} {unit}", ok
+        )
 
     row("processing p50", r["proc_p50_ms"], TARGETS["proc_p50_ms"], "ms")
     row("processing p99", r["proc_p99_ms"], TARGETS["proc_p99_ms"], "ms")
@@ -36,21 +38,36 @@ def print_pipeline_report(r: dict[str, Any], console: Console) -> None:
         row(f"hop {hop} p50 / p99", st["p50_ms"], None, f"/ {_fmt(st['p99_ms'])} ms")
     for name, d in r["alignment_delay_ms"].items():
         row(f"alignment delay {name} (inherent)", d, None, "ms")
-    row("compensator work per sample", r["compensator_us_per_sample"],
-        TARGETS["compensator_us_per_sample"], "µs")
-    t.add_row("wrench offered / received / published / recorded",
-              f"{r['offered']} / {r['received']} / {r['published']} / {r['recorded']}", "", "")
+    row(
+        "compensator work per sample",
+        r["compensator_us_per_sample"],
+        TARGETS["compensator_us_per_sample"],
+        "µs",
+    )
+    t.add_row(
+        "wrench offered / received / published / recorded",
+        f"{r['offered']} / {r['received']} / {r['published']} / {r['recorded']}",
+        "",
+        "",
+    )
     t.add_row("lost", str(r["lost"]), "0", "yes" if r["lost"] == 0 else "NO")
-    t.add_row("forces recorded", ", ".join(f"{k}: {v}" for k, v in r["forces_recorded"].items()),
-              "", "")
+    t.add_row(
+        "forces recorded", ", ".join(f"{k}: {v}" for k, v in r["forces_recorded"].items()), "", ""
+    )
     t.add_row("forces late (hit the bound)", str(r["forces_late"]), "0", "")
     console.print(t)
     s = Table(title="services", show_lines=False)
     for col in ("service", "CPU %", "RSS start MB", "RSS end MB", "growth MB", "≤ 5 MB"):
         s.add_column(col)
     for name, v in r["services"].items():
-        s.add_row(name, f"{v['cpu_pct']:.1f}", f"{v['rss_start_mb']:.1f}", f"{v['rss_end_mb']:.1f}",
-                  f"{v['rss_growth_mb']:+.2f}", "yes" if v["rss_growth_mb"] <= 5 else "NO")
+        s.add_row(
+            name,
+            f"{v['cpu_pct']:.1f}",
+            f"{v['rss_start_mb']:.1f}",
+            f"{v['rss_end_mb']:.1f}",
+            f"{v['rss_growth_mb']:+.2f}",
+            "yes" if v["rss_growth_mb"] <= 5 else "NO",
+        )
     console.print(s)
 
 
@@ -58,7 +75,9 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
     @bench.command("pipeline")
     def bench_pipeline(
         duration: Annotated[float, typer.Option(help="seconds of streaming to measure")] = 60.0,
-        rdt_rate: Annotated[float, typer.Option("--rdt-rate", help="Net F/T RDT rate, Hz")] = 1000.0,
+        rdt_rate: Annotated[
+            float, typer.Option("--rdt-rate", help="Net F/T RDT rate, Hz")
+        ] = 1000.0,
         as_json: Annotated[bool, typer.Option("--json", help="all figures as JSON")] = False,
         workdir: Annotated[Path | None, typer.Option(help="keep the run's files here")] = None,
     ) -> None:

@@ -106,11 +106,16 @@ def compensator_cost_us(n: int = 200_000) -> float:
 
 
 def run_bench(
-    duration_s: float = 60.0, rdt_rate_hz: float = 1000.0, workdir: Path | None = None
+    duration_s: float = 60.0,
+    rdt_rate_hz: float = 1000.0,
+    workdir: Path | None = None,
+    base_config: Path | None = None,
 ) -> dict[str, Any]:
+    """Run the simulated cell from ``base_config`` (default: the repo's pipeline.yaml) on free
+    loopback ports for ``duration_s`` seconds of streaming and return every figure."""
     tmp = Path(workdir or tempfile.mkdtemp(prefix="loadcomp-bench-"))
     tmp.mkdir(parents=True, exist_ok=True)
-    raw = loopback_pipeline(tmp)
+    raw = loopback_pipeline(tmp, yaml.safe_load(base_config.read_text()) if base_config else None)
     per = 60.0 / 100.0
     raw["sim"].update(
         {

@@ -209,6 +209,7 @@ class TareSettings:
     expected_mass_kg: float | None = None
     mass_tolerance_kg: float = 0.5
     min_samples: int = 10
+    check_motion: bool = True  # False: no pose stream (force stationarity only)
 
 
 @dataclass(frozen=True, slots=True)
@@ -237,7 +238,9 @@ def evaluate_tare(t0_ns: int, forces: Sequence[float], poses_z: Sequence[float],
     t_apply = t0_ns + st.apply_after_ns
     n = len(forces)
     motion = (max(poses_z) - min(poses_z)) if len(poses_z) else math.inf
-    if n < st.min_samples or len(poses_z) < 2:
+    if not st.check_motion:
+        motion = 0.0
+    if n < st.min_samples or (st.check_motion and len(poses_z) < 2):
         return TareResult(t0_ns, t_apply, 0.0, 0.0, n, motion, 0.0, False,
                           f"too few samples before the start ({n} forces, {len(poses_z)} poses)")
     vals = [float(v) for v in forces]
@@ -309,7 +312,7 @@ class TareKeeper:
         while self._pending:
             t0 = self._pending[0]
             end = t0 - self.st.margin_ns
-            if self._f_last < end or self._z_last < end:
+            if self._f_last < end or (self.st.check_motion and self._z_last < end):
                 return
             start = end - self.st.window_ns
             fs = [f for t, f in self._f if start <= t < end]
@@ -375,6 +378,9 @@ class DelayMatcher:
             return  # not newer: ignore (duplicates / reordering upstream)
         self._tau.append(tau_ns)
         self._a.append(a_mm_s2)
+        if len(self._tau) > 65_536 and not self._pending:  # no force stream: stay bounded
+            del self._tau[:-1024]
+            del self._a[:-1024]
 
     def add_force(self, t_ns: int, ref: Any) -> None:
         self._pending.append(PendingForce(t_ns, ref))
@@ -453,7 +459,48 @@ def identify_delay(name: str, t_f: IntArray, f_mes: FloatArray, m_kg: float, tau
     return DelayFit(name, best * ts_s, best, math.sqrt(float(cost[k])), len(t_f))
 
 
+class Compensator:
+    """The first API of this module, kept for its callers (``loadcomp.bench_pipeline``).
+
+    A :class:`loadcomp.node.CompensationNode` on host receive times (no clock fit, no filter
+    inversion, tare from the force window alone), fed wrenches, estimates and test states;
+    returns the Force messages. ``delays_ns``: estimator name → matching delay, ns.
+    """
+
+    def __init__(self, delays_ns: dict[str, int], bound_ns: int = 200_000_000,
+                 ts_s: float = 0.004) -> None:
+        from loadcomp.estimation import EstimatorConfig
+        from loadcomp.estimators import ESTIMATORS
+        from loadcomp.node import CompensationNode, NodeSettings
+
+        ests = tuple(EstimatorConfig(n, n if n in ESTIMATORS else "diff", (), d / (ts_s * 1e9))
+                     for n, d in delays_ns.items())
+        st = NodeSettings(ts_s=ts_s, estimators=ests, align_clocks=False, bound_ns=bound_ns,
+                          tare=TareSettings(check_motion=False))
+        self.node = CompensationNode(st, live=False)
+        self.matchers = self.node.matchers
+
+    @property
+    def tare(self) -> TareResult | None:
+        res = self.node.tare.results
+        return res[-1] if res else None
+
+    @property
+    def events(self) -> list[str]:
+        return self.node.tare.events
+
+    def on_test_state(self, msg: Any) -> None:
+        self.node.on_test_state(msg)
+
+    def on_wrench(self, msg: Any) -> list[Any]:
+        return [m for m in self.node.on_wrench(msg) if m.DESCRIPTOR.name == "Force"]
+
+    def on_estimate(self, msg: Any) -> list[Any]:
+        return [m for m in self.node.on_estimate(msg) if m.DESCRIPTOR.name == "Force"]
+
+
 __all__ = [
+    "Compensator",
     "Compliance",
     "DelayFit",
     "DelayMatcher",

@@ -96,28 +96,54 @@ class EstimatorBank:
         return [(name, *est.update(t_ns, z_mm)) for name, est in self.estimators.items()
                 if est.causal]
 
-    def batch_outputs(self, t_ns: IntArray, z_mm: FloatArray
+    def batch_outputs(self, t_ns: IntArray, z_mm: FloatArray, *, jobs: int = 1
                       ) -> Mapping[str, tuple[FloatArray, FloatArray, FloatArray]]:
         """(p, v, a) arrays per estimator over a whole recording.
 
         Causal estimators run their streaming ``update`` sample by sample (the live code itself,
-        so the numbers are those of the live service); non-causal ones their ``batch``.
+        so the numbers are those of the live service); non-causal ones their ``batch``. With
+        ``jobs`` > 1 and long inputs the estimators run in that many forked processes (the same
+        code on the same inputs: the same numbers).
         """
-        out: dict[str, tuple[FloatArray, FloatArray, FloatArray]] = {}
+        names = list(self.estimators)
+        if jobs > 1 and len(names) > 1 and len(t_ns) * len(names) > PARALLEL_MIN_UPDATES:
+            import multiprocessing as mp
+
+            global _FORK_ARGS
+            _FORK_ARGS = (self, t_ns, z_mm)
+            try:
+                with mp.get_context("fork").Pool(min(jobs, len(names))) as pool:
+                    res = pool.map(_run_one, names)
+            finally:
+                _FORK_ARGS = None
+            return dict(zip(names, res, strict=True))
+        return {name: self._run(name, t_ns, z_mm) for name in names}
+
+    def _run(self, name: str, t_ns: IntArray, z_mm: FloatArray
+             ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        est = self.estimators[name]
+        if not est.causal:
+            p, v, a = est.batch(t_ns, z_mm)
+            return np.asarray(p, float), np.asarray(v, float), np.asarray(a, float)
         ts = t_ns.tolist()
         zs = z_mm.tolist()
-        for name, est in self.estimators.items():
-            if est.causal:
-                est.reset()
-                upd = est.update
-                res = np.array([upd(t, z) for t, z in zip(ts, zs, strict=True)], dtype=np.float64)
-                res = res.reshape(len(ts), 3)
-                est.reset()
-                out[name] = (res[:, 0].copy(), res[:, 1].copy(), res[:, 2].copy())
-            else:
-                p, v, a = est.batch(t_ns, z_mm)
-                out[name] = (np.asarray(p, float), np.asarray(v, float), np.asarray(a, float))
-        return out
+        est.reset()
+        upd = est.update
+        res = np.array([upd(t, z) for t, z in zip(ts, zs, strict=True)], dtype=np.float64)
+        res = res.reshape(len(ts), 3)
+        est.reset()
+        return res[:, 0].copy(), res[:, 1].copy(), res[:, 2].copy()
+
+
+PARALLEL_MIN_UPDATES = 1_000_000
+"""Below this many estimator updates the estimators run in-process."""
+_FORK_ARGS: tuple[EstimatorBank, IntArray, FloatArray] | None = None
+
+
+def _run_one(name: str) -> tuple[FloatArray, FloatArray, FloatArray]:
+    assert _FORK_ARGS is not None
+    bank, t, z = _FORK_ARGS
+    return bank._run(name, t, z)
 
 
 __all__ = ["EstimatorBank", "EstimatorConfig", "NonCausalEstimatorError"]

@@ -80,11 +80,14 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         ] = 1000.0,
         as_json: Annotated[bool, typer.Option("--json", help="all figures as JSON")] = False,
         workdir: Annotated[Path | None, typer.Option(help="keep the run's files here")] = None,
+        config: Annotated[
+            Path | None, typer.Option("--config", "-c", help="base pipeline (ports are replaced)")
+        ] = None,
     ) -> None:
         """Latency, throughput, loss, CPU and memory of the live pipeline (all processes real)."""
         from loadcomp.bench_pipeline import run_bench
 
-        result = run_bench(duration, rdt_rate, workdir)
+        result = run_bench(duration, rdt_rate, workdir, config)
         if as_json:
             typer.echo(json.dumps(result, indent=2, default=float))
         else:

@@ -1,0 +1,356 @@
+"""Offline analysis commands: ``simulate``, ``replay``, ``report``, ``campaign``,
+``identify-delay`` and ``bench replay``.
+
+All of them run the node's code (:mod:`loadcomp.node`) without sockets or wall clock; figures go
+to stdout (``--json`` for machine-readable), progress bars and messages to stderr.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, TimeElapsedColumn
+
+from loadcomp.config import ConfigError, PipelineConfig, load_config
+from loadcomp.estimation import EstimatorConfig
+
+err = Console(stderr=True)
+
+EstimatorOpt = Annotated[
+    list[str] | None,
+    typer.Option("--estimator", "-e",
+                 help="estimator NAME or NAME:key=value,... (repeat for several)"),
+]
+ConfigOpt = Annotated[
+    Path | None, typer.Option("--config", "-c", help="pipeline file (default: ./pipeline.yaml)")]
+
+
+def _config(path: Path | None) -> PipelineConfig:
+    p = path if path is not None else Path("pipeline.yaml")
+    if path is None and not p.exists():
+        return PipelineConfig.model_validate({})
+    try:
+        return load_config(p)
+    except ConfigError as e:
+        err.print(f"[red]invalid pipeline file[/red]\n{e}")
+        raise typer.Exit(2) from None
+
+
+def _value(text: str) -> float | int | str | bool:
+    low = text.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    for conv in (int, float):
+        try:
+            return conv(text)
+        except ValueError:
+            pass
+    return text
+
+
+def parse_estimators(specs: list[str] | None, *, rate_cpm: float | None = None,
+                     known: dict[str, EstimatorConfig] | None = None
+                     ) -> list[EstimatorConfig] | None:
+    """``NAME`` or ``NAME:key=value,...``; a name the recording already has keeps its params
+    and delay; harmonic estimators without a rate get ``rate_cpm``."""
+    from loadcomp.estimators import ESTIMATORS
+
+    if not specs:
+        return None
+    out = []
+    for spec in specs:
+        name, _, rest = spec.partition(":")
+        name = name.strip()
+        if name not in ESTIMATORS:
+            err.print(f"[red]unknown estimator {name!r}[/red]; known: {', '.join(ESTIMATORS)}")
+            raise typer.Exit(2)
+        params: dict[str, Any] = {}
+        for kv in filter(None, rest.split(",")):
+            k, _, v = kv.partition("=")
+            params[k.strip()] = _value(v.strip())
+        if known and name in known and not params:
+            out.append(known[name])
+            continue
+        if name in ("harmonic", "harmonic_kf") and "rate_cpm" not in params and rate_cpm:
+            params["rate_cpm"] = rate_cpm
+        out.append(EstimatorConfig(name, name, tuple(sorted(params.items()))))
+    labels = [e.label for e in out]
+    if len(set(labels)) != len(labels):
+        err.print(f"[red]duplicate estimators {labels}[/red]")
+        raise typer.Exit(2)
+    return out
+
+
+def _progress() -> Progress:
+    return Progress(TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(),
+                    TimeElapsedColumn(), console=err, transient=True)
+
+
+def _stage_progress(prog: Progress) -> Any:
+    tasks: dict[str, Any] = {}
+
+    def cb(stage: str, frac: float) -> None:
+        key = stage.split(" ")[0]
+        if key not in tasks:
+            tasks[key] = prog.add_task(stage, total=1.0)
+        prog.update(tasks[key], completed=min(max(frac, 0.0), 1.0), description=stage)
+
+    return cb
+
+
+def _print_peak_table(peaks: dict[str, Any], source: str, as_json: bool, tol: float) -> None:
+    from loadcomp.report import build_report, print_report, report_json
+
+    rep = build_report(peaks, source=source, tolerance_kgf=tol)
+    if as_json:
+        typer.echo(report_json(rep))
+    else:
+        print_report(rep)
+
+
+# --------------------------------------------------------------------------- simulate
+def simulate_command(
+    case: Annotated[str, typer.Option(help="case, e.g. TA22-50mm-120cpm or free-80mm-100cpm-10x")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="MCAP file to write")],
+    seed: Annotated[int, typer.Option(help="seed of the simulated cell")] = 1,
+    estimator: EstimatorOpt = None,
+    config: ConfigOpt = None,
+    calibrate: Annotated[bool, typer.Option(
+        help="gain and compliance from the simulated cell's static tests (as the campaign) "
+             "instead of the pipeline's compensator settings")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="the peak table as JSON")] = False,
+) -> None:
+    """Simulate a case offline: the recording a live run would make, much faster."""
+    from loadcomp.node import NodeSettings
+    from loadcomp.offline import case_session, simulate
+
+    cfg = _config(config)
+    try:
+        params = case_session(case, seed, cfg)
+    except ValueError as e:
+        err.print(f"[red]{e}[/red]")
+        raise typer.Exit(2) from None
+    rate = params.procedure[0].rate_cpm
+    st = NodeSettings.from_config(cfg)
+    ests = parse_estimators(estimator, rate_cpm=rate)
+    if ests is not None:
+        st = st.with_estimators(ests)
+    if calibrate:
+        from dataclasses import replace
+
+        from loadcomp.campaign import static_calibration
+
+        cal = static_calibration(cfg.sim)
+        st = replace(st, calibration=replace(st.calibration, gain=cal.gain),
+                     compliance=cal.compliance())
+        err.print(f"static calibration: gain {cal.gain:.5f}, deflection table of "
+                  f"{len(cal.table)} loads")
+    elif st.calibration.gain == 1.0:
+        err.print("note: the load-cell gain is uncalibrated (compensator.gain 1.0); see "
+                  "`loadcomp spring-rate` or --calibrate")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with err.status(f"simulating {case} (seed {seed})"):
+        res = simulate(params, cfg, st, output=out, case=case)
+    err.print(f"{out}: {res.duration_s:.1f} s session, "
+              + ", ".join(f"{t.split('/', 1)[-1]} {n}" for t, n in res.messages.items()))
+    _print_peak_table(res.result.peaks, str(out), as_json, cfg.peaks.tolerance_kgf)
+
+
+# --------------------------------------------------------------------------- replay
+def replay_command(
+    file: Annotated[Path, typer.Argument(help="MCAP recording")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="MCAP file to write")],
+    estimator: EstimatorOpt = None,
+    engine: Annotated[str, typer.Option(help="auto | batch | stream")] = "auto",
+    as_json: Annotated[bool, typer.Option("--json", help="the peak table as JSON")] = False,
+) -> None:
+    """Replay a recording offline through the node; writes raw + new estimate/force/peak."""
+    from loadcomp.offline import settings_from_metadata
+    from loadcomp.replay import read_metadata, replay
+
+    if engine not in ("auto", "batch", "stream"):
+        err.print("[red]--engine must be auto, batch or stream[/red]")
+        raise typer.Exit(2)
+    if not file.exists():
+        err.print(f"[red]{file}: no such file[/red]")
+        raise typer.Exit(1)
+    st = settings_from_metadata(read_metadata(file))
+    known = {e.label: e for e in st.estimators}
+    rate = next((dict(e.params).get("rate_cpm") for e in st.estimators
+                 if "rate_cpm" in dict(e.params)), None)
+    ests = parse_estimators(estimator, rate_cpm=rate, known=known)
+    with _progress() as prog:
+        res = replay(file, out, estimators=ests, engine=engine, progress=_stage_progress(prog))
+    msg = f"{out}: engine {res.engine}, estimators {', '.join(res.estimators)}"
+    if res.late_forces:
+        msg += f", {res.late_forces} late force samples"
+    if res.reasons:
+        msg += f" ({'; '.join(res.reasons[:3])})"
+    err.print(msg)
+    _print_peak_table(res.peaks, str(out), as_json, 0.4)
+
+
+# --------------------------------------------------------------------------- report
+def report_command(
+    file: Annotated[Path, typer.Argument(help="MCAP recording")],
+    as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
+    plot: Annotated[Path | None, typer.Option(help="write PNG figures into this directory")]
+    = None,
+    tolerance_kgf: Annotated[float, typer.Option(help="pass/fail limit, kgf")] = 0.4,
+) -> None:
+    """Per-estimator mean peak deviation from the reference, with U95 and pass/fail."""
+    from loadcomp.report import plot_report, print_report, report_file, report_json
+
+    if not file.exists():
+        err.print(f"[red]{file}: no such file[/red]")
+        raise typer.Exit(1)
+    rep = report_file(file, tolerance_kgf=tolerance_kgf)
+    if as_json:
+        typer.echo(report_json(rep))
+    else:
+        print_report(rep)
+    if plot is not None:
+        for p in plot_report(file, rep, plot):
+            err.print(f"wrote {p}")
+
+
+# --------------------------------------------------------------------------- campaign
+def campaign_command(
+    as_json: Annotated[bool, typer.Option("--json", help="rows as a JSON list")] = False,
+    plot: Annotated[Path | None, typer.Option(help="write PNG figures into this directory")]
+    = None,
+    case: Annotated[list[str] | None, typer.Option("--case", help="only these cases")] = None,
+    estimator: Annotated[list[str] | None,
+                         typer.Option("--estimator", "-e", help="estimators to compare")] = None,
+    jobs: Annotated[int, typer.Option(help="worker processes")] = 2,
+    seed: Annotated[int, typer.Option(help="seed of the first case (+1 per case)")] = 1,
+    config: ConfigOpt = None,
+) -> None:
+    """The lab's validation cases on the simulated cell, every estimator, and the ablations."""
+    from loadcomp.campaign import DEFAULT_ESTIMATORS, plot_campaign, print_campaign, run_campaign
+
+    cfg = _config(config)
+    names = tuple(estimator) if estimator else DEFAULT_ESTIMATORS
+    with _progress() as prog:
+        task = prog.add_task("campaign", total=1)
+
+        def cb(stage: str, done: int, total: int) -> None:
+            prog.update(task, description=stage, completed=done, total=max(total, 1))
+
+        try:
+            res = run_campaign(cfg, cases=case, estimators=names, seed=seed, jobs=jobs,
+                               progress=cb)
+        except ValueError as e:
+            err.print(f"[red]{e}[/red]")
+            raise typer.Exit(2) from None
+    tol = cfg.peaks.tolerance_kgf
+    if as_json:
+        typer.echo(json.dumps(res.rows, indent=1))
+    else:
+        print_campaign(res, tol, Console(width=max(Console().width, 200)))
+    if plot is not None:
+        for p in plot_campaign(res, str(plot), tol):
+            err.print(f"wrote {p}")
+
+
+# --------------------------------------------------------------------------- identify-delay
+def identify_delay_command(
+    file: Annotated[Path, typer.Argument(help="a free-air recording (compressions in air)")],
+    estimator: EstimatorOpt = None,
+    as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
+) -> None:
+    """Identify each estimator's matching delay from free-air compressions (F_mes = −m·a)."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from loadcomp.campaign import fit_delays
+    from loadcomp.node import run_batch
+    from loadcomp.offline import input_streams, settings_from_metadata
+    from loadcomp.replay import read_file
+
+    src = read_file(file)
+    st = settings_from_metadata(src.metadata)
+    ests = parse_estimators(estimator, known={e.label: e for e in st.estimators})
+    if ests is not None:
+        st = st.with_estimators(ests)
+    inp = input_streams(src.channels)
+    if inp.truth is not None and len(inp.truth) and float(np.max(inp.truth.contact_force_n)) > 2:
+        err.print("[red]this recording has contact forces: identify-delay needs free air[/red]")
+        raise typer.Exit(1)
+    res = run_batch(inp, replace(st, delay_matching=False))
+    try:
+        fits = fit_delays(res, inp)
+    except ValueError as e:
+        err.print(f"[red]{e}[/red]")
+        raise typer.Exit(1) from None
+    bank = st.bank(live=False)
+    rows = [{"estimator": f.estimator, "delay_samples": f.delay_samples, "delay_s": f.delay_s,
+             "nominal_samples": bank.estimators[f.estimator].delay_samples,
+             "rms_n": f.rms_n, "samples": f.samples} for f in fits]
+    if as_json:
+        typer.echo(json.dumps(rows, indent=1))
+        return
+    from rich.table import Table
+
+    t = Table(title=f"Identified matching delays — {file}",
+              caption="delay: the estimate at pose time τ describes τ − delay (both streams on "
+                      "the host timeline); put it in pipeline.yaml as delay_samples")
+    for c in ("estimator", "delay (samples)", "delay (ms)", "nominal (samples)", "residual N"):
+        t.add_column(c, justify="right")
+    for r in rows:
+        t.add_row(r["estimator"], f"{r['delay_samples']:.2f}", f"{r['delay_s'] * 1e3:.2f}",
+                  f"{r['nominal_samples']:.2f}", f"{r['rms_n']:.3f}")
+    Console().print(t)
+    typer.echo("estimator:\n  estimators:")
+    for r in rows:
+        typer.echo(f"    - {{name: {r['estimator']}, delay_samples: {r['delay_samples']:.2f}}}")
+
+
+# --------------------------------------------------------------------------- bench
+def bench_replay_command(
+    as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
+    duration_s: Annotated[float, typer.Option(help="length of the synthesised recording, s")]
+    = 3600.0,
+    estimator: Annotated[list[str] | None,
+                         typer.Option("--estimator", "-e", help="estimators (default: the "
+                                      "four published)")] = None,
+    input_file: Annotated[Path | None, typer.Option("--input", help="replay this recording "
+                                                    "instead of synthesising one")] = None,
+) -> None:
+    """Replay throughput: real-time factor of a replay over a long recording."""
+    from loadcomp.bench_replay import run_bench
+    from loadcomp.estimators import PUBLISHED
+
+    names = tuple(estimator) if estimator else PUBLISHED
+    with _progress() as prog:
+        res = run_bench(duration_s=duration_s, estimators=names, input_path=input_file,
+                        progress=_stage_progress(prog))
+    if as_json:
+        typer.echo(json.dumps(res, indent=1))
+        return
+    c = Console()
+    c.print(f"replayed {res['duration_s']:.0f} s ({res['samples']['poses']} poses, "
+            f"{res['samples']['wrenches']} wrenches) with {', '.join(res['estimators'])} "
+            f"in {res['wall_s']:.1f} s: [bold]{res['realtime_factor']:.0f}× real time[/bold] "
+            f"(engine {res['engine']})")
+    c.print("stages: " + ", ".join(f"{k} {v:.1f} s" for k, v in res["stages_s"].items())
+            + f"; output {res['bytes']['output'] / 1e6:.0f} MB")
+
+
+def register(app: typer.Typer, bench: typer.Typer) -> None:
+    """Add the analysis commands to ``app`` and ``bench replay`` to ``bench``."""
+    app.command("simulate")(simulate_command)
+    app.command("replay")(replay_command)
+    app.command("report")(report_command)
+    app.command("campaign")(campaign_command)
+    app.command("identify-delay")(identify_delay_command)
+    bench.command("replay")(bench_replay_command)
+
+
+_ = sys

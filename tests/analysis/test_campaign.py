@@ -1,0 +1,42 @@
+"""The validation campaign on two short cases: rows, ablations, what each correction buys."""
+
+from __future__ import annotations
+
+import json
+
+from loadcomp.campaign import CORRECTIONS, run_campaign
+from loadcomp.config import PipelineConfig
+from tests.helpers import loadcomp
+
+
+def test_campaign_rows_and_ablations() -> None:
+    cfg = PipelineConfig.model_validate({})
+    res = run_campaign(cfg, cases=["TA22-80mm-120cpm-40x", "free-50mm-100cpm-40x"],
+                       estimators=("diff", "kf", "rts"), jobs=1)
+    rows = res.rows
+    assert {"case", "estimator", "causal", "mean_dev_kgf", "mean_dev_pct", "u95_kgf",
+            "correction"} <= set(rows[0])
+    main = {(r["case"], r["estimator"]): r for r in rows if r["correction"] is None}
+    assert main[("TA22-80mm-120cpm-40x", "none")]["mean_dev_kgf"] < -3.0
+    assert main[("TA22-80mm-120cpm-40x", "rts")]["causal"] is False
+    assert res.best in ("diff", "kf")
+    assert res.target_met()
+    assert main[("free-50mm-100cpm-40x", res.best)]["mean_dev_pct"] is None
+    abl = {(r["case"], r["estimator"], r["correction"]): r["mean_dev_kgf"] for r in rows
+           if r["correction"] is not None}
+    assert {k[2] for k in abl} == set(CORRECTIONS)
+    spring = "TA22-80mm-120cpm-40x"
+    on = abs(main[(spring, res.best)]["mean_dev_kgf"])
+    for corr in ("tare-with-preload", "no-gain-calibration", "no-filter-inversion",
+                 "filter-like-with-like"):
+        assert abs(abl[(spring, res.best, corr)]) > on + 0.3, corr
+    assert abs(abl[(spring, "kf", "no-delay-matching")]) > on  # kf lags ≈ 11 samples
+    assert 9.0 < res.delays["kf"] < 12.0 and 0.7 < res.delays["diff"] < 1.3
+
+
+def test_campaign_cli_json() -> None:
+    out = loadcomp("campaign", "--json", "--case", "TA48-50mm-80cpm-35x", "-e", "diff",
+                   "--jobs", "1")
+    rows = json.loads(out.stdout)
+    assert any(r["estimator"] == "none" for r in rows)
+    assert any(r["correction"] == "no-time-alignment" for r in rows)

@@ -1,0 +1,64 @@
+"""A live `loadcomp run` (every service its own process) replayed offline: the same numbers.
+
+The live estimator and compensator pair samples by timestamps only and wait (bounded) for what
+they need, so replaying the recording with the estimators and parameters used live gives the
+recorded estimates, compensated forces and peaks value for value; on an idle machine no force
+sample hits the bound.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from loadcomp.proto import loadcomp_pb2 as pb
+from loadcomp.replay import read_file, replay
+from tests.helpers import ROOT, write_pipeline
+
+SHORT_SIM = {"idle_before_s": 2.0, "idle_after_s": 1.0,
+             "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 10}]}
+ESTIMATORS = {"estimators": [{"name": "diff"}, {"name": "kf"}]}
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    tmp = tmp_path_factory.mktemp("live")
+    cfg = write_pipeline(tmp, sim=SHORT_SIM, estimator=ESTIMATORS)
+    out = tmp / "run.mcap"
+    proc = subprocess.run(
+        [sys.executable, "-m", "loadcomp.cli", "run", "--config", str(cfg), "--duration", "12",
+         "--quiet", "--output", str(out)],
+        capture_output=True, text=True, timeout=180, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def _decoded(path: Path, kind: str) -> dict[str, list[bytes]]:
+    return {t: [c.payload(i) for i in range(len(c))] for t, c in read_file(path).channels.items()
+            if t.split("/")[1] == kind}
+
+
+def test_replay_reproduces_the_live_estimates_forces_and_peaks(live: Path,
+                                                               tmp_path: Path) -> None:
+    forces = _decoded(live, "force")
+    assert set(forces) == {"cell1/force/diff", "cell1/force/kf"}
+    late = sum(pb.Force.FromString(b).late for v in forces.values() for b in v)
+    assert late == 0, f"{late} force samples hit the bound on this machine"
+    assert all(pb.Force.FromString(v[-1]).tared for v in forces.values())
+    out = tmp_path / "replayed.mcap"
+    res = replay(live, out)
+    assert res.estimators == ["diff", "kf"]
+    for kind in ("estimate", "force", "peak"):
+        rec, rep = _decoded(live, kind), _decoded(out, kind)
+        assert rec.keys() == rep.keys(), kind
+        for topic in rec:
+            cls: Any = {"estimate": pb.Estimate, "force": pb.Force, "peak": pb.Peak}[kind]
+            a = [cls.FromString(b) for b in rec[topic]]
+            b = [cls.FromString(x) for x in rep[topic]]
+            assert len(a) == len(b) > 0, topic
+            assert a == b, topic  # value for value
+    assert len(_decoded(live, "peak")["cell1/peak/diff"]) == 10

@@ -343,7 +343,11 @@ class EstimationNode:
         while pend:
             p = pend[0]
             late = False
-            if p.tau > self._w_last:
+            tare = self.tare.at(p.tau)
+            # only a pose inside a tared test needs the force at its time (compliance); the others
+            # (e.g. before the first test, while the force stream is still starting) never wait
+            needs_force = self.st.compliance is not None and tare is not None and tare.ok
+            if needs_force and p.tau > self._w_last:
                 if pend[-1].tau - p.tau <= self.st.bound_ns:
                     break
                 late = True
@@ -353,10 +357,10 @@ class EstimationNode:
             while len(wt) >= 2 and wt[1] <= p.tau:
                 wt.popleft()
                 wf.popleft()
-            if wt:
+            if needs_force and wt:
                 j = 0 if wt[0] <= p.tau else -1
                 f = interp_scalar(p.tau, wt, wf, j)
-                zc = _compliance_z(p.z, f, self.tare.at(p.tau), self.st.compliance)
+                zc = _compliance_z(p.z, f, tare, self.st.compliance)
             else:
                 zc = p.z
             for name, pp, vv, aa in self.bank.update(p.tau, zc):
@@ -858,21 +862,29 @@ def run_batch(inp: InputStreams, st: NodeSettings, *, jobs: int = 1) -> BatchRes
     # 3. which poses are processed, when (log index), and late: a pose is processed once a
     #    wrench at or after it has come, or — late — once a pose more than the bound after it
     #    has come first (the streaming node's rule, emulated from the log order)
+    #    Only poses inside a tared test wait for their force (the others are released on arrival);
+    #    releases are in pose order, so a pose is never released before the one ahead of it.
     big = np.iinfo(np.int64).max
+    if st.compliance is not None and tares:
+        ti_all = tare_index(tares, tau)
+        ok_all = np.array([r.ok for r in tares])
+        needs = (ti_all >= 0) & ok_all[np.maximum(ti_all, 0)]
+    else:
+        needs = np.zeros(npz, dtype=bool)
     cover = _first_ge(t_w, tau) if nw else np.zeros(npz, dtype=np.int64)
     cover_log = np.where(cover < nw, lw[np.minimum(cover, max(nw - 1, 0))], big) if nw else \
         np.full(npz, big, dtype=np.int64)
     later = np.searchsorted(tau, tau + st.bound_ns, side="right")
     later_log = np.where(later < npz, lp[np.minimum(later, max(npz - 1, 0))], big)
-    late_p = later_log < cover_log
-    processed = (cover_log < big) | late_p
+    late_p = needs & (later_log < cover_log)
+    processed = ~needs | (cover_log < big) | late_p
     proc_idx = np.flatnonzero(processed).astype(np.int64)
     nproc = len(proc_idx)
     tp = tau[proc_idx]
     zp = pose.z_mm[proc_idx]
     late_e = late_p[proc_idx]
-    avail = np.where(late_e, later_log[proc_idx],
-                     np.maximum(lp[proc_idx], cover_log[proc_idx]))
+    own = np.where(~needs, lp, np.where(late_p, later_log, np.maximum(lp, cover_log)))
+    avail = np.maximum.accumulate(own[proc_idx]) if nproc else own[proc_idx]
     if st.compliance is not None and tares and nproc:
         fp = interp_batch(tp, t_w, f_cal)
         ti = tare_index(tares, tp)

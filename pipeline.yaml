@@ -41,6 +41,13 @@ estimator:
 compensator:
   tare_window_s: 1.0
   bound_ms: 200
+  # Static calibration of this (simulated) cell: the lab's static test (`loadcomp spring-rate`),
+  # here run on the simulator as `loadcomp campaign` does. A real cell takes its own figures.
+  gain: 1.0056                      # load-cell reading / reference scale
+  compliance_table: [[78, 0.045], [151, 0.097], [224, 0.149], [297, 0.204], [370, 0.265],
+                     [443, 0.340], [516, 0.455], [589, 0.601], [662, 0.754], [735, 0.881],
+                     [808, 0.966], [881, 1.039], [954, 1.084], [1027, 1.139], [1100, 1.182],
+                     [1173, 1.232], [1246, 1.278]]   # (force N, arm deflection mm)
 
 recorder:
   directory: recordings

@@ -26,6 +26,8 @@ import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
+import scipy.signal  # noqa: F401 - the load-cell filter's; imported now, not at the first sample
+
 from loadcomp.netft_xml import NetFtCalibration, render_netftapi2
 from loadcomp.physics import CellModel, FtSample
 from loadcomp.rdt import (

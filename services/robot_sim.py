@@ -116,6 +116,7 @@ def body(svc: Service) -> None:
     drops = DropFilter(sim.faults.drop_fraction, sim.faults.seed)
     truth_pub = svc.publisher(TRUTH, type_name="loadcomp.Truth")
     boot_mono = mono_ns()
+    egm.next()  # warm up (first block) before the timeline starts
     epoch_ns = svc.sim_epoch_ns()
     period = cfg.sim.egm_period_s
     egm.k = max(0, math.floor((wall_ns() - epoch_ns) / 1e9 / period))  # resume the timeline

@@ -40,7 +40,7 @@ estimator:
 
 compensator:
   tare_window_s: 1.0
-  bound_ms: 200
+  bound_ms: 1000                    # longest wait for the matching estimate (only a stall reaches it)
   # Static calibration of this (simulated) cell: the lab's static test (`loadcomp spring-rate`),
   # here run on the simulator as `loadcomp campaign` does. A real cell takes its own figures.
   gain: 1.0056                      # load-cell reading / reference scale

@@ -10,9 +10,10 @@ the timestamps carried in the messages:
 - estimator hop  = publish(estimate) − publish(pose)
 - compensator    = publish(force) − max(publish(wrench), publish(the estimate that released it))
 - recorder hop   = MCAP publish_time (recorder receipt) − publish(force)
-- processing     = publish(force) − max(wrench arrival, arrival of the pose that released it):
-                   from the last datagram the sample depends on to its publication (the estimator's
-                   alignment delay is inherent and reported separately, not counted here)
+- processing     = publish(force) − the arrival of the last datagram the sample depends on: its
+                   own wrench, the pose of the estimate that released it and (inside a test, where
+                   the estimator corrects the pose for the arm's compliance) the first wrench at or
+                   after that pose. The alignment delay is inherent and reported separately.
 - to recorder    = recorder receipt − the same reference.
 The estimate that releases a force sample at time t is the first with τ ≥ t + delay (the
 compensator's
@@ -181,6 +182,7 @@ def _analyse(
     wrench_pub: dict[int, int] = {}
     est_pub: dict[str, list[tuple[int, int]]] = defaultdict(list)  # estimator → (τ, publish)
     forces: list[tuple[pb.Force, int]] = []
+    est_pose_recv: dict[tuple[str, int], int] = {}  # (estimator, τ) → its pose's arrival
     hops: dict[str, list[int]] = defaultdict(list)
     probed: dict[str, int] = defaultdict(int)
     while (r := probe.get_nowait()) is not None:
@@ -197,7 +199,8 @@ def _analyse(
             hops["ingest_wrench"].append(stamp - w.recv_time_ns)
         elif rel.startswith("estimate/"):
             e = pb.Estimate.FromString(r.payload)
-            est_pub[e.estimator].append((e.recv_time_ns, stamp))
+            est_pub[e.estimator].append((e.time_ns or e.recv_time_ns, stamp))
+            est_pose_recv[(e.estimator, e.time_ns or e.recv_time_ns)] = e.recv_time_ns
             if e.recv_time_ns in pose_pub:
                 hops["estimator"].append(stamp - pose_pub[e.recv_time_ns])
         else:
@@ -225,15 +228,21 @@ def _analyse(
     to_rec_ns: list[int] = []
     late = 0
     tau_index = {name: [t for t, _ in v] for name, v in est_pub.items()}
+    wrench_recv = sorted(wrench_pub)
     for f, stamp in forces:
         late += f.late
         taus = est_pub.get(f.estimator, [])
-        target = f.recv_time_ns + delay_ns.get(f.estimator, 0)
+        # the compensator's rule, on the common timeline: the first estimate at or after t + delay
+        target = (f.time_ns or f.recv_time_ns) + delay_ns.get(f.estimator, 0)
         i = bisect.bisect_left(tau_index.get(f.estimator, []), target)
         if i >= len(taus):
             continue
         tau, est_stamp = taus[i]
-        dep = max(f.recv_time_ns, tau)
+        dep = max(f.recv_time_ns, est_pose_recv.get((f.estimator, tau), tau))
+        if f.tared:  # inside a test the estimate also waited for the force at its pose's time
+            j = bisect.bisect_left(wrench_recv, tau)
+            if j < len(wrench_recv):
+                dep = max(dep, wrench_recv[j])
         proc_ns.append(stamp - dep)
         w_stamp = wrench_pub.get(f.recv_time_ns)
         if w_stamp is not None:

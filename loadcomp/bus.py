@@ -31,9 +31,9 @@ def zenoh_config(settings: ZenohSettings, *, router: bool = False) -> zenoh.Conf
     """Build the Zenoh config of a service (``router=True``: the router service)."""
     conf = zenoh.Config()
     conf.insert_json5("scouting/multicast/enabled", "false")
-    # Low latency over throughput: a sample leaves at once instead of waiting up to 1 ms for a batch
-    # (the router forwards with its own config, so this matters there too).
-    conf.insert_json5("transport/link/tx/queue/batching/enabled", "false")
+    # Batching stays on (deep queues: a slow subscriber does not stall the router at once); the
+    # publishers are `express`, so their samples leave without waiting for a batch to fill.
+    conf.insert_json5("transport/link/tx/queue/batching/enabled", "true")
     if router:
         conf.insert_json5("mode", json.dumps("router"))
         conf.insert_json5("listen/endpoints", json.dumps(settings.router_listen))

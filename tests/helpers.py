@@ -51,3 +51,36 @@ def loadcomp(
             f"loadcomp {' '.join(args)} failed ({proc.returncode}):\n{proc.stderr}"
         )
     return proc
+
+
+def start_run(
+    cfg: Path, out: Path, duration: float, *extra: str, prefix: tuple[str, ...] = ()
+) -> subprocess.Popen[str]:
+    """`loadcomp run --quiet` in the background (``prefix``: e.g. ``ip netns exec NS``)."""
+    argv = [
+        *prefix,
+        sys.executable,
+        "-m",
+        "loadcomp.cli",
+        "run",
+        "--config",
+        str(cfg),
+        "--duration",
+        str(duration),
+        "--quiet",
+        "--output",
+        str(out),
+        *extra,
+    ]
+    return subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT
+    )
+
+
+def wait_up(proc: subprocess.Popen[str]) -> None:
+    """Block until the launcher says every service is up (its stderr line)."""
+    assert proc.stderr is not None
+    for line in proc.stderr:
+        if "all services up" in line:
+            return
+    raise AssertionError("the run never came up")

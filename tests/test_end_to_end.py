@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tests.helpers import ROOT, write_pipeline
+from tests.helpers import ROOT, start_run, wait_up, write_pipeline
 from tests.mcap_check import decode_with_embedded_schemas
 
 SHORT_SIM = {
@@ -100,30 +100,9 @@ def test_garbage_datagrams_are_counted_and_nothing_is_lost(tmp_path: Path) -> No
     cfg_path = write_pipeline(tmp_path, sim=SHORT_SIM)
     cfg = yaml.safe_load(cfg_path.read_text())
     out = tmp_path / "garbage.mcap"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "loadcomp.cli",
-            "run",
-            "--config",
-            str(cfg_path),
-            "--duration",
-            "5",
-            "--quiet",
-            "--output",
-            str(out),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        cwd=ROOT,
-    )
+    proc = start_run(cfg_path, out, 5)
     try:
-        assert proc.stderr is not None
-        for line in proc.stderr:  # wait until every service is up
-            if "all services up" in line:
-                break
+        wait_up(proc)
         time.sleep(1.0)
         n = 40
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:

@@ -5,46 +5,14 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import psutil
 
-from tests.helpers import ROOT, loadcomp, write_pipeline
+from tests.helpers import ROOT, loadcomp, start_run, wait_up, write_pipeline
 from tests.mcap_check import decode_with_embedded_schemas
 from tests.test_end_to_end import SHORT_SIM
-
-
-def _start_run(cfg: Path, out: Path, duration: float, *extra: str) -> subprocess.Popen[str]:
-    return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "loadcomp.cli",
-            "run",
-            "--config",
-            str(cfg),
-            "--duration",
-            str(duration),
-            "--quiet",
-            "--output",
-            str(out),
-            *extra,
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        cwd=ROOT,
-    )
-
-
-def _wait_up(proc: subprocess.Popen[str]) -> None:
-    assert proc.stderr is not None
-    for line in proc.stderr:
-        if "all services up" in line:
-            return
-    raise AssertionError("the run never came up")
 
 
 def _child(proc: subprocess.Popen[str], service: str) -> psutil.Process:
@@ -57,9 +25,9 @@ def _child(proc: subprocess.Popen[str], service: str) -> psutil.Process:
 def test_a_killed_service_is_restarted_and_the_restart_is_recorded(tmp_path: Path) -> None:
     cfg = write_pipeline(tmp_path, sim=SHORT_SIM)
     out = tmp_path / "restart.mcap"
-    proc = _start_run(cfg, out, 9.0)
+    proc = start_run(cfg, out, 9.0)
     try:
-        _wait_up(proc)
+        wait_up(proc)
         victim = _child(proc, "estimator")
         t_kill = time.time_ns()
         os.kill(victim.pid, signal.SIGKILL)
@@ -79,7 +47,7 @@ def test_a_killed_service_is_restarted_and_the_restart_is_recorded(tmp_path: Pat
 def test_only_runs_the_named_services(tmp_path: Path) -> None:
     cfg = write_pipeline(tmp_path, sim=SHORT_SIM)
     out = tmp_path / "only.mcap"
-    proc = _start_run(
+    proc = start_run(
         cfg,
         out,
         3.0,

@@ -11,14 +11,13 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import yaml
 
-from tests.helpers import ROOT, pipeline_dict
+from tests.helpers import pipeline_dict, start_run, wait_up
 from tests.mcap_check import decode_with_embedded_schemas
 from tests.test_end_to_end import SHORT_SIM
 
@@ -59,30 +58,7 @@ def _run_in(
     ns: str, cfg: Path, out: Path, duration: float, services: list[str]
 ) -> subprocess.Popen[str]:
     only = [arg for s in services for arg in ("--only", s)]
-    return subprocess.Popen(
-        [
-            "ip",
-            "netns",
-            "exec",
-            ns,
-            sys.executable,
-            "-m",
-            "loadcomp.cli",
-            "run",
-            "--config",
-            str(cfg),
-            "--duration",
-            str(duration),
-            "--quiet",
-            "--output",
-            str(out),
-            *only,
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        cwd=ROOT,
-    )
+    return start_run(cfg, out, duration, *only, prefix=("ip", "netns", "exec", ns))
 
 
 def test_split_deployment_records_everything(
@@ -98,10 +74,7 @@ def test_split_deployment_records_everything(
 
     host_b = _run_in(ns_b, cfg, out, 60, ["router", "estimator", "compensator", "recorder"])
     try:
-        assert host_b.stderr is not None
-        for line in host_b.stderr:
-            if "all services up" in line:
-                break
+        wait_up(host_b)
         host_a = _run_in(
             ns_a,
             cfg,

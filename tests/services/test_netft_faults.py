@@ -65,9 +65,9 @@ def test_loss_bias_crash_restart_and_stop(tmp_path: Path) -> None:
         assert 100e6 <= stale.silent_ns < 1e9
         starts = w.wait_for(dkey, lambda d: d.state == "stale", timeout=2).extra["start_commands"]
         time.sleep(0.6)
+        session = w.msgs(wkey)[-1].session  # the old box's session, before the new box can answer
         cell.start("netft_sim", "--epoch-ns", epoch)
         t_ready = time.monotonic_ns()
-        session = w.msgs(wkey)[-1].session
         back = w.wait_for(wkey, lambda m: m.session > session, timeout=5)
         t_back = next(s.t_ns for s in w.items(wkey) if s.msg.session > session)
         assert (t_back - t_ready) / 1e9 < 1.0, "ingest did not resume within 1 s"

@@ -46,6 +46,7 @@ STOP_GROUPS: tuple[tuple[str, ...], ...] = (
     ("router",),
 )
 SIM_SERVICES = ("robot_sim", "netft_sim")
+STOP_GRACE_S = 15.0  # SIGTERM → exit; past it the launcher dumps the child's stacks and kills it
 
 
 @dataclass
@@ -85,14 +86,20 @@ class Child:
         if self.proc is not None and self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
 
-    def wait(self, timeout: float) -> None:
+    def wait(self, timeout: float) -> bool:
+        """Wait for the child to exit; past ``timeout`` have it write every thread's stack to its
+        log (SIGUSR1, see run_service) and kill it. False if it had to be killed."""
         if self.proc is None:
-            return
+            return True
         try:
             self.exit_code = self.proc.wait(timeout)
+            return True
         except subprocess.TimeoutExpired:
+            self.proc.send_signal(signal.SIGUSR1)
+            time.sleep(0.5)
             self.proc.kill()
             self.exit_code = self.proc.wait()
+            return False
 
 
 @dataclass
@@ -262,7 +269,11 @@ class Launcher:
             for n in names:
                 self.children[n].terminate()
             for n in names:
-                self.children[n].wait(10.0)
+                if not self.children[n].wait(STOP_GRACE_S):
+                    self.console.log(
+                        f"{n} did not stop within {STOP_GRACE_S:g} s of SIGTERM and was killed; "
+                        f"its threads' stacks are in {self.children[n].log_path}"
+                    )
             if group[0] in SIM_SERVICES:
                 time.sleep(0.3)  # let the last datagrams flow through ingest and estimation
         if self._session is not None:

@@ -7,6 +7,7 @@ A service module is thin: ``main()`` calls :func:`run_service` with a body ``bod
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import logging
 import signal
 import sys
@@ -176,6 +177,7 @@ def run_service(
         svc.stop()
 
     signal.signal(signal.SIGTERM, _on_signal)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # the launcher's "why are you stuck"
     signal.signal(signal.SIGINT, _on_signal)
     try:
         body(svc)

@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 import yaml
 
-from tests.helpers import ROOT, start_run, wait_up, write_pipeline
+from tests.helpers import start_run, wait_up, write_pipeline
 from tests.mcap_check import decode_with_embedded_schemas
 
 SHORT_SIM = {
@@ -36,26 +34,9 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list]:
     tmp = tmp_path_factory.mktemp("e2e")
     cfg = write_pipeline(tmp, sim=SHORT_SIM)
     out = tmp / "run.mcap"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "loadcomp.cli",
-            "run",
-            "--config",
-            str(cfg),
-            "--duration",
-            "12",
-            "--quiet",
-            "--output",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=ROOT,
-    )
-    assert proc.returncode == 0, proc.stderr
+    proc = start_run(cfg, out, 12)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
     assert out.exists()
     return decode_with_embedded_schemas(out)
 

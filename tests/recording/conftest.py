@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-import pytest
 from foxglove_schemas_protobuf.Log_pb2 import Log as FoxgloveLog
 
 from loadcomp.mcapio import RecordingWriter
 from loadcomp.proto import loadcomp_pb2 as pb
-from tests.services.cellproc import Cell
 
 T0_NS = 1_800_000_000_000_000_000  # 2027-01-15, a fixed epoch: no wall clock in the fixtures
 
@@ -67,20 +64,3 @@ def write_synthetic(path: Path, seconds: float = 2.0, *, checkpoint_every: int =
     else:
         w.flush()
     return msgs
-
-
-@pytest.fixture
-def cell_factory(tmp_path: Path) -> Iterator[Callable[..., Cell]]:
-    """``cell_factory(**pipeline_overrides)`` → a router process plus the test's session."""
-    cells: list[Cell] = []
-
-    def make(**overrides: Any) -> Cell:
-        sub = tmp_path / f"cell{len(cells)}"
-        sub.mkdir()
-        cell = Cell(sub, **overrides)
-        cells.append(cell)
-        return cell
-
-    yield make
-    for c in cells:
-        c.close()

@@ -83,7 +83,10 @@ def test_one_file_per_run_plus_the_idle_session_file(split_run: Path) -> None:
     assert max(w.force_n for w in wrenches) > 500  # 50 mm into TA22: the compressions are in it
     session = third_party_decode(split_run / "session.mcap")
     s_poses = [t for topic, _, t, _, _ in session if topic == "cell1/robot/pose"]
-    assert s_poses and all(t < rise or t > poses[-1][0] for t in s_poses)  # outside the run only
+    # outside the run only — except the few poses that reached the recorder before the run's start
+    # state did (the file is switched on the state's arrival; poses are received at once, the state
+    # through an RWS poll): at most one poll period and the hop, < 100 ms here
+    assert s_poses and all(t < rise + 100_000_000 or t > poses[-1][0] for t in s_poses)
 
 
 def test_files_are_chunked_compressed_indexed_and_fully_decodable(split_run: Path) -> None:

@@ -5,7 +5,8 @@
 cell: cell1
 
 zenoh:
-  mode: client
+  mode: peer                        # services link to each other directly (router: discovery)
+  listen: [tcp/127.0.0.1:0]         # each service's own listener, any free loopback port
   router_listen: [tcp/127.0.0.1:7447]
   connect: [tcp/127.0.0.1:7447]
 

@@ -1,10 +1,11 @@
 """``loadcomp bench pipeline``: latency, throughput, loss and footprint of the live pipeline.
 
 Every service runs as its own process on 127.0.0.1 (the simulated cell), exactly as ``loadcomp run``
-starts them. A probe subscribes to the poses, wrenches, estimates and forces and keeps, per message,
-the
-publisher's wall-clock stamp (the Zenoh attachment every :class:`loadcomp.bus.Publisher` adds). From
-the timestamps carried in the messages:
+starts them. A probe (:class:`Tap`) subscribes to the poses, wrenches, estimates and forces and
+keeps, per message, the publisher's wall-clock stamp (the Zenoh attachment every
+:class:`loadcomp.bus.Publisher` adds); it buffers in Zenoh's own FIFO channels and is drained by a
+thread four times a second, so observing costs the measured services as little CPU as possible
+(its own CPU is reported as ``probe_cpu_pct``). From the timestamps carried in the messages:
 
 - ingest hop     = publish(pose|wrench) − recv_time_ns (datagram arrival at the ingest)
 - estimator hop  = publish(estimate) − publish(pose)
@@ -26,6 +27,7 @@ from __future__ import annotations
 import bisect
 import math
 import tempfile
+import threading
 import time
 from collections import defaultdict
 from dataclasses import dataclass
@@ -35,8 +37,9 @@ from typing import Any
 import numpy as np
 import psutil
 import yaml
+import zenoh
 
-from loadcomp.bus import Inbox, open_session
+from loadcomp.bus import open_session, publish_stamp
 from loadcomp.config import load_config
 from loadcomp.launcher import Launcher
 from loadcomp.mcapio import iter_messages
@@ -76,6 +79,42 @@ def _footprint(proc: psutil.Process) -> _Footprint:
     with proc.oneshot():
         t = proc.cpu_times()
         return _Footprint(t.user + t.system, proc.memory_info().rss / 2**20)
+
+
+class Tap:
+    """Subscriptions into Zenoh FIFO channels (no Python callback per sample), drained by a thread.
+
+    ``samples[i]`` holds ``(key, payload, publisher stamp ns)`` of ``keys[i]`` in arrival order.
+    """
+
+    DRAIN_S = 0.25
+
+    def __init__(self, session: zenoh.Session, keys: list[str], capacity: int = 500_000) -> None:
+        self._subs = [
+            session.declare_subscriber(k, zenoh.handlers.FifoChannel(capacity)) for k in keys
+        ]
+        self.samples: list[list[tuple[str, bytes, int]]] = [[] for _ in keys]
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="tap", daemon=True)
+        self._thread.start()
+
+    def _drain(self) -> None:
+        for sub, out in zip(self._subs, self.samples, strict=True):
+            while (s := sub.try_recv()) is not None:
+                out.append((str(s.key_expr), s.payload.to_bytes(),
+                            publish_stamp(s.attachment) or 0))
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.DRAIN_S):
+            self._drain()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._drain()
+        for sub in self._subs:
+            sub.undeclare()
+        self._subs = []
 
 
 def compensator_cost_us(n: int = 200_000) -> float:
@@ -123,6 +162,8 @@ def run_bench(
             "idle_before_s": 2.0,
             "idle_after_s": 2.0,
             "rdt_rate_hz": rdt_rate_hz,
+            # a box set up for its top rate sends buffered datagrams of 1 ms (rdt_mode: auto)
+            "rdt_buffer_size": max(1, round(rdt_rate_hz / 1000)),
             "procedure": [{"depth_mm": 50, "rate_cpm": 100, "count": int(duration_s / per) + 5}],
         }
     )
@@ -132,14 +173,16 @@ def run_bench(
     out = tmp / "bench.mcap"
     launcher = Launcher(cfg, cfg_path, output=out, quiet=True)
     probe_session = None
-    probe: Inbox | None = None
+    probe: Tap | None = None
+    me = psutil.Process()
+    probe_cpu = 0.0
     fp_start: dict[str, _Footprint] = {}
     fp_end: dict[str, _Footprint] = {}
     procs: dict[str, psutil.Process] = {}
     try:
         launcher.start()
         probe_session = open_session(cfg.zenoh)
-        probe = Inbox(
+        probe = Tap(
             probe_session,
             [
                 cfg.key("robot", "pose"),
@@ -154,8 +197,10 @@ def run_bench(
                 procs[name] = psutil.Process(child.proc.pid)
                 fp_start[name] = _footprint(procs[name])
         t_start = time.monotonic()
+        cpu0 = _footprint(me).cpu_s
         time.sleep(duration_s)
         wall = time.monotonic() - t_start
+        probe_cpu = 100.0 * (_footprint(me).cpu_s - cpu0) / wall
         for name, p in procs.items():
             fp_end[name] = _footprint(p)
     finally:
@@ -165,12 +210,14 @@ def run_bench(
         if probe_session is not None:
             probe_session.close()
     assert probe is not None
-    return _analyse(cfg, probe, out, wall, fp_start, fp_end, rdt_rate_hz, duration_s)
+    res = _analyse(cfg, probe, out, wall, fp_start, fp_end, rdt_rate_hz, duration_s)
+    res["probe_cpu_pct"] = probe_cpu
+    return res
 
 
 def _analyse(
     cfg: Any,
-    probe: Inbox,
+    probe: Tap,
     out: Path,
     wall: float,
     fp_start: dict[str, _Footprint],
@@ -185,26 +232,26 @@ def _analyse(
     est_pose_recv: dict[tuple[str, int], int] = {}  # (estimator, τ) → its pose's arrival
     hops: dict[str, list[int]] = defaultdict(list)
     probed: dict[str, int] = defaultdict(int)
-    while (r := probe.get_nowait()) is not None:
-        stamp = r.pub_time_ns or 0
-        rel = r.key.split("/", 1)[1]
+    samples = [x for kind in probe.samples for x in kind]  # poses, wrenches, estimates, forces
+    for key, payload, stamp in samples:
+        rel = key.split("/", 1)[1]
         probed[rel.split("/")[0]] += 1
         if rel == "robot/pose":
-            p = pb.Pose.FromString(r.payload)
+            p = pb.Pose.FromString(payload)
             pose_pub[p.recv_time_ns] = stamp
             hops["ingest_pose"].append(stamp - p.recv_time_ns)
         elif rel == "ft/wrench":
-            w = pb.Wrench.FromString(r.payload)
+            w = pb.Wrench.FromString(payload)
             wrench_pub[w.recv_time_ns] = stamp
             hops["ingest_wrench"].append(stamp - w.recv_time_ns)
         elif rel.startswith("estimate/"):
-            e = pb.Estimate.FromString(r.payload)
+            e = pb.Estimate.FromString(payload)
             est_pub[e.estimator].append((e.time_ns or e.recv_time_ns, stamp))
             est_pose_recv[(e.estimator, e.time_ns or e.recv_time_ns)] = e.recv_time_ns
             if e.recv_time_ns in pose_pub:
                 hops["estimator"].append(stamp - pose_pub[e.recv_time_ns])
         else:
-            forces.append((pb.Force.FromString(r.payload), stamp))
+            forces.append((pb.Force.FromString(payload), stamp))
     delays = {s.label: s.delay_samples for s in cfg.estimator.estimators}
     from loadcomp.estimators import make_estimator
 

@@ -1,18 +1,25 @@
-"""Zenoh plumbing: one config builder, protobuf publishers and a queue-backed subscriber.
+"""Zenoh plumbing: one config builder, protobuf publishers and two ways to subscribe.
 
 Every session disables multicast scouting and uses explicit loopback endpoints unless the pipeline
-file says otherwise (network rule: traffic stays on 127.0.0.0/8 by default). Callbacks only enqueue
-(O(µs), never calling Zenoh), so a slow consumer cannot stall the Zenoh link; services read the
-queue in their own loop.
+file says otherwise (network rule: traffic stays on 127.0.0.0/8 by default).
+
+- :class:`Inbox`: callbacks only enqueue (O(µs)); the service reads the queue in its own loop.
+  For services whose work per sample is not small (the recorder, the bridges).
+- :class:`Dispatcher`: the service's handler runs in Zenoh's receive thread itself, one sample at
+  a time under a lock, and publishes from there (zenoh-python's ``z_pong`` shape): no queue and no
+  hand-over to another thread on the latency path. For the processing stages (estimator,
+  compensator), whose work per sample is a few µs.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import queue
 import struct
+import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -31,8 +38,7 @@ def zenoh_config(settings: ZenohSettings, *, router: bool = False) -> zenoh.Conf
     """Build the Zenoh config of a service (``router=True``: the router service)."""
     conf = zenoh.Config()
     conf.insert_json5("scouting/multicast/enabled", "false")
-    # Batching stays on (deep queues: a slow subscriber does not stall the router at once); the
-    # publishers are `express`, so their samples leave without waiting for a batch to fill.
+    # Batching stays on: samples published while the link is busy share a frame (see Publisher).
     conf.insert_json5("transport/link/tx/queue/batching/enabled", "true")
     if router:
         conf.insert_json5("mode", json.dumps("router"))
@@ -40,8 +46,13 @@ def zenoh_config(settings: ZenohSettings, *, router: bool = False) -> zenoh.Conf
         conf.insert_json5("connect/endpoints", json.dumps([]))
     else:
         conf.insert_json5("mode", json.dumps(settings.mode))
-        conf.insert_json5("listen/endpoints", json.dumps(settings.listen))
+        conf.insert_json5("listen/endpoints",
+                          json.dumps(settings.listen if settings.mode == "peer" else []))
         conf.insert_json5("connect/endpoints", json.dumps(settings.connect))
+        # like a client, a peer that cannot reach the router (down, refused credentials) fails to
+        # open instead of running on alone, unseen
+        conf.insert_json5("connect/timeout_ms", "0")
+        conf.insert_json5("connect/exit_on_failure", "true")
     password = settings.password()
     if settings.user and password is not None:
         conf.insert_json5("transport/auth/usrpwd/user", json.dumps(settings.user))
@@ -89,7 +100,10 @@ class Publisher:
             key,
             encoding=zenoh.Encoding.APPLICATION_PROTOBUF.with_schema(type_name),
             congestion_control=zenoh.CongestionControl.BLOCK,
-            express=True,  # no batching: every sample leaves at once (latency over throughput)
+            # not express: a sample on an idle link still leaves at once (measured: same latency),
+            # and a burst (a buffered RDT datagram, the forces one estimate releases) shares TCP
+            # frames: ~3x less CPU per sample on both ends
+            express=False,
         )
         self.count = 0
 
@@ -118,26 +132,18 @@ class Inbox:
         self, session: zenoh.Session, key_exprs: Iterable[str], *, maxsize: int = 0
     ) -> None:
         """``maxsize`` > 0 bounds the queue: what does not fit is dropped and counted."""
-        self._q: queue.SimpleQueue[Received] | queue.Queue[Received] = (
-            queue.Queue(maxsize) if maxsize > 0 else queue.SimpleQueue()
-        )
+        self._q: queue.SimpleQueue[Received] = queue.SimpleQueue()  # C, no Condition per put
+        self._maxsize = maxsize
         self.callback_errors = 0
         self.dropped = 0
         self._subs = [session.declare_subscriber(k, self._on_sample) for k in key_exprs]
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         try:
-            self._q.put_nowait(
-                Received(
-                    str(sample.key_expr),
-                    sample.payload.to_bytes(),
-                    str(sample.encoding),
-                    publish_stamp(sample.attachment),
-                    time.time_ns(),
-                )
-            )
-        except queue.Full:
-            self.dropped += 1
+            if self._maxsize and self._q.qsize() >= self._maxsize:
+                self.dropped += 1
+                return
+            self._q.put_nowait(_received(sample))
         except Exception:  # noqa: BLE001 - Zenoh swallows callback errors; count them instead
             self.callback_errors += 1
 
@@ -161,3 +167,50 @@ class Inbox:
         for s in self._subs:
             s.undeclare()
         self._subs = []
+
+
+def _received(sample: zenoh.Sample) -> Received:
+    return Received(
+        str(sample.key_expr),
+        sample.payload.to_bytes(),
+        str(sample.encoding),
+        publish_stamp(sample.attachment),
+        time.time_ns(),
+    )
+
+
+class Dispatcher:
+    """Several subscriptions calling ``handler(received)`` in Zenoh's receive threads, serialised.
+
+    Samples are handled in arrival order, one at a time (``lock``; take it to read or change the
+    handler's state from another thread). An exception in the handler is counted in
+    ``handler_errors`` and logged (the first few), never propagated into Zenoh.
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        key_exprs: Iterable[str],
+        handler: Callable[[Received], None],
+    ) -> None:
+        self.lock = threading.Lock()
+        self.handler_errors = 0
+        self._handler = handler
+        self._subs = [session.declare_subscriber(k, self._on_sample) for k in key_exprs]
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        with self.lock:
+            try:
+                self._handler(_received(sample))
+            except Exception:  # noqa: BLE001 - Zenoh swallows callback errors; count them instead
+                self.handler_errors += 1
+                if self.handler_errors <= 5:
+                    logging.getLogger("loadcomp").exception("handler failed")
+
+    def close(self) -> None:
+        """Stop the subscriptions; a handler already running finishes first."""
+        for s in self._subs:
+            s.undeclare()
+        self._subs = []
+        with self.lock:
+            pass

@@ -29,9 +29,17 @@ class Strict(BaseModel):
 
 
 class ZenohSettings(Strict):
-    """How the services reach each other. Defaults: one router on loopback, services as clients."""
+    """How the services reach each other.
 
-    mode: Literal["client", "peer"] = "client"
+    Default: one router on loopback (the meeting point) and every service a *peer* that also
+    listens on a free loopback port; the router gossips the peers' locators, so each publisher
+    sends straight to each subscriber (one TCP hop instead of two through the router: half the
+    latency, and no router CPU per sample). ``mode: client`` routes everything through the router.
+    """
+
+    mode: Literal["client", "peer"] = Field(
+        "peer", description="peer: direct links between services; client: all via the router"
+    )
     router_listen: list[str] = Field(
         default_factory=lambda: [f"tcp/{LOCALHOST}:7447"],
         description="endpoints the router service listens on",
@@ -41,7 +49,8 @@ class ZenohSettings(Strict):
         description="endpoints every other service connects to",
     )
     listen: list[str] = Field(
-        default_factory=list, description="extra listen endpoints (peer mode)"
+        default_factory=lambda: [f"tcp/{LOCALHOST}:0"],
+        description="peer mode: where each service accepts direct links (port 0: any free port)",
     )
     user: str | None = Field(None, description="Zenoh user/password authentication: user name")
     password_env: str | None = Field(None, description="environment variable holding the password")
@@ -121,6 +130,12 @@ class NetFtIngestSettings(Strict):
     force_unit: str = Field("N", description="unit of counts_per_force (box without web server)")
     torque_unit: str = Field("N-m", description="unit of counts_per_torque (no web server)")
     bias_at_start: bool = Field(False, description="send the RDT software-bias command at start")
+    rdt_mode: Literal["auto", "realtime", "buffered"] = Field(
+        "auto",
+        description="realtime: one record per datagram; buffered: the box's comrdtbsiz records "
+        "per datagram (less CPU, up to comrdtbsiz−1 record periods more latency); auto: buffered "
+        "above 1000 Hz",
+    )
 
 
 class RapidVariables(Strict):

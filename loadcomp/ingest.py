@@ -26,6 +26,8 @@ from loadcomp.egm import MalformedDatagram, decode_robot
 from loadcomp.netft_xml import NetFtCalibration
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.rdt import (
+    CMD_START_BUFFERED,
+    CMD_START_REALTIME,
     FT_CLOCK_HZ,
     STATUS_LATCHED,
     MalformedRecord,
@@ -166,6 +168,23 @@ class EgmIngestCore:
             pose.stale_before = True
             pose.silent_ns_before = silent
         return pose
+
+
+BUFFERED_ABOVE_HZ = 1000
+"""``rdt_mode: auto`` streams buffered above this RDT rate (one record per datagram up to it)."""
+
+
+def rdt_start_command(mode: str, rdt_rate_hz: float) -> int:
+    """The RDT command that starts streaming: 0x0002 real-time or 0x0003 buffered.
+
+    ``mode``: ``realtime``, ``buffered`` or ``auto`` (buffered above :data:`BUFFERED_ABOVE_HZ`:
+    at 7 kHz one datagram per record costs the host a system call and a wake-up per record).
+    """
+    if mode == "buffered" or (mode == "auto" and rdt_rate_hz > BUFFERED_ABOVE_HZ):
+        return CMD_START_BUFFERED
+    if mode in ("realtime", "auto"):
+        return CMD_START_REALTIME
+    raise ValueError(f"rdt_mode {mode!r}: expected auto, realtime or buffered")
 
 
 @dataclass

@@ -19,7 +19,7 @@ from types import FrameType
 import zenoh
 from google.protobuf.message import Message
 
-from loadcomp.bus import Inbox, Publisher, open_session
+from loadcomp.bus import Dispatcher, Inbox, Publisher, Received, open_session
 from loadcomp.config import ConfigError, PipelineConfig, load_config
 from loadcomp.diag import DiagCounters
 
@@ -50,6 +50,7 @@ class Service:
         self._diag_pub: Publisher | None = None
         self._diag_seq = 0
         self._next_diag_ns = 0
+        self._diag_state = ""
         self._token: object | None = None
         self._session_hooks: list[Callable[[zenoh.Session], None]] = []
 
@@ -103,6 +104,10 @@ class Service:
     def inbox(self, topics: Iterable[str], *, maxsize: int = 0) -> Inbox:
         return Inbox(self.session, [self.cfg.key(t) for t in topics], maxsize=maxsize)
 
+    def dispatch(self, topics: Iterable[str], handler: Callable[[Received], None]) -> Dispatcher:
+        """Call ``handler`` for every sample of ``topics`` in Zenoh's thread (see Dispatcher)."""
+        return Dispatcher(self.session, [self.cfg.key(t) for t in topics], handler)
+
     def sim_epoch_ns(self) -> int:
         """The simulators' time zero: ``--epoch-ns``, now, or (``-1``) the launcher's one."""
         given = self.args.epoch_ns
@@ -126,11 +131,13 @@ class Service:
         raise SystemExit(0)
 
     def publish_diag(self, *, force: bool = False) -> None:
-        """Publish the counters if a second has passed since the last time (or ``force``)."""
+        """Publish the counters if a second has passed since the last time, the state changed
+        (an error shows at once, however short), or ``force``."""
         now = wall_ns()
-        if not force and now < self._next_diag_ns:
+        if not force and now < self._next_diag_ns and self.diag.state == self._diag_state:
             return
         self._next_diag_ns = now + self.DIAG_PERIOD_NS
+        self._diag_state = self.diag.state
         if self._diag_pub is None:
             _ = self.session
         assert self._diag_pub is not None

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from google.protobuf.message import Message
 
+from loadcomp.bus import Received
 from loadcomp.node import CompensationNode, NodeSettings
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.service import Service, run_service
@@ -37,65 +38,68 @@ def body(svc: Service) -> None:
     cell = svc.cfg.cell
     keys = {f"{cell}/{WRENCH}": "wrench", f"{cell}/{POSE}": "pose",
             f"{cell}/{TEST_STATE}": "state", f"{cell}/{TRUTH}": "truth"}
-    inbox = svc.inbox([WRENCH, f"{ESTIMATE}/*", POSE, TEST_STATE, TRUTH])
-    svc.ready()
     msgs: dict[str, Message] = {"wrench": pb.Wrench(), "pose": pb.Pose(),
                                 "state": pb.TestState(), "truth": pb.Truth()}
     est = pb.Estimate()
-    n_events = 0
     d = svc.diag
-    while not svc.stopping:
-        r = inbox.get(timeout=0.1)
-        if r is not None:
-            d.received += 1
-            kind = keys.get(r.key, "estimate")
-            out: list[Message]
-            try:
-                if kind == "estimate":
-                    est.ParseFromString(r.payload)
-                    out = node.on_estimate(est)
+
+    def handle(r: Received) -> None:  # in Zenoh's receive thread, one sample at a time
+        d.received += 1
+        kind = keys.get(r.key, "estimate")
+        out: list[Message]
+        try:
+            if kind == "estimate":
+                est.ParseFromString(r.payload)
+                out = node.on_estimate(est)
+            else:
+                m = msgs[kind]
+                m.ParseFromString(r.payload)
+                if kind == "wrench":
+                    out = node.on_wrench(m)  # type: ignore[arg-type]
+                elif kind == "pose":
+                    out = node.on_pose(m)  # type: ignore[arg-type]
+                elif kind == "truth":
+                    out = node.on_truth(m)  # type: ignore[arg-type]
                 else:
-                    m = msgs[kind]
-                    m.ParseFromString(r.payload)
-                    if kind == "wrench":
-                        out = node.on_wrench(m)  # type: ignore[arg-type]
-                    elif kind == "pose":
-                        out = node.on_pose(m)  # type: ignore[arg-type]
-                    elif kind == "truth":
-                        out = node.on_truth(m)  # type: ignore[arg-type]
-                    else:
-                        node.on_test_state(m)  # type: ignore[arg-type]
-                        out = []
-            except Exception as err:  # noqa: BLE001 - count, never crash
-                d.malformed += 1
-                d.error(f"{r.key}: {err}")
-                continue
-            for o in out:
-                name = o.estimator  # type: ignore[attr-defined]
-                (peaks if isinstance(o, pb.Peak) else forces)[name].put(o)
-                d.published += 1
-        events = node.tare.events
-        while n_events < len(events):
-            log.info("%s", events[n_events])
-            if "refused" in events[n_events] or "later" in events[n_events]:
-                d.error(events[n_events])
-                d.state = "not-compensating" if "refused" in events[n_events] else d.state
-            elif events[n_events].startswith("tared"):
-                d.state = "ok"
-            n_events += 1
-        c = node.counters
-        d.extra["late"] = c.late_forces
-        d.extra["late_states"] = c.late_states
-        d.extra["peaks"] = c.peaks
-        tare = node.tare.results[-1] if node.tare.results else None
-        if tare is not None:
-            d.extra["m_tool_kg"] = tare.m_tool_kg
-            d.extra["tare_ok"] = 1.0 if tare.ok else 0.0
-        line = node.force.ft.line
-        if line is not None:
-            d.extra["ft_clock_slope_ppm"] = line.slope * 1e6
-        svc.publish_diag()
-    inbox.close()
+                    node.on_test_state(m)  # type: ignore[arg-type]
+                    out = []
+        except Exception as err:  # noqa: BLE001 - count, never crash
+            d.malformed += 1
+            d.error(f"{r.key}: {err}")
+            return
+        for o in out:
+            name = o.estimator  # type: ignore[attr-defined]
+            (peaks if isinstance(o, pb.Peak) else forces)[name].put(o)
+            d.published += 1
+
+    inputs = svc.dispatch([WRENCH, f"{ESTIMATE}/*", POSE, TEST_STATE, TRUTH], handle)
+    svc.ready()
+    n_events = 0
+    while not svc.wait(0.1):
+        with inputs.lock:
+            events = node.tare.events
+            while n_events < len(events):
+                log.info("%s", events[n_events])
+                if "refused" in events[n_events] or "later" in events[n_events]:
+                    d.error(events[n_events])
+                    d.state = "not-compensating" if "refused" in events[n_events] else d.state
+                elif events[n_events].startswith("tared"):
+                    d.state = "ok"
+                n_events += 1
+            c = node.counters
+            d.extra["late"] = c.late_forces
+            d.extra["late_states"] = c.late_states
+            d.extra["peaks"] = c.peaks
+            d.extra["handler_errors"] = inputs.handler_errors
+            tare = node.tare.results[-1] if node.tare.results else None
+            if tare is not None:
+                d.extra["m_tool_kg"] = tare.m_tool_kg
+                d.extra["tare_ok"] = 1.0 if tare.ok else 0.0
+            line = node.force.ft.line
+            if line is not None:
+                d.extra["ft_clock_slope_ppm"] = line.slope * 1e6
+            svc.publish_diag()
+    inputs.close()
 
 
 def main(argv: list[str] | None = None) -> int:

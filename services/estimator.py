@@ -13,6 +13,7 @@ import logging
 import sys
 from pathlib import Path
 
+from loadcomp.bus import Received
 from loadcomp.node import EstimationNode, NodeSettings
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.service import Service, run_service
@@ -32,50 +33,53 @@ def body(svc: Service) -> None:
             for n in node.bank.names}
     cell = svc.cfg.cell
     k_pose, k_wrench, k_state = (f"{cell}/{POSE}", f"{cell}/{WRENCH}", f"{cell}/{TEST_STATE}")
-    inbox = svc.inbox([POSE, WRENCH, TEST_STATE])
-    svc.ready()
     pose, wrench, state = pb.Pose(), pb.Wrench(), pb.TestState()
-    n_events = 0
     d = svc.diag
-    while not svc.stopping:
-        r = inbox.get(timeout=0.1)
-        if r is not None:
-            d.received += 1
-            try:
-                if r.key == k_pose:
-                    pose.ParseFromString(r.payload)
-                    out = node.on_pose(pose)
-                elif r.key == k_wrench:
-                    wrench.ParseFromString(r.payload)
-                    out = node.on_wrench(wrench)
-                elif r.key == k_state:
-                    state.ParseFromString(r.payload)
-                    node.on_test_state(state)
-                    out = []
-                else:
-                    d.rejected += 1
-                    continue
-            except Exception as err:  # noqa: BLE001 - count, never crash
-                d.malformed += 1
-                d.error(f"{r.key}: {err}")
-                continue
-            for est in out:
-                pubs[est.estimator].put(est)
-                d.published += 1
-        events = node.tare.events
-        while n_events < len(events):
-            log.info("%s", events[n_events])
-            if "refused" in events[n_events] or "later" in events[n_events]:
-                d.error(events[n_events])
-            n_events += 1
-        c = node.counters
-        d.extra["late_poses"] = c.late_poses
-        d.extra["late_states"] = c.late_states
-        line = node.egm.line
-        if line is not None:
-            d.extra["egm_clock_slope_ppm"] = line.slope * 1e6
-        svc.publish_diag()
-    inbox.close()
+
+    def handle(r: Received) -> None:  # in Zenoh's receive thread, one sample at a time
+        d.received += 1
+        try:
+            if r.key == k_pose:
+                pose.ParseFromString(r.payload)
+                out = node.on_pose(pose)
+            elif r.key == k_wrench:
+                wrench.ParseFromString(r.payload)
+                out = node.on_wrench(wrench)
+            elif r.key == k_state:
+                state.ParseFromString(r.payload)
+                node.on_test_state(state)
+                out = []
+            else:
+                d.rejected += 1
+                return
+        except Exception as err:  # noqa: BLE001 - count, never crash
+            d.malformed += 1
+            d.error(f"{r.key}: {err}")
+            return
+        for est in out:
+            pubs[est.estimator].put(est)
+            d.published += 1
+
+    inputs = svc.dispatch([POSE, WRENCH, TEST_STATE], handle)
+    svc.ready()
+    n_events = 0
+    while not svc.wait(0.1):
+        with inputs.lock:
+            events = node.tare.events
+            while n_events < len(events):
+                log.info("%s", events[n_events])
+                if "refused" in events[n_events] or "later" in events[n_events]:
+                    d.error(events[n_events])
+                n_events += 1
+            c = node.counters
+            d.extra["late_poses"] = c.late_poses
+            d.extra["late_states"] = c.late_states
+            d.extra["handler_errors"] = inputs.handler_errors
+            line = node.egm.line
+            if line is not None:
+                d.extra["egm_clock_slope_ppm"] = line.slope * 1e6
+            svc.publish_diag()
+    inputs.close()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -22,9 +22,9 @@ import requests
 
 from loadcomp.bus import Publisher
 from loadcomp.config import PipelineConfig
-from loadcomp.ingest import RdtIngestCore
+from loadcomp.ingest import RdtIngestCore, rdt_start_command
 from loadcomp.netft_xml import MAX_PAGE_BYTES, NetFtCalibration, NetFtConfigError, parse_netftapi2
-from loadcomp.rdt import CMD_SET_BIAS, CMD_START_REALTIME, CMD_STOP, pack_request
+from loadcomp.rdt import CMD_SET_BIAS, CMD_START_BUFFERED, CMD_STOP, pack_request
 from loadcomp.service import Service, mono_ns, run_service, wall_ns
 from loadcomp.topics import CMD_NETFT_BIAS, STREAM, WRENCH
 from loadcomp.udp import bind_udp
@@ -79,8 +79,10 @@ def read_calibration(cfg: PipelineConfig, svc: Service) -> NetFtCalibration:
 class RdtLink:
     """Our UDP socket to the box: requests out (errors counted, never raised)."""
 
-    def __init__(self, sock: socket.socket, box: tuple[str, int], core: RdtIngestCore) -> None:
+    def __init__(self, sock: socket.socket, box: tuple[str, int], core: RdtIngestCore,
+                 start_command: int) -> None:
         self.sock, self.box, self.core = sock, box, core
+        self.start_command = start_command
         for k in ("start_commands", "bias_commands", "send_errors"):
             core.diag.extra.setdefault(k, 0)
 
@@ -96,7 +98,7 @@ class RdtLink:
     def start(self) -> None:
         self.core.restarted()
         self.core.diag.extra["start_commands"] += 1
-        self.send(CMD_START_REALTIME)
+        self.send(self.start_command)
 
     def bias(self) -> None:
         self.core.diag.extra["bias_commands"] += 1
@@ -141,7 +143,10 @@ def body(svc: Service) -> None:
     core.diag.malformed += svc.diag.malformed  # calibration pages that were unusable
     core.diag.last_error = svc.diag.last_error
     svc.diag = core.diag
-    link = RdtLink(sock, (box.host, box.rdt_port), core)
+    start = rdt_start_command(st.rdt_mode, cal.rdt_rate_hz)
+    if start == CMD_START_BUFFERED:
+        log.info("buffered streaming: %d records per datagram", cal.buffer_size)
+    link = RdtLink(sock, (box.host, box.rdt_port), core, start)
     link.start()
     last_start = mono_ns()
     if st.bias_at_start:

@@ -36,6 +36,7 @@ from loadcomp.rdt import (
     CMD_START_BUFFERED,
     CMD_STOP,
     FT_CLOCK_HZ,
+    RECORD_SIZE,
     STREAMING,
     MalformedRecord,
     pack_record,
@@ -137,7 +138,8 @@ def body(svc: Service) -> None:
     model = CellModel(p)
     ft = model.ft_stream()
     cal = NetFtCalibration(p.counts_per_force, p.counts_per_torque, rdt_rate_hz=int(p.rdt_rate_hz),
-                           product="Net F/T (loadcomp simulator)", serial="FT-SIM-0001")
+                           buffer_size=p.rdt_buffer_size, product="Net F/T (loadcomp simulator)",
+                           serial="FT-SIM-0001")
     httpd = None
     if cfg.netft.http_port:
         httpd = xml_server(cfg.netft.host, cfg.netft.http_port, render_netftapi2(cal))
@@ -192,7 +194,8 @@ def body(svc: Service) -> None:
             if payload is not None:
                 try:
                     sock.sendto(payload, session.client)
-                    d.published += 1
+                    d.published += len(payload) // RECORD_SIZE  # records (several if buffered)
+                    d.extra["datagrams"] = d.extra.get("datagrams", 0) + 1
                 except OSError as err:
                     d.error(f"sendto {session.client}: {err}")
             if session.finished():

@@ -52,6 +52,7 @@ from loadcomp.topics import TEST_STATE, message_class
 log = logging.getLogger("loadcomp")
 
 STOP_DRAIN_S = 3.0  # after SIGTERM, keep writing what is queued for at most this long
+DRAIN_BATCH = 256  # messages handled between two bookkeeping passes (tick, diag)
 
 
 def default_output(cfg: PipelineConfig, now_ns: int) -> Path:
@@ -353,12 +354,15 @@ def body(svc: Service) -> None:
     try:
         while True:
             r = inbox.get(timeout=0.1)
-            if r is not None:
+            n = 0
+            while r is not None:  # what queued meanwhile, then the bookkeeping once
                 rec.on_message(r.key, r.payload)
+                n += 1
+                r = inbox.get_nowait() if n < DRAIN_BATCH else None
             if svc.stopping:
                 if stop_deadline is None:
                     stop_deadline = time.monotonic() + STOP_DRAIN_S
-                if r is None or time.monotonic() > stop_deadline:
+                if n == 0 or time.monotonic() > stop_deadline:
                     break
             rec.tick()
             svc.diag.extra["queue"] = inbox.qsize()

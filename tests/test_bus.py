@@ -60,7 +60,7 @@ def test_user_password_authentication(tmp_path: Path, monkeypatch: pytest.Monkey
     try:
         open_session(good).close()
         monkeypatch.setenv("LC_ZPW", "wrong")
-        with pytest.raises(Exception, match="Unable to connect"):
+        with pytest.raises(Exception, match="Unable to connect|close message"):  # client | peer
             open_session(good)
     finally:
         router.close()

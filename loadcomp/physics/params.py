@@ -325,6 +325,12 @@ class CellParams(BaseModel):
             "Net F/T RDT output rate, Hz."
         ),
     )
+    rdt_buffer_size: int = Field(
+        default=40, ge=1, le=100,
+        description=(
+            "Records per datagram in RDT buffered mode (the box's comrdtbsiz)."
+        ),
+    )
     counts_per_force: float = Field(
         default=100000.0, gt=0,
         description=(

@@ -117,32 +117,41 @@ class Tap:
         self._subs = []
 
 
-def compensator_cost_us(n: int = 200_000) -> float:
-    """Per-sample cost of the compensator's work (wrench in, force out), µs, measured in-process."""
-    from loadcomp.compensation import Compensator
+def compensator_cost_us(cfg: Any, recording: Path) -> float:
+    """The compensator's own work per wrench, µs: everything but Zenoh.
 
-    comp = Compensator(delays_ns={"diff": 4_000_000})
-    state = pb.TestState(running=False, recv_time_ns=0)
-    comp.on_test_state(state)
-    t0 = 10_000_000_000
-    for k in range(2000):  # a stationary tare window
-        comp.on_wrench(pb.Wrench(recv_time_ns=t0 + k * 1_000_000, force_n=-44.13))
-    comp.on_test_state(pb.TestState(running=True, recv_time_ns=t0 + 2_000_000_000))
-    wrenches = [
-        pb.Wrench(seq=k, recv_time_ns=t0 + (2000 + k) * 1_000_000, force_n=100.0) for k in range(n)
-    ]
-    ests = [
-        pb.Estimate(estimator="diff", recv_time_ns=t0 + (2000 + 4 * j) * 1_000_000, a_mm_s2=1.0)
-        for j in range(n // 4 + 2)
-    ]
+    The run's recorded inputs of the compensator (wrenches, estimates, poses, test states, truth)
+    are fed in log order to a fresh :class:`loadcomp.node.CompensationNode` with the run's
+    settings, exactly as ``services/compensator.py`` does: parse each payload, process, serialise
+    every output (forces, peaks). Measured in this process after the run, so nothing else competes.
+    """
+    from loadcomp.node import CompensationNode, NodeSettings
+
+    node = CompensationNode(NodeSettings.from_config(cfg, base_dir=Path.cwd()), live=True)
+
+    def on_state(m: pb.TestState) -> list[Any]:
+        node.on_test_state(m)
+        return []
+
+    handlers = {"ft/wrench": (pb.Wrench, node.on_wrench), "robot/pose": (pb.Pose, node.on_pose),
+                "sim/truth": (pb.Truth, node.on_truth),
+                "test/state": (pb.TestState, on_state)}
+    items: list[tuple[Any, Any, bytes]] = []
+    for m in iter_messages(recording):
+        rel = m.topic.split("/", 1)[1]
+        if rel.startswith("estimate/"):
+            items.append((pb.Estimate, node.on_estimate, m.message.SerializeToString()))
+        elif rel in handlers:
+            cls, fn = handlers[rel]
+            items.append((cls, fn, m.message.SerializeToString()))
+    n_wrench = sum(1 for cls, _, _ in items if cls is pb.Wrench)
+    if n_wrench == 0:
+        return math.nan
     start = time.perf_counter_ns()
-    j = 0
-    for k, w in enumerate(wrenches):
-        comp.on_wrench(w)
-        if k % 4 == 0:
-            comp.on_estimate(ests[j])
-            j += 1
-    return (time.perf_counter_ns() - start) / n / 1e3
+    for cls, fn, payload in items:
+        for out in fn(cls.FromString(payload)):
+            out.SerializeToString()
+    return (time.perf_counter_ns() - start) / n_wrench / 1e3
 
 
 def run_bench(
@@ -177,6 +186,7 @@ def run_bench(
     me = psutil.Process()
     probe_cpu = 0.0
     fp_start: dict[str, _Footprint] = {}
+    fp_mid: dict[str, _Footprint] = {}
     fp_end: dict[str, _Footprint] = {}
     procs: dict[str, psutil.Process] = {}
     try:
@@ -198,7 +208,10 @@ def run_bench(
                 fp_start[name] = _footprint(procs[name])
         t_start = time.monotonic()
         cpu0 = _footprint(me).cpu_s
-        time.sleep(duration_s)
+        time.sleep(duration_s / 2)
+        for name, p in procs.items():
+            fp_mid[name] = _footprint(p)
+        time.sleep(duration_s / 2)
         wall = time.monotonic() - t_start
         probe_cpu = 100.0 * (_footprint(me).cpu_s - cpu0) / wall
         for name, p in procs.items():
@@ -211,6 +224,9 @@ def run_bench(
             probe_session.close()
     assert probe is not None
     res = _analyse(cfg, probe, out, wall, fp_start, fp_end, rdt_rate_hz, duration_s)
+    for name, v in res["services"].items():  # the second half: growth past the warm-up
+        mid = fp_mid.get(name)
+        v["rss_growth_2nd_half_mb"] = v["rss_end_mb"] - mid.rss_mb if mid else math.nan
     res["probe_cpu_pct"] = probe_cpu
     return res
 
@@ -335,7 +351,7 @@ def _analyse(
         "lost": lost,
         "recorder_dropped": int(last_diag["recorder"].dropped) if "recorder" in last_diag else 0,
         "probe_received": dict(probed),
-        "compensator_us_per_sample": compensator_cost_us(),
+        "compensator_us_per_sample": compensator_cost_us(cfg, out),
         "services": services,
         "recording": str(out),
     }

@@ -459,48 +459,7 @@ def identify_delay(name: str, t_f: IntArray, f_mes: FloatArray, m_kg: float, tau
     return DelayFit(name, best * ts_s, best, math.sqrt(float(cost[k])), len(t_f))
 
 
-class Compensator:
-    """The first API of this module, kept for its callers (``loadcomp.bench_pipeline``).
-
-    A :class:`loadcomp.node.CompensationNode` on host receive times (no clock fit, no filter
-    inversion, tare from the force window alone), fed wrenches, estimates and test states;
-    returns the Force messages. ``delays_ns``: estimator name → matching delay, ns.
-    """
-
-    def __init__(self, delays_ns: dict[str, int], bound_ns: int = 200_000_000,
-                 ts_s: float = 0.004) -> None:
-        from loadcomp.estimation import EstimatorConfig
-        from loadcomp.estimators import ESTIMATORS
-        from loadcomp.node import CompensationNode, NodeSettings
-
-        ests = tuple(EstimatorConfig(n, n if n in ESTIMATORS else "diff", (), d / (ts_s * 1e9))
-                     for n, d in delays_ns.items())
-        st = NodeSettings(ts_s=ts_s, estimators=ests, align_clocks=False, bound_ns=bound_ns,
-                          tare=TareSettings(check_motion=False))
-        self.node = CompensationNode(st, live=False)
-        self.matchers = self.node.matchers
-
-    @property
-    def tare(self) -> TareResult | None:
-        res = self.node.tare.results
-        return res[-1] if res else None
-
-    @property
-    def events(self) -> list[str]:
-        return self.node.tare.events
-
-    def on_test_state(self, msg: Any) -> None:
-        self.node.on_test_state(msg)
-
-    def on_wrench(self, msg: Any) -> list[Any]:
-        return [m for m in self.node.on_wrench(msg) if m.DESCRIPTOR.name == "Force"]
-
-    def on_estimate(self, msg: Any) -> list[Any]:
-        return [m for m in self.node.on_estimate(msg) if m.DESCRIPTOR.name == "Force"]
-
-
 __all__ = [
-    "Compensator",
     "Compliance",
     "DelayFit",
     "DelayMatcher",

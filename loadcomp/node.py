@@ -626,6 +626,9 @@ class CompensationNode:
         return _peak_message(stage.name, stage.causal, a, v, stage.src[k], stage.recv[k])
 
     def _trim(self) -> None:
+        if (len(self._zt) <= 8192 and len(self._rt) <= 8192
+                and all(len(s.t) < 4096 for s in self.stages.values())):
+            return  # nothing is long enough to trim (each trim below has the same threshold)
         keep = self.detector_earliest() - MAX_HALF_CYCLE_NS - 2 * self.st.peaks.fit_half_ns
         for s in self.stages.values():
             if s.cycles:

@@ -57,7 +57,8 @@ def print_pipeline_report(r: dict[str, Any], console: Console) -> None:
     t.add_row("forces late (hit the bound)", str(r["forces_late"]), "0", "")
     console.print(t)
     s = Table(title="services", show_lines=False)
-    for col in ("service", "CPU %", "RSS start MB", "RSS end MB", "growth MB", "≤ 5 MB"):
+    for col in ("service", "CPU %", "RSS start MB", "RSS end MB", "growth MB", "≤ 5 MB",
+                "2nd half MB"):
         s.add_column(col)
     for name, v in r["services"].items():
         s.add_row(
@@ -67,7 +68,10 @@ def print_pipeline_report(r: dict[str, Any], console: Console) -> None:
             f"{v['rss_end_mb']:.1f}",
             f"{v['rss_growth_mb']:+.2f}",
             "yes" if v["rss_growth_mb"] <= 5 else "NO",
+            f"{v.get('rss_growth_2nd_half_mb', float('nan')):+.2f}",
         )
+    if "probe_cpu_pct" in r:
+        s.add_row("(the benchmark's probe)", f"{r['probe_cpu_pct']:.1f}", "", "", "", "", "")
     console.print(s)
 
 

@@ -26,12 +26,14 @@ from __future__ import annotations
 
 import bisect
 import math
+import signal
 import tempfile
 import threading
 import time
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -154,6 +156,10 @@ def compensator_cost_us(cfg: Any, recording: Path) -> float:
     return (time.perf_counter_ns() - start) / n_wrench / 1e3
 
 
+def _exit_on_sigterm(signum: int, _frame: FrameType | None) -> None:
+    raise SystemExit(128 + signum)
+
+
 def run_bench(
     duration_s: float = 60.0,
     rdt_rate_hz: float = 1000.0,
@@ -189,6 +195,9 @@ def run_bench(
     fp_mid: dict[str, _Footprint] = {}
     fp_end: dict[str, _Footprint] = {}
     procs: dict[str, psutil.Process] = {}
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _exit_on_sigterm) if main else None  # stop the
+    # cell on SIGTERM instead of leaving its processes running
     try:
         launcher.start()
         probe_session = open_session(cfg.zenoh)
@@ -218,6 +227,8 @@ def run_bench(
             fp_end[name] = _footprint(p)
     finally:
         launcher.stop()
+        if main:
+            signal.signal(signal.SIGTERM, previous)
         if probe is not None:
             probe.close()
         if probe_session is not None:

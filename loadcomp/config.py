@@ -306,6 +306,20 @@ class ServiceSettings(Strict):
     enabled: bool = True
     restart: Literal["never", "on-failure"] = "on-failure"
     max_restarts: int = Field(5, ge=0)
+    nice: int | None = Field(
+        None, ge=-20, le=19,
+        description="scheduling niceness of the process (higher yields the CPU to the others; "
+        "below 0 needs CAP_SYS_NICE); default: see DEFAULT_NICE",
+    )
+
+    def niceness(self, name: str) -> int:
+        """The niceness the service ``name`` runs at."""
+        return self.nice if self.nice is not None else DEFAULT_NICE.get(name, 0)
+
+
+DEFAULT_NICE = {"recorder": 10, "foxglove_bridge": 10}
+"""Services off the latency path yield the CPU to it: the recorder and the bridge have queues and
+catch up; ingest, estimation and compensation are never made to wait for them."""
 
 
 SERVICE_NAMES = (

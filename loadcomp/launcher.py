@@ -11,6 +11,7 @@ says ``on-failure``.
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import socket
@@ -59,6 +60,7 @@ class Child:
     next_restart: float = 0.0
     exit_code: int | None = None
     stopping: bool = False
+    nice: int = 0
 
     def start(self) -> None:
         log = open(self.log_path, "ab")  # noqa: SIM115 - handed to the child
@@ -71,6 +73,12 @@ class Child:
             env={**os.environ, "PYTHONUNBUFFERED": "1"},
         )
         log.close()
+        if self.nice:
+            try:  # still starting Python: its threads (Zenoh's) inherit this niceness
+                os.setpriority(os.PRIO_PROCESS, self.proc.pid, self.nice)
+            except OSError as err:
+                logging.getLogger("loadcomp").warning("%s: cannot set nice %d: %s", self.name,
+                                                      self.nice, err)
         self.exit_code = None
 
     def poll(self) -> int | None:
@@ -175,7 +183,8 @@ class Launcher:
 
     def _spawn(self, name: str) -> None:
         child = self.children.get(name) or Child(
-            name, self._argv(name), self.log_dir / f"{name}.log"
+            name, self._argv(name), self.log_dir / f"{name}.log",
+            nice=self.cfg.services[name].niceness(name),
         )
         self.children[name] = child
         child.start()

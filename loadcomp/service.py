@@ -176,6 +176,7 @@ def run_service(
         log.error("%s", err)
         return 2
     svc = Service(name, cfg, args)
+    memory_trace = _MemoryTrace.from_env()
     from loadcomp.logbus import install_log_handler
 
     log_handler = install_log_handler(svc)  # log records → <cell>/log/<name> (foxglove.Log)
@@ -192,9 +193,45 @@ def run_service(
         log.exception("%s failed", name)
         return 1
     finally:
+        if memory_trace is not None:
+            memory_trace.report()
         log_handler.close()  # publishes what is queued, before the session closes
         svc.close()
     return 0
+
+
+class _MemoryTrace:
+    """``LOADCOMP_TRACEMALLOC=S``: trace Python allocations; at exit, log the 15 sites that grew
+    most since S seconds after start (a maintainer's leak hunt; slows the service down)."""
+
+    def __init__(self, after_s: float) -> None:
+        import tracemalloc
+
+        self._tm = tracemalloc
+        tracemalloc.start(12)
+        self._base: tracemalloc.Snapshot | None = None
+        timer = threading.Timer(after_s, self._take)
+        timer.daemon = True
+        timer.start()
+
+    @classmethod
+    def from_env(cls) -> _MemoryTrace | None:
+        import os
+
+        raw = os.environ.get("LOADCOMP_TRACEMALLOC")
+        return cls(float(raw)) if raw else None
+
+    def _take(self) -> None:
+        self._base = self._tm.take_snapshot()
+
+    def report(self) -> None:
+        if self._base is None:
+            return
+        now = self._tm.take_snapshot()
+        cur, _ = self._tm.get_traced_memory()
+        log.info("tracemalloc: %.2f MB traced now", cur / 2**20)
+        for stat in now.compare_to(self._base, "traceback")[:15]:
+            log.info("tracemalloc: %s\n%s", stat, "\n".join(stat.traceback.format()[-6:]))
 
 
 def serialized(msg: Message) -> bytes:

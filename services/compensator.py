@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import logging
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from google.protobuf.message import Message
 
@@ -36,33 +38,27 @@ def body(svc: Service) -> None:
     forces = {n: svc.publisher(FORCE, n, type_name="loadcomp.Force") for n in node.names}
     peaks = {n: svc.publisher(PEAK, n, type_name="loadcomp.Peak") for n in node.names}
     cell = svc.cfg.cell
-    keys = {f"{cell}/{WRENCH}": "wrench", f"{cell}/{POSE}": "pose",
-            f"{cell}/{TEST_STATE}": "state", f"{cell}/{TRUTH}": "truth"}
-    msgs: dict[str, Message] = {"wrench": pb.Wrench(), "pose": pb.Pose(),
-                                "state": pb.TestState(), "truth": pb.Truth()}
-    est = pb.Estimate()
+
+    def on_state(m: pb.TestState) -> list[Message]:
+        node.on_test_state(m)
+        return []
+
+    # key → (type, handler); everything else is an estimate. A new message per sample: upb's
+    # ParseFromString into a reused message keeps the old strings in its arena (memory grows).
+    inputs_by_key: dict[str, tuple[Any, Callable[[Any], list[Message]]]] = {
+        f"{cell}/{WRENCH}": (pb.Wrench, node.on_wrench),
+        f"{cell}/{POSE}": (pb.Pose, node.on_pose),
+        f"{cell}/{TEST_STATE}": (pb.TestState, on_state),
+        f"{cell}/{TRUTH}": (pb.Truth, node.on_truth),
+    }
+    estimate: tuple[Any, Callable[[Any], list[Message]]] = (pb.Estimate, node.on_estimate)
     d = svc.diag
 
     def handle(r: Received) -> None:  # in Zenoh's receive thread, one sample at a time
         d.received += 1
-        kind = keys.get(r.key, "estimate")
-        out: list[Message]
+        cls, fn = inputs_by_key.get(r.key, estimate)
         try:
-            if kind == "estimate":
-                est.ParseFromString(r.payload)
-                out = node.on_estimate(est)
-            else:
-                m = msgs[kind]
-                m.ParseFromString(r.payload)
-                if kind == "wrench":
-                    out = node.on_wrench(m)  # type: ignore[arg-type]
-                elif kind == "pose":
-                    out = node.on_pose(m)  # type: ignore[arg-type]
-                elif kind == "truth":
-                    out = node.on_truth(m)  # type: ignore[arg-type]
-                else:
-                    node.on_test_state(m)  # type: ignore[arg-type]
-                    out = []
+            out = fn(cls.FromString(r.payload))
         except Exception as err:  # noqa: BLE001 - count, never crash
             d.malformed += 1
             d.error(f"{r.key}: {err}")

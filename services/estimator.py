@@ -33,21 +33,19 @@ def body(svc: Service) -> None:
             for n in node.bank.names}
     cell = svc.cfg.cell
     k_pose, k_wrench, k_state = (f"{cell}/{POSE}", f"{cell}/{WRENCH}", f"{cell}/{TEST_STATE}")
-    pose, wrench, state = pb.Pose(), pb.Wrench(), pb.TestState()
     d = svc.diag
 
     def handle(r: Received) -> None:  # in Zenoh's receive thread, one sample at a time
         d.received += 1
         try:
+            # a new message per sample: upb's ParseFromString into a reused message keeps the
+            # old strings in the message's arena (measured: +2 MB per 300 000 Estimates)
             if r.key == k_pose:
-                pose.ParseFromString(r.payload)
-                out = node.on_pose(pose)
+                out = node.on_pose(pb.Pose.FromString(r.payload))
             elif r.key == k_wrench:
-                wrench.ParseFromString(r.payload)
-                out = node.on_wrench(wrench)
+                out = node.on_wrench(pb.Wrench.FromString(r.payload))
             elif r.key == k_state:
-                state.ParseFromString(r.payload)
-                node.on_test_state(state)
+                node.on_test_state(pb.TestState.FromString(r.payload))
                 out = []
             else:
                 d.rejected += 1

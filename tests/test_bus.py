@@ -8,7 +8,15 @@ from pathlib import Path
 
 import pytest
 
-from loadcomp.bus import Inbox, Publisher, open_session, publish_stamp, zenoh_config
+from loadcomp.bus import (
+    Dispatcher,
+    Inbox,
+    Publisher,
+    Received,
+    open_session,
+    publish_stamp,
+    zenoh_config,
+)
 from loadcomp.config import ZenohSettings
 from loadcomp.proto import loadcomp_pb2 as pb
 from tests.helpers import free_port
@@ -45,6 +53,45 @@ def test_messages_carry_the_publish_stamp() -> None:
         assert r is not None and pb.Pose.FromString(r.payload).seq == 7
         assert r.pub_time_ns is not None and before <= r.pub_time_ns <= r.arrival_ns
         assert publish_stamp(None) is None
+    finally:
+        for s in (a, b, router):
+            if s is not None:
+                s.close()
+
+
+def test_peers_link_directly_and_the_dispatcher_serialises_and_counts_errors() -> None:
+    st = _settings(free_port())
+    assert st.mode == "peer" and st.listen == ["tcp/127.0.0.1:0"]
+    router, a, b = open_session(st, router=True), None, None
+    try:
+        a, b = open_session(st), open_session(st)
+        got: list[int] = []
+        inside = [0]
+
+        def handle(r: Received) -> None:
+            inside[0] += 1
+            try:
+                assert inside[0] == 1, "two samples handled at once"
+                seq = pb.Pose.FromString(r.payload).seq
+                if seq == 3:
+                    raise RuntimeError("bad sample")
+                got.append(seq)
+            finally:
+                inside[0] -= 1
+
+        d = Dispatcher(b, ["t/a", "t/b"], handle)
+        pa, pb_ = Publisher(a, "t/a", "loadcomp.Pose"), Publisher(a, "t/b", "loadcomp.Pose")
+        time.sleep(0.3)
+        for i in range(1, 201):
+            (pa if i % 2 else pb_).put(pb.Pose(seq=i))
+        deadline = time.monotonic() + 5
+        while len(got) < 199 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        d.close()
+        assert sorted(got) == [i for i in range(1, 201) if i != 3]
+        assert d.handler_errors == 1
+        # a direct link: the subscriber's session sees the publisher's as a peer, not via the router
+        assert a.info.zid() in b.info.peers_zid()
     finally:
         for s in (a, b, router):
             if s is not None:

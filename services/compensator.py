@@ -44,7 +44,8 @@ def body(svc: Service) -> None:
         return []
 
     # key → (type, handler); everything else is an estimate. A new message per sample: upb's
-    # ParseFromString into a reused message keeps the old strings in its arena (memory grows).
+    # ParseFromString into a reused message keeps what it replaced in the message's arena (this
+    # service grew 2.9 MB/min that way).
     inputs_by_key: dict[str, tuple[Any, Callable[[Any], list[Message]]]] = {
         f"{cell}/{WRENCH}": (pb.Wrench, node.on_wrench),
         f"{cell}/{POSE}": (pb.Pose, node.on_pose),

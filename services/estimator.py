@@ -38,8 +38,8 @@ def body(svc: Service) -> None:
     def handle(r: Received) -> None:  # in Zenoh's receive thread, one sample at a time
         d.received += 1
         try:
-            # a new message per sample: upb's ParseFromString into a reused message keeps the
-            # old strings in the message's arena (measured: +2 MB per 300 000 Estimates)
+            # a new message per sample: upb's ParseFromString into a reused message keeps what
+            # it replaced in the message's arena (this service grew 2.4 MB/min that way)
             if r.key == k_pose:
                 out = node.on_pose(pb.Pose.FromString(r.payload))
             elif r.key == k_wrench:

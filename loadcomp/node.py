@@ -35,6 +35,7 @@ On an idle machine none of them runs out (the live recording replays to the same
 
 from __future__ import annotations
 
+import bisect
 from collections import deque
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
@@ -87,6 +88,10 @@ TRUTH_WAIT_NS = 1_000_000_000
 """How long past a cycle the peak stage waits for truth samples before giving up on them."""
 MAX_HALF_CYCLE_NS = 2_000_000_000
 """A peak window extends at most this far either side of the bottom."""
+PEAK_MARGIN_NS = 200_000_000
+"""Samples kept either side of a cycle's fit windows when its peak is computed."""
+TRIM_EVERY = 64
+"""The compensation node looks at its buffers' lengths every this many peak-stage calls."""
 MAX_FORCE_HISTORY = 100_000
 """Force samples the estimation node keeps while no pose is waiting (no robot stream)."""
 
@@ -437,6 +442,11 @@ def _clip(c: Cycle) -> Cycle:
     return replace(c, t_top0=lo, t_top1=hi)
 
 
+def _inside(t: list[int], lo: int, hi: int) -> slice:
+    """The slice of the sorted times ``t`` inside [lo, hi]."""
+    return slice(bisect.bisect_left(t, lo), bisect.bisect_right(t, hi))
+
+
 def _peak_message(name: str, causal: bool, a: _Annotated, v: PeakValues, src: int, recv: int
                   ) -> pb.Peak:
     m = pb.Peak(estimator=name, cycle=a.number, source_time_ns=src, recv_time_ns=recv,
@@ -505,6 +515,7 @@ class CompensationNode:
         self._zz: list[float] = []
         self._rt: list[int] = []
         self._rf: list[float] = []
+        self._trim_calls = 0
         self.counters = NodeCounters()
 
     # -- inputs ----------------------------------------------------------------------------
@@ -570,16 +581,17 @@ class CompensationNode:
                     a = a if prev is None else prev + self._alpha * (a - prev)
                     self._af[name] = a
                 tare = self.tare.at(t)
-                msg = pb.Force(estimator=name, seq=seq, source_time_ns=src, recv_time_ns=recv,
-                               a_mm_s2=a, late=late, time_ns=t, fz_cal_n=f_cal)
                 if tare is not None and tare.ok:
                     f_mes = f_cal - tare.f_rest_n
-                    msg.fz_mes_n = f_mes
-                    msg.fz_comp_n = compensate(f_mes, a, tare.m_tool_kg)
-                    msg.m_tool_kg = tare.m_tool_kg
-                    msg.tared = True
+                    msg = pb.Force(estimator=name, seq=seq, source_time_ns=src,
+                                   recv_time_ns=recv, a_mm_s2=a, late=late, time_ns=t,
+                                   fz_cal_n=f_cal, fz_mes_n=f_mes,
+                                   fz_comp_n=compensate(f_mes, a, tare.m_tool_kg),
+                                   m_tool_kg=tare.m_tool_kg, tared=True)
                 else:
-                    msg.fz_mes_n = msg.fz_comp_n = f_cal
+                    msg = pb.Force(estimator=name, seq=seq, source_time_ns=src,
+                                   recv_time_ns=recv, a_mm_s2=a, late=late, time_ns=t,
+                                   fz_cal_n=f_cal, fz_mes_n=f_cal, fz_comp_n=f_cal)
                 stage.add(t, msg.fz_mes_n, msg.fz_comp_n, src, recv)
                 out.append(msg)
             self.counters.late_forces = sum(mm.late for mm in self.matchers.values())
@@ -613,22 +625,26 @@ class CompensationNode:
         return out
 
     def _peak(self, stage: _PeakStage, a: _Annotated, use_truth: bool) -> pb.Peak | None:
-        tf = np.array(stage.t, dtype=np.int64)
-        tz = np.array(self._zt, dtype=np.int64)
+        # only the samples around the cycle become arrays (every fit looks within the cycle
+        # ± fit_half; the margin keeps the neighbours interpolation needs)
+        lo = a.cycle.t_top0 - self.st.peaks.fit_half_ns - PEAK_MARGIN_NS
+        hi = a.cycle.t_top1 + self.st.peaks.fit_half_ns + PEAK_MARGIN_NS
+        f, z, r = _inside(stage.t, lo, hi), _inside(self._zt, lo, hi), _inside(self._rt, lo, hi)
         v = peak_of_cycle(
-            a.cycle, self.st.peaks, self.st.compliance, tf,
-            np.array(stage.f_mes), np.array(stage.f_comp), tz, np.array(self._zz),
-            np.array(self._rt, dtype=np.int64) if use_truth else None,
-            np.array(self._rf) if use_truth else None)
+            a.cycle, self.st.peaks, self.st.compliance, np.array(stage.t[f], dtype=np.int64),
+            np.array(stage.f_mes[f]), np.array(stage.f_comp[f]),
+            np.array(self._zt[z], dtype=np.int64), np.array(self._zz[z]),
+            np.array(self._rt[r], dtype=np.int64) if use_truth else None,
+            np.array(self._rf[r]) if use_truth else None)
         if v is None:
             return None
-        k = min(int(np.searchsorted(tf, v.t_peak)), len(tf) - 1)
+        k = min(bisect.bisect_left(stage.t, v.t_peak), len(stage.t) - 1)
         return _peak_message(stage.name, stage.causal, a, v, stage.src[k], stage.recv[k])
 
     def _trim(self) -> None:
-        if (len(self._zt) <= 8192 and len(self._rt) <= 8192
-                and all(len(s.t) < 4096 for s in self.stages.values())):
-            return  # nothing is long enough to trim (each trim below has the same threshold)
+        self._trim_calls += 1
+        if self._trim_calls % TRIM_EVERY:
+            return  # the buffers are trimmed in halves: looking every few calls is enough
         keep = self.detector_earliest() - MAX_HALF_CYCLE_NS - 2 * self.st.peaks.fit_half_ns
         for s in self.stages.values():
             if s.cycles:

@@ -228,7 +228,9 @@ def test_unwritable_folder_and_full_disk_are_diag_errors(
     full.symlink_to("/dev/full")
     w2 = cell.watch("diag/recorder")
     cell.start("recorder", "--output", str(full))
-    _until(lambda: any(x.state == "error" and "No space left" in x.last_error
+    # the error is on diag (last_error, write_errors); its state may already be "ok" again in the
+    # first diag that reaches this session (the retry file can open before the peers are linked)
+    _until(lambda: any("No space left" in x.last_error and x.extra.get("write_errors", 0) >= 1
                        for x in w2.msgs(key)), 20, publish)
     assert cell.procs["recorder"].poll() is None
     _until(lambda: (cell.tmp / "full.1.mcap").exists() and w2.last(key).state == "ok", 20, publish)

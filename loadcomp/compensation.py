@@ -279,9 +279,16 @@ class TareKeeper:
         self._pending: list[int] = []
         self.results: list[TareResult] = []
         self.events: list[str] = []
+        self._events_taken = 0
         self._running = False
         self.late_states = 0
         self._keep = st.window_ns + st.margin_ns + 2 * st.apply_after_ns + 1_000_000_000
+
+    def new_events(self) -> list[str]:
+        """The events added since the previous call (the services log each one once)."""
+        new = self.events[self._events_taken:]
+        self._events_taken = len(self.events)
+        return new
 
     def add_force(self, t: int, f: float) -> None:
         self._f.append((t, f))

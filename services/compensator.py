@@ -71,18 +71,15 @@ def body(svc: Service) -> None:
 
     inputs = svc.dispatch([WRENCH, f"{ESTIMATE}/*", POSE, TEST_STATE, TRUTH], handle)
     svc.ready()
-    n_events = 0
     while not svc.wait(0.1):
         with inputs.lock:
-            events = node.tare.events
-            while n_events < len(events):
-                log.info("%s", events[n_events])
-                if "refused" in events[n_events] or "later" in events[n_events]:
-                    d.error(events[n_events])
-                    d.state = "not-compensating" if "refused" in events[n_events] else d.state
-                elif events[n_events].startswith("tared"):
+            for event in node.tare.new_events():
+                log.info("%s", event)
+                if "refused" in event or "later" in event:
+                    d.error(event)
+                    d.state = "not-compensating" if "refused" in event else d.state
+                elif event.startswith("tared"):
                     d.state = "ok"
-                n_events += 1
             c = node.counters
             d.extra["late"] = c.late_forces
             d.extra["late_states"] = c.late_states

@@ -60,15 +60,12 @@ def body(svc: Service) -> None:
 
     inputs = svc.dispatch([POSE, WRENCH, TEST_STATE], handle)
     svc.ready()
-    n_events = 0
     while not svc.wait(0.1):
         with inputs.lock:
-            events = node.tare.events
-            while n_events < len(events):
-                log.info("%s", events[n_events])
-                if "refused" in events[n_events] or "later" in events[n_events]:
-                    d.error(events[n_events])
-                n_events += 1
+            for event in node.tare.new_events():
+                log.info("%s", event)
+                if "refused" in event or "later" in event:
+                    d.error(event)
             c = node.counters
             d.extra["late_poses"] = c.late_poses
             d.extra["late_states"] = c.late_states

@@ -20,6 +20,7 @@ import zenoh
 from google.protobuf.message import Message
 
 from loadcomp.bus import Dispatcher, Inbox, Publisher, Received, open_session
+from loadcomp.compensation import TareKeeper
 from loadcomp.config import ConfigError, PipelineConfig, load_config
 from loadcomp.diag import DiagCounters
 
@@ -107,6 +108,16 @@ class Service:
     def dispatch(self, topics: Iterable[str], handler: Callable[[Received], None]) -> Dispatcher:
         """Call ``handler`` for every sample of ``topics`` in Zenoh's thread (see Dispatcher)."""
         return Dispatcher(self.session, [self.cfg.key(t) for t in topics], handler)
+
+    def report_tare_events(self, tare: TareKeeper) -> list[str]:
+        """Log the tare's new events; a refused tare or a late test state also becomes the diag's
+        last error. Returns the new events."""
+        events = tare.new_events()
+        for event in events:
+            log.info("%s", event)
+            if "refused" in event or "later" in event:
+                self.diag.error(event)
+        return events
 
     def sim_epoch_ns(self) -> int:
         """The simulators' time zero: ``--epoch-ns``, now, or (``-1``) the launcher's one."""

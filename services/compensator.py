@@ -73,11 +73,9 @@ def body(svc: Service) -> None:
     svc.ready()
     while not svc.wait(0.1):
         with inputs.lock:
-            for event in node.tare.new_events():
-                log.info("%s", event)
-                if "refused" in event or "later" in event:
-                    d.error(event)
-                    d.state = "not-compensating" if "refused" in event else d.state
+            for event in svc.report_tare_events(node.tare):
+                if "refused" in event:
+                    d.state = "not-compensating"
                 elif event.startswith("tared"):
                     d.state = "ok"
             c = node.counters

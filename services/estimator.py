@@ -62,10 +62,7 @@ def body(svc: Service) -> None:
     svc.ready()
     while not svc.wait(0.1):
         with inputs.lock:
-            for event in node.tare.new_events():
-                log.info("%s", event)
-                if "refused" in event or "later" in event:
-                    d.error(event)
+            svc.report_tare_events(node.tare)
             c = node.counters
             d.extra["late_poses"] = c.late_poses
             d.extra["late_states"] = c.late_states

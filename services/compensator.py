@@ -1,6 +1,7 @@
 """compensator: wrenches + estimates (+ poses, test state, truth) → force and peak channels.
 
-Runs :class:`loadcomp.node.CompensationNode`: the calibrated, de-filtered force, the tare (from a
+Runs :class:`loadcomp.processing.node.CompensationNode`: the calibrated, de-filtered force, the
+tare (from a
 stationary free-air window before the test start; refused, with a diag event, when the window
 was not stationary), and per estimator ``F_comp = F_mes + m_tool·a_est(t)`` with the estimate for
 the force sample's own time t (delay-matched by timestamps only: a sample waits until an estimate
@@ -19,11 +20,11 @@ from typing import Any
 
 from google.protobuf.message import Message
 
-from loadcomp.bus import Received
-from loadcomp.node import CompensationNode, NodeSettings
+from loadcomp.processing.node import CompensationNode, NodeSettings
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.service import Service, run_service
-from loadcomp.topics import ESTIMATE, FORCE, PEAK, POSE, TEST_STATE, TRUTH, WRENCH
+from loadcomp.runtime.bus import Received
+from loadcomp.runtime.service import Service, run_service
+from loadcomp.runtime.topics import ESTIMATE, FORCE, PEAK, POSE, TEST_STATE, TRUTH, WRENCH
 
 log = logging.getLogger("loadcomp")
 
@@ -73,7 +74,7 @@ def body(svc: Service) -> None:
     svc.ready()
     while not svc.wait(0.1):
         with inputs.lock:
-            for event in svc.report_tare_events(node.tare):
+            for event in svc.report_events(node.tare):
                 if "refused" in event:
                     d.state = "not-compensating"
                 elif event.startswith("tared"):

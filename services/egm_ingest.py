@@ -6,7 +6,8 @@ receive time at once (wall and monotonic ns) and publishes one Pose per accepted
 Datagrams from an address other than ``egm_ingest.robot_address`` are rejected, garbage is counted
 as malformed, sequence gaps/duplicates/late arrivals/restarts are counted across the 32-bit wrap;
 silence longer than ``stale_ms`` publishes a ``<cell>/stream/egm`` event (and again when data
-returns) and a diag at once. Counters on ``<cell>/diag/egm_ingest`` (see :mod:`loadcomp.ingest`).
+returns) and a diag at once. Counters on ``<cell>/diag/egm_ingest`` (see
+:mod:`loadcomp.protocols.ingest`).
 """
 
 from __future__ import annotations
@@ -14,11 +15,11 @@ from __future__ import annotations
 import logging
 import sys
 
-from loadcomp.bus import Publisher
-from loadcomp.ingest import EgmIngestCore
-from loadcomp.service import Service, mono_ns, run_service, wall_ns
-from loadcomp.topics import POSE, STREAM
-from loadcomp.udp import bind_udp
+from loadcomp.protocols.ingest import EgmIngestCore
+from loadcomp.protocols.udp import bind_udp
+from loadcomp.runtime.bus import Publisher
+from loadcomp.runtime.service import Service, mono_ns, run_service, wall_ns
+from loadcomp.runtime.topics import POSE, STREAM
 
 log = logging.getLogger("loadcomp")
 

@@ -1,6 +1,7 @@
 """estimator: poses (+ wrenches, test state) → ``<cell>/estimate/<estimator>`` per estimator.
 
-Runs :class:`loadcomp.node.EstimationNode`: both streams on the common (host) timeline, the
+Runs :class:`loadcomp.processing.node.EstimationNode`: both streams on the common (host) timeline,
+the
 force calibrated and de-filtered, the tare, and every configured estimator fed the
 compliance-corrected tool position z + δ(F) once the force at the pose's time is known (a wrench
 at or after it has arrived; ≤ 1 ms on a live cell). Each estimate carries the pose's mapped time
@@ -13,11 +14,11 @@ import logging
 import sys
 from pathlib import Path
 
-from loadcomp.bus import Received
-from loadcomp.node import EstimationNode, NodeSettings
+from loadcomp.processing.node import EstimationNode, NodeSettings
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.service import Service, run_service
-from loadcomp.topics import ESTIMATE, POSE, TEST_STATE, WRENCH
+from loadcomp.runtime.bus import Received
+from loadcomp.runtime.service import Service, run_service
+from loadcomp.runtime.topics import ESTIMATE, POSE, TEST_STATE, WRENCH
 
 log = logging.getLogger("loadcomp")
 
@@ -62,7 +63,7 @@ def body(svc: Service) -> None:
     svc.ready()
     while not svc.wait(0.1):
         with inputs.lock:
-            svc.report_tare_events(node.tare)
+            svc.report_events(node.tare)
             c = node.counters
             d.extra["late_poses"] = c.late_poses
             d.extra["late_states"] = c.late_states

@@ -21,10 +21,10 @@ import foxglove
 from foxglove.websocket import ChannelView, Client, ServerListener
 from google.protobuf.message import Message
 
-from loadcomp.foxglove import foxglove_schema
-from loadcomp.mcapio import log_time_of
-from loadcomp.service import Service, run_service, wall_ns
-from loadcomp.topics import message_class
+from loadcomp.recording.foxglove_layout import foxglove_schema
+from loadcomp.recording.mcapio import log_time_of
+from loadcomp.runtime.service import Service, run_service, wall_ns
+from loadcomp.runtime.topics import message_class
 
 log = logging.getLogger("loadcomp")
 

@@ -9,7 +9,7 @@ broken one is counted and retried every second (never a guessed scale). Then rea
 client when it restarts, and a second client takes the stream over. Stop (0x0000) on shutdown.
 Software bias (0x0042): at start with ``bias_at_start``, and on every message on
 ``<cell>/cmd/netft/bias``. Silence publishes ``<cell>/stream/rdt`` events. Counters on
-``<cell>/diag/netft_ingest`` (see :mod:`loadcomp.ingest`; status bits in ``extra``).
+``<cell>/diag/netft_ingest`` (see :mod:`loadcomp.protocols.ingest`; status bits in ``extra``).
 """
 
 from __future__ import annotations
@@ -20,14 +20,19 @@ import sys
 
 import requests
 
-from loadcomp.bus import Publisher
-from loadcomp.config import PipelineConfig
-from loadcomp.ingest import RdtIngestCore, rdt_start_command
-from loadcomp.netft_xml import MAX_PAGE_BYTES, NetFtCalibration, NetFtConfigError, parse_netftapi2
-from loadcomp.rdt import CMD_SET_BIAS, CMD_START_BUFFERED, CMD_STOP, pack_request
-from loadcomp.service import Service, mono_ns, run_service, wall_ns
-from loadcomp.topics import CMD_NETFT_BIAS, STREAM, WRENCH
-from loadcomp.udp import bind_udp
+from loadcomp.protocols.ingest import RdtIngestCore, rdt_start_command
+from loadcomp.protocols.netft_xml import (
+    MAX_PAGE_BYTES,
+    NetFtCalibration,
+    NetFtConfigError,
+    parse_netftapi2,
+)
+from loadcomp.protocols.rdt import CMD_SET_BIAS, CMD_START_BUFFERED, CMD_STOP, pack_request
+from loadcomp.protocols.udp import bind_udp
+from loadcomp.runtime.bus import Publisher
+from loadcomp.runtime.config import PipelineConfig
+from loadcomp.runtime.service import Service, mono_ns, run_service, wall_ns
+from loadcomp.runtime.topics import CMD_NETFT_BIAS, STREAM, WRENCH
 
 log = logging.getLogger("loadcomp")
 

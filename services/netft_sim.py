@@ -9,10 +9,11 @@ port that sent the command and serves one client: a new start command takes the 
 ``rdt_sequence`` starts at 1 for every start. ``ft_sequence`` counts the internal 7 kHz clock from
 the sim epoch. Garbage requests are counted as malformed and ignored.
 
-The force comes from the same :class:`loadcomp.physics.CellModel` as the robot's motion, evaluated
+The force comes from the same :class:`loadcomp.sim.CellModel` as the robot's motion, evaluated
 at ``t = now − epoch``; a restarted simulator with the same ``--epoch-ns`` resumes the timeline.
 ``netft_sim.faults``: drop a seeded fraction of records (decided per ft_sequence by
-:func:`loadcomp.udp.drop_decision`); ``diag.dropped``, ``extra.dropped_tail`` (dropped since the
+:func:`loadcomp.protocols.udp.drop_decision`); ``diag.dropped``, ``extra.dropped_tail`` (dropped
+since the
 last record sent in the current stream).
 """
 
@@ -28,9 +29,8 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import scipy.signal  # noqa: F401 - the load-cell filter's; imported now, not at the first sample
 
-from loadcomp.netft_xml import NetFtCalibration, render_netftapi2
-from loadcomp.physics import CellModel, FtSample
-from loadcomp.rdt import (
+from loadcomp.protocols.netft_xml import NetFtCalibration, render_netftapi2
+from loadcomp.protocols.rdt import (
     CMD_RESET_LATCH,
     CMD_SET_BIAS,
     CMD_START_BUFFERED,
@@ -42,8 +42,9 @@ from loadcomp.rdt import (
     pack_record,
     unpack_request,
 )
-from loadcomp.service import Service, run_service, wall_ns
-from loadcomp.udp import DropFilter
+from loadcomp.protocols.udp import DropFilter
+from loadcomp.runtime.service import Service, run_service, wall_ns
+from loadcomp.sim import CellModel, FtSample, cell_params
 
 log = logging.getLogger("loadcomp")
 
@@ -134,7 +135,7 @@ def ft_sequence_of(j: int, rate_hz: float) -> int:
 
 def body(svc: Service) -> None:
     cfg = svc.cfg
-    p = cfg.sim
+    p = cell_params(cfg)
     model = CellModel(p)
     ft = model.ft_stream()
     cal = NetFtCalibration(p.counts_per_force, p.counts_per_torque, rdt_rate_hz=int(p.rdt_rate_hz),

@@ -41,13 +41,13 @@ from pathlib import Path
 
 from google.protobuf.message import Message
 
-from loadcomp.config import PipelineConfig
-from loadcomp.diag import DiagCounters
-from loadcomp.mcapio import RecordingWriter, log_time_of
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.service import Service, run_service, service_argparser, wall_ns
-from loadcomp.supervision import run_id_for
-from loadcomp.topics import TEST_STATE, message_class
+from loadcomp.protocols.supervision import run_id_for
+from loadcomp.recording.mcapio import RecordingWriter, log_time_of
+from loadcomp.runtime.config import PipelineConfig
+from loadcomp.runtime.diag import DiagCounters
+from loadcomp.runtime.service import Service, run_service, service_argparser, wall_ns
+from loadcomp.runtime.topics import TEST_STATE, message_class
 
 log = logging.getLogger("loadcomp")
 

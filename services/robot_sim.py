@@ -4,13 +4,14 @@ Streams ``EgmRobot`` every EGM cycle to ``egm_ingest.bind_host:port`` (from ``ro
 the RAPID test variables over RWS 1.0 (digest) or 2.0 (``robot.rws_version: 2``: HTTPS with
 ``robot_sim.rws_tls_cert``/``rws_tls_key``, basic auth), and publishes the ground truth on
 ``<cell>/sim/truth``. The physics (and so every number) comes from
-:class:`loadcomp.physics.CellModel`, evaluated at the sim time ``t = now − epoch``.
+:class:`loadcomp.sim.CellModel`, evaluated at the sim time ``t = now − epoch``.
 
 - EGM seqno of cycle k is ``(robot_sim.start_seqno + k) mod 2^32`` (a start near 2^32 crosses the
   wrap). A restarted simulator with the same ``--epoch-ns`` resumes the timeline at the current
   cycle, so the cycles it was down for are a seqno gap.
 - ``robot_sim.faults``: drop a seeded fraction of datagrams (decided per seqno by
-  :func:`loadcomp.udp.drop_decision`); ``diag.dropped`` counts them, ``extra.dropped_head`` /
+  :func:`loadcomp.protocols.udp.drop_decision`); ``diag.dropped`` counts them,
+  ``extra.dropped_head`` /
   ``dropped_tail`` the ones before the first / after the last datagram actually sent.
 - ``robot_sim.rws_delay_s`` (slow controller), ``rws_max_sessions`` (session pool).
 RWS counters in ``extra``: rws_requests, rws_logins, rws_sessions, rws_auth_failures,
@@ -25,14 +26,14 @@ import socket
 import sys
 import time
 
-from loadcomp.config import PipelineConfig
-from loadcomp.egm import RobotFrame, encode_robot
-from loadcomp.physics import CellModel, EgmSample, TestStatus
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.rws_server import ControllerState, RwsServer, RwsServerConfig
-from loadcomp.service import Service, mono_ns, run_service, wall_ns
-from loadcomp.topics import TRUTH
-from loadcomp.udp import DropFilter
+from loadcomp.protocols.egm import RobotFrame, encode_robot
+from loadcomp.protocols.rws_server import ControllerState, RwsServer, RwsServerConfig
+from loadcomp.protocols.udp import DropFilter
+from loadcomp.runtime.config import PipelineConfig
+from loadcomp.runtime.service import Service, mono_ns, run_service, wall_ns
+from loadcomp.runtime.topics import TRUTH
+from loadcomp.sim import CellModel, EgmSample, TestStatus, cell_params
 
 log = logging.getLogger("loadcomp")
 
@@ -96,7 +97,8 @@ def make_rws(cfg: PipelineConfig, state: ControllerState) -> RwsServer:
 def body(svc: Service) -> None:
     cfg = svc.cfg
     sim = cfg.robot_sim
-    model = CellModel(cfg.sim)
+    cell = cell_params(cfg)
+    model = CellModel(cell)
     egm = model.egm_stream()
     names = cfg.rws_supervisor.rapid
     state = ControllerState()
@@ -118,7 +120,7 @@ def body(svc: Service) -> None:
     boot_mono = mono_ns()
     egm.next()  # warm up (first block) before the timeline starts
     epoch_ns = svc.sim_epoch_ns()
-    period = cfg.sim.egm_period_s
+    period = cell.egm_period_s
     egm.k = max(0, math.floor((wall_ns() - epoch_ns) / 1e9 / period))  # resume the timeline
     log.info("EGM to udp %s:%d from cycle %d (seqno %d)", *dest, egm.k,
              (sim.start_seqno + egm.k) % (1 << 32))

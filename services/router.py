@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from loadcomp.bus import open_session
-from loadcomp.service import Service, run_service
+from loadcomp.runtime.bus import open_session
+from loadcomp.runtime.service import Service, run_service
 
 
 def body(svc: Service) -> None:

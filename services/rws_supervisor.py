@@ -1,7 +1,8 @@
 """rws_supervisor: polls the RAPID test variables over RWS and publishes ``<cell>/test/state``.
 
 One authenticated session, reused for every poll (cookies, one keep-alive connection); one request
-per tick at ``poll_hz`` (the schedule is in :mod:`loadcomp.supervision`). A TestState is published
+per tick at ``poll_hz`` (the schedule is in :mod:`loadcomp.protocols.supervision`). A TestState is
+published
 on every change (flag, parameters, execution/controller state, reachability) with the run id.
 
 Errors:
@@ -20,12 +21,18 @@ from __future__ import annotations
 import logging
 import sys
 
-from loadcomp.config import PipelineConfig
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.rws_client import RwsAuthError, RwsClient, RwsError, RwsSessionLimit, RwsUnavailable
-from loadcomp.service import Service, mono_ns, run_service, wall_ns
-from loadcomp.supervision import Backoff, Poller, TestTracker
-from loadcomp.topics import TEST_STATE
+from loadcomp.protocols.rws_client import (
+    RwsAuthError,
+    RwsClient,
+    RwsError,
+    RwsSessionLimit,
+    RwsUnavailable,
+)
+from loadcomp.protocols.supervision import Backoff, Poller, TestTracker
+from loadcomp.runtime.config import PipelineConfig
+from loadcomp.runtime.service import Service, mono_ns, run_service, wall_ns
+from loadcomp.runtime.topics import TEST_STATE
 
 log = logging.getLogger("loadcomp")
 

@@ -10,7 +10,7 @@ from typing import Any
 
 import yaml
 
-from loadcomp.testbed import free_ports, loopback_pipeline
+from loadcomp.runtime.testbed import free_ports, loopback_pipeline
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,7 +40,7 @@ def loadcomp(
     *args: str, timeout: float = 120, check: bool = True
 ) -> subprocess.CompletedProcess[str]:
     proc = subprocess.run(
-        [sys.executable, "-m", "loadcomp.cli", *args],
+        [sys.executable, "-m", "loadcomp.commands.cli", *args],
         capture_output=True,
         text=True,
         timeout=timeout,
@@ -61,7 +61,7 @@ def start_run(
         *prefix,
         sys.executable,
         "-m",
-        "loadcomp.cli",
+        "loadcomp.commands.cli",
         "run",
         "--config",
         str(cfg),

@@ -1,7 +1,8 @@
 """Offline analysis commands: ``simulate``, ``replay``, ``report``, ``campaign``,
 ``identify-delay`` and ``bench replay``.
 
-All of them run the node's code (:mod:`loadcomp.node`) without sockets or wall clock; figures go
+All of them run the node's code (:mod:`loadcomp.processing.node`) without sockets or wall clock;
+figures go
 to stdout (``--json`` for machine-readable), progress bars and messages to stderr.
 """
 
@@ -16,8 +17,9 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, TimeElapsedColumn
 
-from loadcomp.config import ConfigError, PipelineConfig, load_config
-from loadcomp.estimation import EstimatorConfig
+from loadcomp.commands.pipeline import load_pipeline
+from loadcomp.processing.estimation import EstimatorConfig
+from loadcomp.runtime.config import ConfigError, PipelineConfig
 
 err = Console(stderr=True)
 
@@ -35,7 +37,7 @@ def _config(path: Path | None) -> PipelineConfig:
     if path is None and not p.exists():
         return PipelineConfig.model_validate({})
     try:
-        return load_config(p)
+        return load_pipeline(p)
     except ConfigError as e:
         err.print(f"[red]invalid pipeline file[/red]\n{e}")
         raise typer.Exit(2) from None
@@ -58,7 +60,7 @@ def parse_estimators(specs: list[str] | None, *, rate_cpm: float | None = None,
                      ) -> list[EstimatorConfig] | None:
     """``NAME`` or ``NAME:key=value,...``; a name the recording already has keeps its params
     and delay; harmonic estimators without a rate get ``rate_cpm``."""
-    from loadcomp.estimators import ESTIMATORS
+    from loadcomp.processing.estimators import ESTIMATORS
 
     if not specs:
         return None
@@ -104,7 +106,7 @@ def _stage_progress(prog: Progress) -> Any:
 
 
 def _print_peak_table(peaks: dict[str, Any], source: str, as_json: bool, tol: float) -> None:
-    from loadcomp.report import build_report, print_report, report_json
+    from loadcomp.analysis.report import build_report, print_report, report_json
 
     rep = build_report(peaks, source=source, tolerance_kgf=tol)
     if as_json:
@@ -126,8 +128,8 @@ def simulate_command(
     as_json: Annotated[bool, typer.Option("--json", help="the peak table as JSON")] = False,
 ) -> None:
     """Simulate a case offline: the recording a live run would make, much faster."""
-    from loadcomp.node import NodeSettings
-    from loadcomp.offline import case_session, simulate
+    from loadcomp.analysis.simulate import case_session, simulate
+    from loadcomp.processing.node import NodeSettings
 
     cfg = _config(config)
     try:
@@ -143,9 +145,10 @@ def simulate_command(
     if calibrate:
         from dataclasses import replace
 
-        from loadcomp.campaign import static_calibration
+        from loadcomp.analysis.campaign import static_calibration
+        from loadcomp.sim import cell_params
 
-        cal = static_calibration(cfg.sim)
+        cal = static_calibration(cell_params(cfg))
         st = replace(st, calibration=replace(st.calibration, gain=cal.gain),
                      compliance=cal.compliance())
         err.print(f"static calibration: gain {cal.gain:.5f}, deflection table of "
@@ -170,8 +173,8 @@ def replay_command(
     as_json: Annotated[bool, typer.Option("--json", help="the peak table as JSON")] = False,
 ) -> None:
     """Replay a recording offline through the node; writes raw + new estimate/force/peak."""
-    from loadcomp.offline import settings_from_metadata
-    from loadcomp.replay import read_metadata, replay
+    from loadcomp.analysis.simulate import settings_from_metadata
+    from loadcomp.recording.replay import read_metadata, replay
 
     if engine not in ("auto", "batch", "stream"):
         err.print("[red]--engine must be auto, batch or stream[/red]")
@@ -204,7 +207,7 @@ def report_command(
     tolerance_kgf: Annotated[float, typer.Option(help="pass/fail limit, kgf")] = 0.4,
 ) -> None:
     """Per-estimator mean peak deviation from the reference, with U95 and pass/fail."""
-    from loadcomp.report import plot_report, print_report, report_file, report_json
+    from loadcomp.analysis.report import plot_report, print_report, report_file, report_json
 
     if not file.exists():
         err.print(f"[red]{file}: no such file[/red]")
@@ -232,7 +235,12 @@ def campaign_command(
     config: ConfigOpt = None,
 ) -> None:
     """The lab's validation cases on the simulated cell, every estimator, and the ablations."""
-    from loadcomp.campaign import DEFAULT_ESTIMATORS, plot_campaign, print_campaign, run_campaign
+    from loadcomp.analysis.campaign import (
+        DEFAULT_ESTIMATORS,
+        plot_campaign,
+        print_campaign,
+        run_campaign,
+    )
 
     cfg = _config(config)
     names = tuple(estimator) if estimator else DEFAULT_ESTIMATORS
@@ -269,10 +277,10 @@ def identify_delay_command(
 
     import numpy as np
 
-    from loadcomp.campaign import fit_delays
-    from loadcomp.node import run_batch
-    from loadcomp.offline import input_streams, settings_from_metadata
-    from loadcomp.replay import read_file
+    from loadcomp.analysis.campaign import fit_delays
+    from loadcomp.analysis.simulate import input_streams, settings_from_metadata
+    from loadcomp.processing.node import run_batch
+    from loadcomp.recording.replay import read_file
 
     src = read_file(file)
     st = settings_from_metadata(src.metadata)
@@ -324,8 +332,8 @@ def bench_replay_command(
                                                     "instead of synthesising one")] = None,
 ) -> None:
     """Replay throughput: real-time factor of a replay over a long recording."""
-    from loadcomp.bench_replay import run_bench
-    from loadcomp.estimators import PUBLISHED
+    from loadcomp.analysis.bench_replay import run_bench
+    from loadcomp.processing.estimators import PUBLISHED
 
     names = tuple(estimator) if estimator else PUBLISHED
     with _progress() as prog:

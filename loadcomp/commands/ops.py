@@ -17,7 +17,7 @@ def _fmt(v: float) -> str:
 
 
 def print_pipeline_report(r: dict[str, Any], console: Console) -> None:
-    from loadcomp.bench_pipeline import TARGETS
+    from loadcomp.analysis.bench_pipeline import TARGETS
 
     t = Table(title=f"pipeline bench: {r['duration_s']:g} s at RDT {r['rdt_rate_hz']:g} Hz")
     for col in ("figure", "value", "target", "ok"):
@@ -89,7 +89,7 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         ] = None,
     ) -> None:
         """Latency, throughput, loss, CPU and memory of the live pipeline (all processes real)."""
-        from loadcomp.bench_pipeline import run_bench
+        from loadcomp.analysis.bench_pipeline import run_bench
 
         result = run_bench(duration, rdt_rate, workdir, config)
         if as_json:

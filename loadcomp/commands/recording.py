@@ -34,8 +34,8 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
 
         Exit code 0 when the file was rewritten (even if a cut tail was lost; the report says what),
         1 when nothing could be written (not MCAP, empty, unreadable)."""
-        from loadcomp.recover import RecoverError
-        from loadcomp.recover import recover as do_recover
+        from loadcomp.recording.recover import RecoverError
+        from loadcomp.recording.recover import recover as do_recover
 
         try:
             report = do_recover(file, out, force=force)
@@ -67,9 +67,9 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         """Publish FILE onto Zenoh at its recorded pace, like ros2 bag play.
 
         Live services can run against it; log_time deltas / rate set the pace. Ctrl-C stops."""
-        from loadcomp.config import ConfigError, load_config
-        from loadcomp.play import PlayError
-        from loadcomp.play import play as do_play
+        from loadcomp.recording.play import PlayError
+        from loadcomp.recording.play import play as do_play
+        from loadcomp.runtime.config import ConfigError, load_config
 
         try:
             cfg = load_config(config)
@@ -127,12 +127,12 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
 
 def run_recording_bench(seconds: float) -> dict[str, float | int]:
     """Measure now, on this machine (wall clock: a benchmark, not the pipeline)."""
-    from loadcomp.config import parse_config
-    from loadcomp.diag import DiagCounters
-    from loadcomp.mcapio import RecordingWriter, file_info
     from loadcomp.proto import loadcomp_pb2 as pb
-    from loadcomp.recover import recover as do_recover
-    from loadcomp.topics import message_class
+    from loadcomp.recording.mcapio import RecordingWriter, file_info
+    from loadcomp.recording.recover import recover as do_recover
+    from loadcomp.runtime.config import parse_config
+    from loadcomp.runtime.diag import DiagCounters
+    from loadcomp.runtime.topics import message_class
     from services.recorder import Recorder
 
     t0 = 1_800_000_000_000_000_000

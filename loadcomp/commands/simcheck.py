@@ -1,7 +1,8 @@
 """``loadcomp sim-check [--json]``: the simulated cell's fidelity figures beside their targets.
 
 Simulates the lab's validation cases and static tests with the model defaults (see
-:mod:`loadcomp.simcheck`) and prints a table; ``--json`` prints one JSON object instead. Exit
+:mod:`loadcomp.analysis.simcheck`) and prints a table; ``--json`` prints one JSON object instead.
+Exit
 code 0 when every target holds, 1 otherwise.
 """
 
@@ -28,8 +29,8 @@ def sim_check(
     seed: Annotated[int, typer.Option(help="seed of the simulated noise")] = 0,
 ) -> None:
     """Check the simulated cell against the figures measured on the real cell."""
-    from loadcomp.physics import CellParams
-    from loadcomp.simcheck import run_simcheck
+    from loadcomp.analysis.simcheck import run_simcheck
+    from loadcomp.sim import CellParams
 
     rep = run_simcheck(CellParams(seed=seed))
     if as_json:

@@ -1,4 +1,5 @@
-"""``loadcomp spring-rate FILE.csv``: evaluate a static spring-rate test (see loadcomp.calibration).
+"""``loadcomp spring-rate FILE.csv``: evaluate a static spring-rate test (see
+loadcomp.processing.static_test).
 
 Prints the GUM uncertainty budget of the spring rate like a calibration certificate, then the
 load-cell gain against the scale and the robot's static depth deviation and compliance; with
@@ -19,7 +20,7 @@ from rich import box
 from rich.console import Console
 from rich.table import Table
 
-from loadcomp.calibration import (
+from loadcomp.processing.static_test import (
     Instruments,
     SpringRateResult,
     StaticDataError,

@@ -19,8 +19,8 @@ from rich.console import Console
 from rich.table import Table
 
 if TYPE_CHECKING:
-    from loadcomp.bench_estimators import BenchResult
-    from loadcomp.study import StudyRow
+    from loadcomp.analysis.bench_estimators import BenchResult
+    from loadcomp.analysis.study import StudyRow
 
 err_console = Console(stderr=True)
 
@@ -147,8 +147,8 @@ def study_command(
     """The simulation study of the acceleration estimators (published grid by default)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
-    from loadcomp import study
-    from loadcomp.estimators import ESTIMATORS, estimator_names
+    from loadcomp.analysis import study
+    from loadcomp.processing.estimators import ESTIMATORS, estimator_names
 
     names = list(estimator) if estimator else estimator_names(causal_only=causal_only)
     if causal_only:
@@ -203,7 +203,7 @@ def study_command(
 
 
 def _bench_table(res: BenchResult) -> Table:
-    from loadcomp import bench_estimators as be
+    from loadcomp.analysis import bench_estimators as be
 
     fp = res.baselines.get("filterpy_kf_update_us", float("nan"))
     fl = res.baselines.get("fcfe_linalg_update_us", float("nan"))
@@ -263,8 +263,8 @@ def bench_estimators_command(
     as_json: Annotated[bool, typer.Option("--json", help="print the figures as JSON")] = False,
 ) -> None:
     """Per-sample update time and batch throughput of every estimator, with baselines."""
-    from loadcomp import bench_estimators as be
-    from loadcomp.estimators import ESTIMATORS, estimator_names
+    from loadcomp.analysis import bench_estimators as be
+    from loadcomp.processing.estimators import ESTIMATORS, estimator_names
 
     names = list(estimator) if estimator else estimator_names()
     unknown = [n for n in names if n not in ESTIMATORS]

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 
-from loadcomp.campaign import CORRECTIONS, run_campaign
-from loadcomp.config import PipelineConfig
+from loadcomp.analysis.campaign import CORRECTIONS, run_campaign
+from loadcomp.runtime.config import PipelineConfig
 from tests.helpers import loadcomp
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.replay import ColumnCodec
+from loadcomp.recording.replay import ColumnCodec
 
 
 def _forces(n: int, rng: np.random.Generator) -> list[pb.Force]:

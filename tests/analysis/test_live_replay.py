@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.replay import read_file, replay
+from loadcomp.recording.replay import read_file, replay
 from tests.helpers import ROOT, write_pipeline
 
 SHORT_SIM = {"idle_before_s": 2.0, "idle_after_s": 1.0,
@@ -30,8 +30,8 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Path:
     cfg = write_pipeline(tmp, sim=SHORT_SIM, estimator=ESTIMATORS)
     out = tmp / "run.mcap"
     proc = subprocess.run(
-        [sys.executable, "-m", "loadcomp.cli", "run", "--config", str(cfg), "--duration", "12",
-         "--quiet", "--output", str(out)],
+        [sys.executable, "-m", "loadcomp.commands.cli", "run", "--config", str(cfg),
+         "--duration", "12", "--quiet", "--output", str(out)],
         capture_output=True, text=True, timeout=180, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     return out

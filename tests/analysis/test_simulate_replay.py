@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from loadcomp.estimation import EstimatorConfig
-from loadcomp.replay import FastWriter, raw_records, read_file, replay
-from loadcomp.report import peaks_from_forces, read_peaks
-from loadcomp.topics import message_class
+from loadcomp.analysis.report import peaks_from_forces, read_peaks
+from loadcomp.processing.estimation import EstimatorConfig
+from loadcomp.recording.replay import FastWriter, raw_records, read_file, replay
+from loadcomp.runtime.topics import message_class
 from tests.helpers import loadcomp
 
 CASE = "TA22-50mm-120cpm-8x"

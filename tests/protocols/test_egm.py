@@ -7,9 +7,9 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from loadcomp.egm import MalformedDatagram, RobotFrame, decode_robot, encode_robot
-from loadcomp.ingest import EgmIngestCore
 from loadcomp.proto import egm_pb2
+from loadcomp.protocols.egm import MalformedDatagram, RobotFrame, decode_robot, encode_robot
+from loadcomp.protocols.ingest import EgmIngestCore
 
 finite = st.floats(-1e6, 1e6, allow_nan=False)
 

@@ -21,10 +21,10 @@ import numpy as np
 import pytest
 from pynetft import Client, Config, ForceUnit, TorqueUnit
 
-from loadcomp.ingest import RdtIngestCore
-from loadcomp.netft_xml import parse_netftapi2
-from loadcomp.physics import CellModel
-from loadcomp.rdt import pack_record
+from loadcomp.protocols.ingest import RdtIngestCore
+from loadcomp.protocols.netft_xml import parse_netftapi2
+from loadcomp.protocols.rdt import pack_record
+from loadcomp.sim import CellModel, cell_params
 from services.netft_ingest import fetch_page
 from tests.helpers import ROOT
 from tests.services.cellproc import Cell
@@ -55,7 +55,7 @@ def test_abb_robot_client_egm_and_rws_against_robot_sim(tmp_path: Path) -> None:
         assert all((b - a) % 2**32 == 1 for a, b in zip(seqs, seqs[1:], strict=False))
         assert 2**32 - 1 in seqs and 0 in seqs  # crossed the wrap like a controller
         ks = [(s - START) % 2**32 for s in seqs]
-        arr = CellModel(cell.cfg.sim).egm_arrays(duration_s=(max(ks) + 2) * 0.004)
+        arr = CellModel(cell_params(cell.cfg)).egm_arrays(duration_s=(max(ks) + 2) * 0.004)
         for k, m in zip(ks, msgs, strict=True):
             assert m["pos"] == [arr.x_mm[k], arr.y_mm[k], arr.z_mm[k]]
             assert m["planned_pos"][2] == arr.planned_z_mm[k]
@@ -109,7 +109,7 @@ def test_pynetft_reads_the_same_newtons_as_netft_ingest(tmp_path: Path) -> None:
         assert cal_seen.counts_per_force_unit == cal.counts_per_force
         core = RdtIngestCore(cal, "fz", -1)
         core.restarted()
-        p = cell.cfg.sim
+        p = cell_params(cell.cfg)
         j = [s.ft_sequence * int(p.rdt_rate_hz) // 7000 for s in samples]
         assert all(s.ft_sequence * int(p.rdt_rate_hz) % 7000 == 0 for s in samples)
         truth = CellModel(p).ft_arrays(duration_s=(max(j) + 2) / p.rdt_rate_hz)

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from loadcomp.netft_xml import (
+from loadcomp.protocols.netft_xml import (
     FORCE_UNITS,
     TORQUE_UNITS,
     NetFtCalibration,

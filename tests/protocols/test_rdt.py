@@ -8,9 +8,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from loadcomp.ingest import RdtIngestCore
-from loadcomp.netft_xml import NetFtCalibration
-from loadcomp.rdt import (
+from loadcomp.protocols.ingest import RdtIngestCore
+from loadcomp.protocols.netft_xml import NetFtCalibration
+from loadcomp.protocols.rdt import (
     CMD_SET_BIAS,
     CMD_START_REALTIME,
     CMD_STOP,
@@ -150,8 +150,8 @@ def test_buffered_datagrams_and_foreign_sources() -> None:
 
 
 def test_simulated_box_follows_the_request_semantics() -> None:
-    from loadcomp.physics import FtSample, Truth
-    from loadcomp.rdt import CMD_START_BUFFERED
+    from loadcomp.protocols.rdt import CMD_START_BUFFERED
+    from loadcomp.sim import FtSample, Truth
     from services.netft_sim import RdtSession
 
     truth = Truth(0, 0, 0, 0, 0, 0, 0)

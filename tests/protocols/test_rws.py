@@ -8,8 +8,14 @@ from pathlib import Path
 import pytest
 import requests
 
-from loadcomp.rws_client import RwsAuthError, RwsClient, RwsError, RwsSessionLimit, RwsUnavailable
-from loadcomp.rws_server import ControllerState, RwsServer, RwsServerConfig
+from loadcomp.protocols.rws_client import (
+    RwsAuthError,
+    RwsClient,
+    RwsError,
+    RwsSessionLimit,
+    RwsUnavailable,
+)
+from loadcomp.protocols.rws_server import ControllerState, RwsServer, RwsServerConfig
 from tests.protocols.tlscert import self_signed
 
 TASK, MODULE = "T_ROB1", "CPRTest"

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from requests.auth import HTTPDigestAuth
 
-from loadcomp.rws_client import (
+from loadcomp.protocols.rws_client import (
     RwsError,
     parse_rapid_bool,
     parse_rapid_int,
@@ -21,8 +21,8 @@ from loadcomp.rws_client import (
     status_message,
     symbol_value,
 )
-from loadcomp.rws_server import digest_response, parse_digest_header
-from loadcomp.supervision import parse_state_word
+from loadcomp.protocols.rws_server import digest_response, parse_digest_header
+from loadcomp.protocols.supervision import parse_state_word
 
 PARSERS = (parse_rapid_bool, parse_rapid_num, parse_rapid_int, parse_rapid_string,
            parse_state_word)

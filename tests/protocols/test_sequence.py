@@ -5,7 +5,7 @@ from __future__ import annotations
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from loadcomp.sequence import WRAP, SequenceTracker
+from loadcomp.protocols.sequence import WRAP, SequenceTracker
 
 starts = st.one_of(st.integers(0, WRAP - 1), st.integers(WRAP - 300, WRAP - 1))
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from loadcomp.rws_client import RwsError
-from loadcomp.supervision import ITEMS, Backoff, Poller, TestSnapshot, TestTracker
+from loadcomp.protocols.rws_client import RwsError
+from loadcomp.protocols.supervision import ITEMS, Backoff, Poller, TestSnapshot, TestTracker
 
 
 class FakeController:

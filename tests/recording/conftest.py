@@ -7,8 +7,8 @@ from typing import Any
 
 from foxglove_schemas_protobuf.Log_pb2 import Log as FoxgloveLog
 
-from loadcomp.mcapio import RecordingWriter
 from loadcomp.proto import loadcomp_pb2 as pb
+from loadcomp.recording.mcapio import RecordingWriter
 
 T0_NS = 1_800_000_000_000_000_000  # 2027-01-15, a fixed epoch: no wall clock in the fixtures
 

@@ -16,8 +16,8 @@ from foxglove_schemas_protobuf.Log_pb2 import Log as FoxgloveLog
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from websockets.sync.client import connect
 
-from loadcomp.bus import Publisher
 from loadcomp.proto import loadcomp_pb2 as pb
+from loadcomp.runtime.bus import Publisher
 from tests.helpers import free_port
 from tests.recording.conftest import T0_NS
 from tests.services.cellproc import Cell

@@ -1,7 +1,8 @@
 """The Foxglove layout in the repository and the schemas every channel carries.
 
 Every message path of the layout must point at a topic loadcomp publishes and at a numeric field
-of that topic's message type; the committed file is what ``python -m loadcomp.foxglove`` writes.
+of that topic's message type; the committed file is what ``python -m
+loadcomp.recording.foxglove_layout`` writes.
 """
 
 from __future__ import annotations
@@ -13,11 +14,16 @@ from typing import Any
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.descriptor import FieldDescriptor
 
-from loadcomp.config import SERVICE_NAMES
-from loadcomp.estimators import ESTIMATORS
-from loadcomp.foxglove import DEVIATION_TOPIC, LAYOUT_ESTIMATORS, LAYOUT_PATH, layout_json
-from loadcomp.mcapio import file_descriptor_set
-from loadcomp.topics import _TYPES, message_class
+from loadcomp.processing.estimators import ESTIMATORS
+from loadcomp.recording.foxglove_layout import (
+    DEVIATION_TOPIC,
+    LAYOUT_ESTIMATORS,
+    LAYOUT_PATH,
+    layout_json,
+)
+from loadcomp.recording.mcapio import file_descriptor_set
+from loadcomp.runtime.config import SERVICE_NAMES
+from loadcomp.runtime.topics import _TYPES, message_class
 from tests.helpers import ROOT
 
 NUMERIC = {FieldDescriptor.TYPE_DOUBLE, FieldDescriptor.TYPE_FLOAT, FieldDescriptor.TYPE_INT32,
@@ -30,7 +36,8 @@ def _doc() -> dict[str, Any]:
 
 
 def test_the_committed_layout_is_the_generated_one() -> None:
-    assert LAYOUT_PATH.read_text() == layout_json(), "regenerate: python -m loadcomp.foxglove"
+    assert LAYOUT_PATH.read_text() == layout_json(), (
+        "regenerate: python -m loadcomp.recording.foxglove_layout")
     assert "foxglove/loadcomp-layout.json" in (ROOT / "README.md").read_text()
 
 

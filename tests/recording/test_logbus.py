@@ -9,11 +9,11 @@ import time
 import zenoh
 from foxglove_schemas_protobuf.Log_pb2 import Log as FoxgloveLog
 
-from loadcomp.bus import Inbox, Publisher, open_session
-from loadcomp.config import ZenohSettings, parse_config
-from loadcomp.logbus import Redactor, ZenohLogHandler, configured_secrets, foxglove_level
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.topics import message_class
+from loadcomp.runtime.bus import Inbox, Publisher, open_session
+from loadcomp.runtime.config import ZenohSettings, parse_config
+from loadcomp.runtime.logbus import Redactor, ZenohLogHandler, configured_secrets, foxglove_level
+from loadcomp.runtime.topics import message_class
 from tests.helpers import free_port
 
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from loadcomp.config import parse_config
-from loadcomp.play import PlayError, play, select_topics
+from loadcomp.recording.play import PlayError, play, select_topics
+from loadcomp.runtime.config import parse_config
 from tests.helpers import loadcomp
 from tests.recording.conftest import write_synthetic
 from tests.services.cellproc import Cell

@@ -20,10 +20,10 @@ from google.protobuf import descriptor_pb2
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from loadcomp.bus import Publisher
-from loadcomp.mcapio import file_info
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.recover import recover
+from loadcomp.recording.mcapio import file_info
+from loadcomp.recording.recover import recover
+from loadcomp.runtime.bus import Publisher
 from tests.helpers import ROOT, write_pipeline
 from tests.recording.conftest import T0_NS
 from tests.services.cellproc import Cell
@@ -39,7 +39,7 @@ SHORT_SIM = {
 
 def _run(cfg: Path, out: Path, duration: float) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, "-m", "loadcomp.cli", "run", "--config", str(cfg), "--duration",
+        [sys.executable, "-m", "loadcomp.commands.cli", "run", "--config", str(cfg), "--duration",
          str(duration), "--quiet", "--output", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
     )

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from loadcomp.mcapio import file_info
-from loadcomp.recover import RecoverError, recover
+from loadcomp.recording.mcapio import file_info
+from loadcomp.recording.recover import RecoverError, recover
 from tests.helpers import loadcomp
 from tests.mcap_check import decode_with_embedded_schemas
 from tests.recording.conftest import write_synthetic

@@ -23,9 +23,9 @@ from typing import Any
 import yaml
 import zenoh
 
-from loadcomp.bus import open_session
-from loadcomp.config import load_config
-from loadcomp.topics import message_class
+from loadcomp.runtime.bus import open_session
+from loadcomp.runtime.config import load_config
+from loadcomp.runtime.topics import message_class
 from tests.helpers import ROOT, write_pipeline
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from loadcomp.udp import drop_decision
+from loadcomp.protocols.udp import drop_decision
 from tests.mcap_check import decode_with_embedded_schemas
 from tests.services.cellproc import Cell
 

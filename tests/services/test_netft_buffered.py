@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from loadcomp.ingest import rdt_start_command
-from loadcomp.rdt import CMD_START_BUFFERED, CMD_START_REALTIME
+from loadcomp.protocols.ingest import rdt_start_command
+from loadcomp.protocols.rdt import CMD_START_BUFFERED, CMD_START_REALTIME
 from tests.services.cellproc import Cell
 
 pytestmark = pytest.mark.slow

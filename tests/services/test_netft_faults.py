@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.udp import drop_decision
+from loadcomp.protocols.udp import drop_decision
 from tests.mcap_check import decode_with_embedded_schemas
 from tests.services.cellproc import Cell
 

@@ -15,7 +15,7 @@ from typing import Any
 
 import pytest
 
-from loadcomp.rws_server import ControllerState, RwsServer, RwsServerConfig
+from loadcomp.protocols.rws_server import ControllerState, RwsServer, RwsServerConfig
 from tests.services.cellproc import Cell, Watch
 
 pytestmark = pytest.mark.slow

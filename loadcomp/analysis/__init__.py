@@ -1,0 +1,1 @@
+"""Analysis: offline simulation, study, campaign, report, sim-check, benchmarks."""

@@ -1,0 +1,84 @@
+"""``loadcomp bench replay``: replay throughput over a long recording (figures, not a test).
+
+Synthesises a session with the offline simulator (:mod:`loadcomp.analysis.simulate`; TA22, 50 mm,
+100 cpm,
+as many compressions as fill ``duration_s``, default one hour: 0.9 M poses, 3.6 M wrenches),
+writes its raw streams to an MCAP file, then times :func:`loadcomp.recording.replay.replay` on it
+with the
+given estimators (default the four published ones: diff, ldd, fcfe, kf), stage by stage. The
+real-time factor is the recording's duration over the replay's wall time. The wall clock is read
+here only, around the replay; never inside it.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from loadcomp.processing.estimation import EstimatorConfig
+from loadcomp.processing.estimators import PUBLISHED
+from loadcomp.runtime.config import PipelineConfig
+
+
+def synthesize(path: str | Path, duration_s: float, cfg: PipelineConfig, *, seed: int = 1
+               ) -> dict[str, int]:
+    """Write the raw streams of a simulated session of about ``duration_s`` seconds."""
+    from loadcomp.analysis.simulate import Outputs, simulate_channels, write_recording
+    from loadcomp.sim.params import CellParams, cell_params, with_sim
+
+    base = cell_params(cfg)
+    overhead = base.idle_before_s + base.settle_s + base.approach_s + base.contact_dwell_s \
+        + base.retract_s + base.idle_after_s
+    count = max(1, math.ceil((duration_s - overhead) / 0.6))
+    params = CellParams.model_validate({**base.model_dump(), "seed": seed, "test_object": "TA22",
+                                        "procedure": [{"depth_mm": 50, "rate_cpm": 100,
+                                                       "count": count}]})
+    chans = simulate_channels(params, cfg)
+    meta = {"pipeline": {"config_json": with_sim(cfg, params).model_dump_json(),
+                         "recorder_output": str(path)}}
+    write_recording(path, chans, Outputs([], {}), metadata=meta)
+    return {t.split("/", 1)[-1]: len(c) for t, c in chans.items()}
+
+
+def run_bench(*, duration_s: float = 3600.0, estimators: Sequence[str] = PUBLISHED,
+              input_path: str | Path | None = None, cfg: PipelineConfig | None = None,
+              progress: Callable[[str, float], None] | None = None) -> dict[str, Any]:
+    """Synthesise (unless ``input_path``) and time one replay; the figures as a dict."""
+    from loadcomp.recording.replay import replay
+
+    cfg = cfg or PipelineConfig.model_validate({})
+    with tempfile.TemporaryDirectory(prefix="loadcomp-bench-") as tmp:
+        src = Path(input_path) if input_path is not None else Path(tmp) / "session.mcap"
+        t_syn = 0.0
+        if input_path is None:
+            if progress is not None:
+                progress("synthesising the recording", 0.0)
+            t0 = time.perf_counter()
+            synthesize(src, duration_s, cfg)
+            t_syn = time.perf_counter() - t0
+        out = Path(tmp) / "replayed.mcap"
+        ests = [EstimatorConfig(n, n) for n in estimators]
+        t0 = time.perf_counter()
+        res = replay(src, out, estimators=ests, progress=progress, clock=time.perf_counter)
+        wall = time.perf_counter() - t0
+        size_in = src.stat().st_size
+        size_out = out.stat().st_size
+    return {
+        "realtime_factor": res.duration_s / wall if wall > 0 else math.inf,
+        "estimators": list(estimators),
+        "samples": {"poses": res.samples["poses"], "wrenches": res.samples["wrenches"]},
+        "wall_s": wall,
+        "duration_s": res.duration_s,
+        "engine": res.engine,
+        "stages_s": res.stages_s,
+        "synthesis_s": t_syn,
+        "bytes": {"input": size_in, "output": size_out},
+        "late_forces": res.late_forces,
+    }
+
+
+__all__ = ["run_bench", "synthesize"]

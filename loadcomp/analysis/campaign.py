@@ -1,0 +1,420 @@
+"""``loadcomp campaign``: the lab's validation cases on the simulated cell, via the offline path.
+
+Steps (all deterministic; seeds fixed per case):
+
+1. **Static calibration** as the lab does it (:func:`static_calibration`): the simulated cell's
+   static spring test on TA22 — robot held at a depth, interferometer, scale, load cell; five
+   repetitions at 50 mm with the instruments' resolution and repeatability — evaluated by
+   :func:`loadcomp.processing.static_test.spring_rate` → the load-cell gain; and static tests at
+   5…85 mm →
+   the arm's deflection table δ(F) (compliance), with the linear C of the 50 mm test beside it.
+2. **Delay identification** (:func:`identify_delays`): a free-air session (80 mm, 120 cpm, 20
+   compressions, its own seed) through the node with zero delays; every estimator's lag D fitted
+   to F_mes = −m·a (:func:`loadcomp.processing.compensation.identify_delay`).
+3. **Cases**: free air 50/80 mm, TA22 50/80 mm, TA48 50 mm, each at 80/100/120 cpm, 60
+   compressions, the last 30 counted; every case simulated (:mod:`loadcomp.analysis.simulate`:
+   physics,
+   stream latency and jitter, RWS polling) and run through the node with every estimator side
+   by side (harmonic ones get the case's rate); rows per case: uncompensated and each estimator.
+4. **Ablations**: the best causal estimator (smallest worst-case |mean deviation|) and the
+   published ``kf`` (which lags ≈ 11 samples, so delay matching shows) again, with one
+   correction switched off at a time (:data:`CORRECTIONS`).
+
+Cases run in parallel over ``jobs`` processes (default 2). Rows: ``case``, ``estimator``
+(``none``: uncompensated), ``causal``, ``correction`` (None: all on), ``n``, ``mean_dev_n``,
+``mean_dev_kgf``, ``mean_dev_pct`` (null in free air), ``u95_kgf``, ``pass``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+from multiprocessing import get_context
+from typing import Any
+
+import numpy as np
+
+from loadcomp.processing.compensation import Compliance, identify_delay
+from loadcomp.processing.estimation import EstimatorConfig
+from loadcomp.processing.node import NodeSettings, run_batch
+from loadcomp.processing.peaks import KGF_N, detect_cycles, summarize
+from loadcomp.runtime.config import PipelineConfig
+from loadcomp.sim import CellModel, CellParams, cell_params, validation_cases
+
+#: What each ablation switches off (name → settings transform).
+CORRECTIONS: dict[str, Callable[[NodeSettings], NodeSettings]] = {
+    "tare-with-preload": lambda s: replace(s, tare_mode="contact-dwell"),
+    "no-gain-calibration": lambda s: replace(
+        s, calibration=replace(s.calibration, gain=1.0, offset_n=0.0)),
+    "no-filter-inversion": lambda s: replace(s, calibration=replace(s.calibration,
+                                                                    filter_hz=None)),
+    "filter-like-with-like": lambda s: replace(
+        s, calibration=replace(s.calibration, filter_hz=None),
+        match_filter_hz=s.calibration.filter_hz),
+    "no-compliance-correction": lambda s: replace(s, compliance=None),
+    "no-time-alignment": lambda s: replace(s, align_clocks=False),
+    "no-delay-matching": lambda s: replace(s, delay_matching=False),
+}
+
+DEFAULT_ESTIMATORS = ("diff", "ldd", "fcfe", "kf", "kf_ss", "savgol", "harmonic", "harmonic_kf",
+                      "rts")
+RATE_PARAM = ("harmonic", "harmonic_kf")
+IDENTIFY_CASE = "free-80mm-120cpm-20x"
+IDENTIFY_SEED = 1000
+
+
+# --------------------------------------------------------------------------- calibration
+@dataclass(frozen=True)
+class StaticCalibration:
+    """What the static tests gave: gain (reading/scale), linear C, deflection table."""
+
+    gain: float
+    u_gain: float
+    compliance_mm_per_kgf: float
+    table: tuple[tuple[float, float], ...]
+
+    def compliance(self) -> Compliance:
+        return Compliance.from_table(self.table)
+
+
+def _static_rows(model: CellModel, true_depth_mm: float, reps: int, rng: np.random.Generator
+                 ) -> tuple[list[float], list[float], list[float], list[float]]:
+    enc = true_depth_mm
+    for _ in range(6):  # jog until the interferometer reads the target depth
+        st = model.static_state(enc)
+        enc += true_depth_mm - st.true_depth_mm
+    st = model.static_state(enc)
+    g = 9.81  # the lab's convention (loadcomp.processing.static_test)
+    rob, itf, scl, lcl = [], [], [], []
+    for _ in range(reps):
+        dn = rng.normal(0.0, 0.002)
+        fn = rng.normal(0.0, 0.1)
+        rob.append(round(st.encoder_depth_mm + rng.normal(0.0, 0.004), 2))
+        itf.append(round(st.true_depth_mm + dn, 3))
+        scl.append(round((st.contact_force_n + fn) / g, 2))
+        lcl.append(round((st.reading_tared_n + fn * st.reading_tared_n / st.contact_force_n)
+                         / g + rng.normal(0.0, 0.004), 3))
+    return rob, itf, scl, lcl
+
+
+def static_calibration(sim: CellParams, seed: int = 7) -> StaticCalibration:
+    """The lab's static tests on the simulated cell (module docstring, step 1)."""
+    from loadcomp.processing.static_test import StaticRows, spring_rate
+
+    params = CellParams.model_validate({**sim.model_dump(), "test_object": "TA22"})
+    model = CellModel(params)
+    rng = np.random.default_rng(seed)
+    res = spring_rate(StaticRows.from_sequences(*_static_rows(model, 50.0, 5, rng),
+                                                source="simulated static test, TA22 50 mm"))
+    table = []
+    for depth in range(5, 90, 5):
+        rob, itf, scl, _ = _static_rows(model, float(depth), 3, rng)
+        f_n = float(np.mean(scl)) * 9.81
+        table.append((f_n, float(np.mean(rob) - np.mean(itf))))
+    return StaticCalibration(res.loadcell_gain, res.u_loadcell_gain,
+                             res.compliance_mm_per_kgf, tuple(table))
+
+
+# --------------------------------------------------------------------------- estimators
+def estimator_configs(names: Sequence[str], rate_cpm: float | None,
+                      delays: dict[str, float] | None = None) -> list[EstimatorConfig]:
+    """Configs of ``names``; harmonic estimators get ``rate_cpm``; delays (samples) if given."""
+    out = []
+    for n in names:
+        params: tuple[tuple[str, Any], ...] = ()
+        if n in RATE_PARAM and rate_cpm is not None:
+            params = (("rate_cpm", float(rate_cpm)),)
+        out.append(EstimatorConfig(n, n, params, None if delays is None else delays.get(n)))
+    return out
+
+
+def _session(cfg: PipelineConfig, case: str, seed: int) -> tuple[Any, CellParams]:
+    from loadcomp.analysis.simulate import case_session, input_streams, simulate_channels
+
+    params = case_session(case, seed, cfg)
+    return input_streams(simulate_channels(params, cfg)), params
+
+
+def identify_delays(cfg: PipelineConfig, base: NodeSettings, names: Sequence[str]
+                    ) -> dict[str, float]:
+    """Delay per estimator (samples) from the free-air identification session (step 2)."""
+    inp, params = _session(cfg, IDENTIFY_CASE, IDENTIFY_SEED)
+    st = replace(base, delay_matching=False).with_estimators(
+        estimator_configs(names, params.procedure[0].rate_cpm))
+    res = run_batch(inp, st)
+    return {f.estimator: f.delay_samples for f in fit_delays(res, inp)}
+
+
+def fit_delays(res: Any, inp: Any) -> list[Any]:
+    """Fit every estimator's delay on a free-air batch result (zero delays): samples within the
+    detected compressions of the test, tared."""
+    st: NodeSettings = res.settings
+    cycles = detect_cycles(res.pose_time_ns, inp.pose.z_mm, st.peaks.hysteresis_mm,
+                           st.peaks.close_after_ns)
+    tare = next((t for t in res.tares if t.ok), None)
+    if not cycles or tare is None:
+        raise ValueError("no tared compressions to identify a delay from")
+    lo = cycles[0].t_bottom - 200_000_000
+    hi = cycles[-1].t_bottom + 200_000_000
+    out = []
+    for name, e in res.estimates.items():
+        fc = res.forces[name]
+        sel = (fc.time_ns >= lo) & (fc.time_ns <= hi) & fc.tared
+        out.append(identify_delay(name, fc.time_ns[sel], fc.fz_mes_n[sel], tare.m_tool_kg,
+                                  e.time_ns, e.a_mm_s2, st.ts_s))
+    return out
+
+
+# --------------------------------------------------------------------------- cases
+def _rows_for(case: str, res: Any, correction: str | None, only: str | None,
+              tol: float) -> list[dict[str, Any]]:
+    rows = []
+    raw_done = correction is not None
+    for name, peaks in res.peaks.items():
+        if only is not None and name != only:
+            continue
+        use = [p for p in peaks if p.counted and p.HasField("reference_force_n")]
+        free = bool(use) and all(p.free_air for p in use)
+        refs = [p.reference_force_n for p in use]
+        causal = bool(res.estimates[name].causal)
+        if not raw_done:
+            s = summarize([p.raw_peak_force_n for p in use], refs, free_air=free,
+                          tolerance_kgf=tol)
+            rows.append(_row(case, "none", None, None, s, free))
+            raw_done = True
+        s = summarize([p.peak_force_n for p in use], refs, free_air=free, tolerance_kgf=tol)
+        rows.append(_row(case, name, causal, correction, s, free))
+    return rows
+
+
+def _row(case: str, est: str, causal: bool | None, correction: str | None, s: Any,
+         free: bool) -> dict[str, Any]:
+    return {"case": case, "estimator": est, "causal": causal, "correction": correction,
+            "free_air": free, "n": s.n, "mean_dev_n": s.mean_dev_n,
+            "mean_dev_kgf": s.mean_dev_kgf, "mean_dev_pct": s.mean_dev_pct,
+            "u95_kgf": s.u95_kgf, "max_abs_dev_kgf": s.max_abs_dev_kgf, "pass": s.passed}
+
+
+@dataclass(frozen=True)
+class _Job:
+    cfg_json: str
+    settings: NodeSettings
+    case: str
+    seed: int
+    names: tuple[str, ...]
+    delays: tuple[tuple[str, float], ...]
+    ablate: tuple[str, ...]
+    corrections: tuple[str, ...]
+    tol: float
+
+
+def _run_case(job: _Job) -> list[dict[str, Any]]:
+    cfg = PipelineConfig.model_validate_json(job.cfg_json)
+    inp, params = _session(cfg, job.case, job.seed)
+    rate = params.procedure[0].rate_cpm
+    delays = dict(job.delays)
+    rows: list[dict[str, Any]] = []
+    if not job.ablate:
+        st = job.settings.with_estimators(estimator_configs(job.names, rate, delays))
+        rows += _rows_for(job.case, run_batch(inp, st), None, None, job.tol)
+    else:
+        st = job.settings.with_estimators(estimator_configs(job.ablate, rate, delays))
+        for corr in job.corrections:
+            res = run_batch(inp, CORRECTIONS[corr](st))
+            for name in job.ablate:
+                rows += _rows_for(job.case, res, corr, name, job.tol)
+    return rows
+
+
+@dataclass
+class CampaignResult:
+    rows: list[dict[str, Any]]
+    calibration: StaticCalibration
+    delays: dict[str, float]
+    best: str
+    cases: list[str]
+    estimators: list[str]
+    ablated: list[str]
+
+    def target_met(self) -> bool:
+        """Best causal ≤ 0.4 kgf in every case and ≤ 0.2 kgf in free air (all corrections)."""
+        for r in self.rows:
+            if r["estimator"] == self.best and r["correction"] is None:
+                lim = 0.2 if r["free_air"] else 0.4
+                if r["mean_dev_kgf"] is None or abs(r["mean_dev_kgf"]) > lim:
+                    return False
+        return True
+
+
+def best_causal(rows: Sequence[dict[str, Any]]) -> str:
+    """The causal estimator with the smallest worst-case |mean deviation| over the cases."""
+    worst: dict[str, float] = {}
+    for r in rows:
+        if r["correction"] is None and r["causal"] and r["mean_dev_kgf"] is not None:
+            worst[r["estimator"]] = max(worst.get(r["estimator"], 0.0), abs(r["mean_dev_kgf"]))
+    if not worst:
+        raise ValueError("no causal estimator produced counted peaks")
+    return min(worst, key=lambda k: worst[k])
+
+
+def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
+                 estimators: Sequence[str] = DEFAULT_ESTIMATORS, seed: int = 1, jobs: int = 2,
+                 ablate: Sequence[str] | None = None, corrections: Sequence[str] | None = None,
+                 progress: Callable[[str, int, int], None] | None = None) -> CampaignResult:
+    """The whole campaign (module docstring); ``progress(stage, done, total)``."""
+    cases = list(cases) if cases is not None else validation_cases()
+    corr = tuple(corrections) if corrections is not None else tuple(CORRECTIONS)
+    tol = cfg.peaks.tolerance_kgf
+    cal = static_calibration(cell_params(cfg))
+    base = replace(NodeSettings.from_config(cfg),
+                   calibration=replace(NodeSettings.from_config(cfg).calibration, gain=cal.gain),
+                   compliance=cal.compliance())
+    if progress:
+        progress("identifying delays", 0, 1)
+    delays = identify_delays(cfg, base, estimators)
+    cfg_json = cfg.model_dump_json()
+    dl = tuple(sorted(delays.items()))
+    total = len(cases) * 2
+    done = 0
+    rows: list[dict[str, Any]] = []
+
+    def run(jobs_list: list[_Job], stage: str) -> list[dict[str, Any]]:
+        nonlocal done
+        out: list[dict[str, Any]] = []
+        if jobs <= 1:
+            for j in jobs_list:
+                out += _run_case(j)
+                done += 1
+                if progress:
+                    progress(stage, done, total)
+            return out
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("fork")) as ex:
+            for r in ex.map(_run_case, jobs_list):
+                out += r
+                done += 1
+                if progress:
+                    progress(stage, done, total)
+        return out
+
+    main = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, (), (), tol)
+            for i, c in enumerate(cases)]
+    rows += run(main, "cases")
+    best = best_causal(rows)
+    if ablate is None:
+        ablate = [best] + (["kf"] if "kf" in estimators and best != "kf" else [])
+    abl_names = tuple(ablate)
+    abl = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, abl_names, corr, tol)
+           for i, c in enumerate(cases)]
+    rows += run(abl, f"ablations ({', '.join(abl_names)})")
+    return CampaignResult(rows, cal, delays, best, cases, list(estimators), list(abl_names))
+
+
+# --------------------------------------------------------------------------- output
+def _cell(r: dict[str, Any] | None, tol: float) -> str:
+    if r is None or r["mean_dev_kgf"] is None:
+        return "—"
+    v = r["mean_dev_kgf"]
+    pct = "" if r["mean_dev_pct"] is None else f" {r['mean_dev_pct']:+.2f}%"
+    mark = "[green]✓[/green]" if abs(v) <= tol else "[red]✗[/red]"
+    return f"{v:+.3f}{pct} {mark}"
+
+
+def print_campaign(res: CampaignResult, tol: float, console: Any = None) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = console or Console()
+    idx = {(r["case"], r["estimator"], r["correction"]): r for r in res.rows}
+    t = Table(title="Validation campaign: mean peak deviation, kgf (and % of reference) — "
+                    "last 30 of 60 compressions",
+              caption=f"✓: |mean| ≤ {tol:g} kgf; free air: force at the bottom, reference "
+                      "0 N; * non-causal (replay only)")
+    t.add_column("case")
+    t.add_column("uncompensated", justify="right")
+    for e in res.estimators:
+        causal = next((r["causal"] for r in res.rows if r["estimator"] == e), True)
+        t.add_column(e + ("" if causal else "*"), justify="right")
+    for c in res.cases:
+        t.add_row(c, _cell(idx.get((c, "none", None)), tol),
+                  *[_cell(idx.get((c, e, None)), tol) for e in res.estimators])
+    con.print(t)
+    for est in res.ablated:
+        a = Table(title=f"What each correction buys: {est} with one correction off, kgf")
+        a.add_column("case")
+        a.add_column("all on", justify="right")
+        for k in CORRECTIONS:
+            a.add_column(k, justify="right")
+        for c in res.cases:
+            a.add_row(c, _cell(idx.get((c, est, None)), tol),
+                      *[_cell(idx.get((c, est, k)), tol) for k in CORRECTIONS])
+        con.print(a)
+    d = ", ".join(f"{k} {v:.2f}" for k, v in res.delays.items())
+    con.print(f"static calibration: load-cell gain {res.calibration.gain:.5f} "
+              f"(u {res.calibration.u_gain:.1e}), linear compliance "
+              f"{res.calibration.compliance_mm_per_kgf:.4f} mm/kgf, deflection table of "
+              f"{len(res.calibration.table)} loads")
+    con.print(f"identified delays (samples of 4 ms, free air {IDENTIFY_CASE}): {d}")
+    verdict = "[green]met[/green]" if res.target_met() else "[red]NOT met[/red]"
+    worst = max((abs(r["mean_dev_kgf"]) for r in res.rows
+                 if r["estimator"] == res.best and r["correction"] is None
+                 and r["mean_dev_kgf"] is not None), default=math.nan)
+    con.print(f"target (best causal ≤ 0.4 kgf everywhere, ≤ 0.2 kgf in free air): {verdict} — "
+              f"best causal estimator {res.best}, worst case |mean| {worst:.3f} kgf")
+
+
+def plot_campaign(res: CampaignResult, out_dir: str, tol: float) -> list[str]:
+    """Deviation charts like the lab's: per estimator and case; per ablation."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    idx = {(r["case"], r["estimator"], r["correction"]): r for r in res.rows}
+    files = []
+    series: list[tuple[str, str | None]] = [("none", None)]
+    series += [(e, None) for e in res.estimators]
+    charts: list[tuple[str, str, list[tuple[str, str | None]]]] = [
+        ("campaign_estimators.png", "Mean peak deviation per case", series)]
+    for est in res.ablated:
+        abl: list[tuple[str, str | None]] = [(est, None)]
+        abl += [(est, k) for k in CORRECTIONS]
+        charts.append((f"campaign_ablations_{est}.png", f"{est}: one correction off at a time",
+                       abl))
+    for fname, title, ser in charts:
+        fig, ax = plt.subplots(figsize=(12, 6))
+        x = np.arange(len(res.cases))
+        w = 0.8 / len(ser)
+        for i, (e, corr) in enumerate(ser):
+            vals = [idx.get((c, e, corr), {}).get("mean_dev_kgf") for c in res.cases]
+            v = np.array([np.nan if a is None else a for a in vals])
+            label = (corr or "all on") if "ablations" in fname else (
+                "uncompensated" if e == "none" else e)
+            ax.bar(x + (i - len(ser) / 2) * w + w / 2, v, w, label=label)
+        ax.axhspan(-tol, tol, color="green", alpha=0.12, label=f"±{tol:g} kgf")
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_xticks(x)
+        ax.set_xticklabels(res.cases, rotation=45, ha="right", fontsize=8)
+        ax.set_ylabel("mean peak deviation, kgf")
+        ax.set_title(title)
+        ax.set_yscale("symlog", linthresh=0.5)
+        ax.legend(fontsize=7, ncol=5, loc="upper center", bbox_to_anchor=(0.5, -0.32))
+        ax.grid(alpha=0.3, axis="y")
+        fig.tight_layout()
+        p = out / fname
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        files.append(str(p))
+    return files
+
+
+__all__ = ["CORRECTIONS", "CampaignResult", "StaticCalibration", "best_causal",
+           "estimator_configs", "fit_delays", "identify_delays", "plot_campaign",
+           "print_campaign", "run_campaign", "static_calibration"]
+
+_ = KGF_N

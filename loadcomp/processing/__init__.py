@@ -1,0 +1,2 @@
+"""The processing: estimators, common timeline, load-cell calibration, compensation, peaks, the
+node."""

@@ -1,0 +1,1 @@
+"""Recordings: MCAP I/O, recover, play, replay, the Foxglove layout."""

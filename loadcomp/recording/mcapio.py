@@ -1,0 +1,282 @@
+"""MCAP recordings: protobuf channels with complete FileDescriptorSets, explicit times.
+
+- One schema per message type (name = full protobuf name, data = serialized FileDescriptorSet with
+the
+  file and all its imports), one channel per topic, ``message_encoding = "protobuf"``: Foxglove and
+  any third-party reader can decode every message from the file alone.
+- ``log_time`` = the host receive time carried in the message (``recv_time_ns``), ``publish_time`` =
+  when the recorder got it (the writer is told both; it never reads a clock itself).
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+from collections import defaultdict
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from google.protobuf import descriptor_pb2
+from google.protobuf.descriptor import Descriptor, FileDescriptor
+from google.protobuf.message import Message
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, IndexType, Writer
+
+from loadcomp.runtime.topics import message_class
+
+PROFILE = ""  # no ROS profile; Foxglove reads plain protobuf channels
+
+
+def file_descriptor_set(descriptor: Descriptor) -> bytes:
+    """Serialized FileDescriptorSet of the message's file and everything it imports."""
+    fds = descriptor_pb2.FileDescriptorSet()
+    seen: set[str] = set()
+
+    def add(fd: FileDescriptor) -> None:
+        if fd.name in seen:
+            return
+        seen.add(fd.name)
+        for dep in fd.dependencies:
+            add(dep)
+        proto = descriptor_pb2.FileDescriptorProto()
+        fd.CopyToProto(proto)
+        fds.file.append(proto)
+
+    add(descriptor.file)
+    return fds.SerializeToString()
+
+
+_COMPRESSION = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
+
+
+class RecordingWriter:
+    """Writes protobuf messages to one MCAP file; not thread-safe (one writer thread)."""
+
+    def __init__(
+        self,
+        output: str | Path | IO[bytes],
+        *,
+        compression: str = "zstd",
+        chunk_size: int = 1 << 20,
+        library: str = "loadcomp",
+    ) -> None:
+        self._own = isinstance(output, (str, Path))
+        self._stream: IO[bytes] = (
+            open(output, "wb") if isinstance(output, (str, Path)) else output  # noqa: SIM115
+        )
+        self._writer = Writer(
+            self._stream,
+            chunk_size=chunk_size,
+            compression=_COMPRESSION[compression],
+            index_types=IndexType.ALL,
+            use_chunking=True,
+            use_statistics=True,
+            use_summary_offsets=True,
+        )
+        self._writer.start(profile=PROFILE, library=library)
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._seq: dict[int, int] = defaultdict(int)
+        self.messages = 0
+        self.finished = False
+
+    def schema_id(self, descriptor: Descriptor) -> int:
+        name = descriptor.full_name
+        if name not in self._schemas:
+            self._schemas[name] = self._writer.register_schema(
+                name=name, encoding="protobuf", data=file_descriptor_set(descriptor)
+            )
+        return self._schemas[name]
+
+    def channel_id(self, topic: str, descriptor: Descriptor) -> int:
+        if topic not in self._channels:
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding="protobuf", schema_id=self.schema_id(descriptor)
+            )
+        return self._channels[topic]
+
+    def write_raw(
+        self, topic: str, descriptor: Descriptor, payload: bytes, log_time: int, publish_time: int
+    ) -> None:
+        """Write already-serialized bytes of ``descriptor``'s type."""
+        cid = self.channel_id(topic, descriptor)
+        self._seq[cid] += 1
+        self._writer.add_message(
+            channel_id=cid,
+            log_time=log_time,
+            data=payload,
+            publish_time=publish_time,
+            sequence=self._seq[cid] & 0xFFFFFFFF,
+        )
+        self.messages += 1
+
+    def write(
+        self, topic: str, msg: Message, log_time: int, publish_time: int | None = None
+    ) -> None:
+        self.write_raw(
+            topic,
+            msg.DESCRIPTOR,
+            msg.SerializeToString(),
+            log_time,
+            log_time if publish_time is None else publish_time,
+        )
+
+    def metadata(self, name: str, data: dict[str, str]) -> None:
+        self._writer.add_metadata(name=name, data=data)
+
+    def attachment(self, name: str, data: bytes, log_time: int, media_type: str) -> None:
+        self._writer.add_attachment(
+            create_time=log_time, log_time=log_time, name=name, media_type=media_type, data=data
+        )
+
+    def flush(self) -> None:
+        self._stream.flush()
+
+    def checkpoint(self, *, fsync: bool = True) -> None:
+        """Close the open chunk (if it holds messages), write it out and, with ``fsync``, force it
+        to the disk: after this, a SIGKILL or power loss loses nothing written so far (``loadcomp
+        recover`` gets it back). Raises OSError (e.g. ENOSPC) like any write."""
+        self._writer.flush()
+        self._stream.flush()
+        if fsync:
+            try:
+                os.fsync(self._stream.fileno())
+            except OSError as err:
+                if err.errno not in (errno.EINVAL, errno.ENOTSUP):  # pipes, character devices
+                    raise
+            except (AttributeError, ValueError):  # in-memory streams have no descriptor
+                pass
+
+    def abandon(self) -> None:
+        """Stop using a file that failed (disk full, I/O error) without finishing it; never raises.
+        What reached the disk stays readable with ``loadcomp recover``."""
+        self.finished = True
+        if self._own:
+            try:
+                self._stream.close()
+            except OSError:
+                pass
+
+    def finish(self) -> None:
+        if self.finished:
+            return
+        self._writer.finish()
+        self.finished = True
+        if self._own:
+            self._stream.close()
+
+
+def log_time_of(msg: Message, fallback_ns: int) -> int:
+    """MCAP ``log_time`` of a message, ns: its ``recv_time_ns``; for ``foxglove.Log`` its
+    ``timestamp``; ``fallback_ns`` for a message that carries neither."""
+    fields = msg.DESCRIPTOR.fields_by_name
+    if "recv_time_ns" in fields:
+        return int(msg.recv_time_ns)  # type: ignore[attr-defined]
+    if "timestamp" in fields and msg.HasField("timestamp"):
+        ts = msg.timestamp  # type: ignore[attr-defined]
+        return int(ts.seconds) * 1_000_000_000 + int(ts.nanos)
+    return fallback_ns
+
+
+@dataclass(frozen=True, slots=True)
+class RecordedMessage:
+    topic: str
+    log_time: int
+    publish_time: int
+    message: Any  # the decoded protobuf message
+
+
+def iter_messages(path: str | Path, topics: list[str] | None = None) -> Iterator[RecordedMessage]:
+    """Decode every message of a loadcomp recording (log-time order, ties in file order)."""
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for _schema, channel, message in reader.iter_messages(topics=topics):
+            cls = message_class(channel.topic)
+            if cls is None:
+                continue
+            m = cls()
+            m.ParseFromString(message.data)
+            yield RecordedMessage(channel.topic, message.log_time, message.publish_time, m)
+
+
+@dataclass
+class ChannelInfo:
+    topic: str
+    schema: str
+    encoding: str
+    count: int
+    first_ns: int | None = None
+    last_ns: int | None = None
+
+    @property
+    def rate_hz(self) -> float:
+        if self.first_ns is None or self.last_ns is None or self.last_ns <= self.first_ns:
+            return 0.0
+        return (self.count - 1) / ((self.last_ns - self.first_ns) / 1e9)
+
+
+@dataclass
+class FileInfo:
+    path: str
+    library: str
+    messages: int
+    start_ns: int
+    end_ns: int
+    channels: list[ChannelInfo] = field(default_factory=list)
+    compression: dict[str, int] = field(default_factory=dict)
+    chunks: int = 0
+    metadata: list[str] = field(default_factory=list)
+    attachments: list[str] = field(default_factory=list)
+
+    @property
+    def duration_s(self) -> float:
+        return max(0, self.end_ns - self.start_ns) / 1e9
+
+
+def file_info(path: str | Path) -> FileInfo:
+    """Summary of an MCAP file, like ``mcap info`` (per-channel times from the messages)."""
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        if summary is None:
+            raise ValueError(
+                f"{path}: no summary section (unfinished file? try `loadcomp recover`)"
+            )
+        stats = summary.statistics
+        channels: dict[int, ChannelInfo] = {}
+        for cid, ch in summary.channels.items():
+            sch = summary.schemas.get(ch.schema_id)
+            channels[cid] = ChannelInfo(
+                topic=ch.topic,
+                schema=sch.name if sch else "",
+                encoding=ch.message_encoding,
+                count=stats.channel_message_counts.get(cid, 0) if stats else 0,
+            )
+        for _s, ch, msg in reader.iter_messages(log_time_order=False):
+            ci = channels[ch.id]
+            if ci.first_ns is None or msg.log_time < ci.first_ns:
+                ci.first_ns = msg.log_time
+            if ci.last_ns is None or msg.log_time > ci.last_ns:
+                ci.last_ns = msg.log_time
+        compression: dict[str, int] = defaultdict(int)
+        for idx in summary.chunk_indexes:
+            compression[idx.compression or "none"] += 1
+        return FileInfo(
+            path=str(path),
+            library=header.library,
+            messages=stats.message_count if stats else 0,
+            start_ns=stats.message_start_time if stats else 0,
+            end_ns=stats.message_end_time if stats else 0,
+            channels=sorted(channels.values(), key=lambda c: c.topic),
+            compression=dict(compression),
+            chunks=len(summary.chunk_indexes),
+            metadata=[m.name for m in summary.metadata_indexes],
+            attachments=[a.name for a in summary.attachment_indexes],
+        )

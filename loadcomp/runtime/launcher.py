@@ -1,0 +1,471 @@
+"""``loadcomp run``: start every service of ``pipeline.yaml`` as its own OS process, watch, stop.
+
+Start order (each group waits for the liveliness tokens ``<cell>/alive/<service>`` of the previous
+one): router → recorder → ingest, supervision, estimation → simulators. Stop order is the reverse of
+the data flow (simulators first, recorder and router last) so the recording holds everything the
+other
+services published. Children run in their own process group: Ctrl-C reaches only the launcher, which
+then stops them in order with SIGTERM. A child that dies is restarted with backoff when its policy
+says ``on-failure``.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+
+import zenoh
+from rich.console import Console
+from rich.live import Live
+from rich.table import Table
+
+from loadcomp.proto import loadcomp_pb2 as pb
+from loadcomp.runtime.bus import Inbox, Publisher, open_session
+from loadcomp.runtime.config import PipelineConfig
+from loadcomp.runtime.topics import SIM_EPOCH
+
+START_GROUPS: tuple[tuple[str, ...], ...] = (
+    ("router",),
+    ("recorder", "foxglove_bridge"),
+    ("egm_ingest", "netft_ingest", "rws_supervisor", "estimator", "compensator"),
+    ("robot_sim", "netft_sim"),
+)
+STOP_GROUPS: tuple[tuple[str, ...], ...] = (
+    ("robot_sim", "netft_sim"),
+    ("rws_supervisor", "egm_ingest", "netft_ingest"),
+    ("estimator",),
+    ("compensator",),
+    ("recorder", "foxglove_bridge"),
+    ("router",),
+)
+SIM_SERVICES = ("robot_sim", "netft_sim")
+STOP_GRACE_S = 15.0  # SIGTERM → exit; past it the launcher dumps the child's stacks and kills it
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    log_path: Path
+    proc: subprocess.Popen[bytes] | None = None
+    restarts: int = 0
+    next_restart: float = 0.0
+    exit_code: int | None = None
+    stopping: bool = False
+    nice: int = 0
+
+    def start(self) -> None:
+        log = open(self.log_path, "ab")  # noqa: SIM115 - handed to the child
+        self.proc = subprocess.Popen(
+            self.argv,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+        log.close()
+        if self.nice:
+            try:  # still starting Python: its threads (Zenoh's) inherit this niceness
+                os.setpriority(os.PRIO_PROCESS, self.proc.pid, self.nice)
+            except OSError as err:
+                logging.getLogger("loadcomp").warning("%s: cannot set nice %d: %s", self.name,
+                                                      self.nice, err)
+        self.exit_code = None
+
+    def poll(self) -> int | None:
+        if self.proc is None:
+            return None
+        code = self.proc.poll()
+        if code is not None:
+            self.exit_code = code
+        return code
+
+    def terminate(self) -> None:
+        self.stopping = True
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+
+    def wait(self, timeout: float) -> bool:
+        """Wait for the child to exit; past ``timeout`` have it write every thread's stack to its
+        log (SIGUSR1, see run_service) and kill it. False if it had to be killed."""
+        if self.proc is None:
+            return True
+        try:
+            self.exit_code = self.proc.wait(timeout)
+            return True
+        except subprocess.TimeoutExpired:
+            self.proc.send_signal(signal.SIGUSR1)
+            time.sleep(0.5)
+            self.proc.kill()
+            self.exit_code = self.proc.wait()
+            return False
+
+
+@dataclass
+class ServiceView:
+    """What the live view knows about one service, from its diag messages."""
+
+    last: pb.Diag | None = None
+    prev_published: int = 0
+    prev_t: int = 0
+    rate: float = 0.0
+    alive: bool = False
+
+
+@dataclass
+class RunResult:
+    output: Path
+    exit_codes: dict[str, int | None] = field(default_factory=dict)
+    interrupted: bool = False
+
+
+def _wait_port(host: str, port: int, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection((host, port), timeout=0.2):
+                return True
+        except OSError:
+            time.sleep(0.05)
+    return False
+
+
+class Launcher:
+    def __init__(
+        self,
+        cfg: PipelineConfig,
+        config_path: Path,
+        *,
+        output: Path,
+        only: list[str] | None = None,
+        console: Console | None = None,
+        quiet: bool = False,
+    ) -> None:
+        self.cfg = cfg
+        self.config_path = config_path
+        self.output = output
+        self.services = cfg.enabled_services(only)
+        self.console = console or Console(stderr=True)
+        self.quiet = quiet
+        self.log_dir = output.with_suffix(".logs")
+        self.children: dict[str, Child] = {}
+        self.views: dict[str, ServiceView] = {n: ServiceView() for n in self.services}
+        self.test_state: pb.TestState | None = None
+        self.epoch_ns = 0
+        self._stop = False
+        self._session: zenoh.Session | None = None
+        self._inbox: Inbox | None = None
+        self._alive: set[str] = set()
+        self._diag_pub: Publisher | None = None
+        self._diag_seq = 0
+        self._next_diag = 0.0
+        self.restarts: dict[str, int] = {}
+        self.last_event = ""
+        self.peaks: dict[str, pb.Peak] = {}
+
+    # -- processes --------------------------------------------------------------------------------
+    def _argv(self, name: str) -> list[str]:
+        argv = [sys.executable, "-m", f"services.{name}", "--config", str(self.config_path)]
+        if name in SIM_SERVICES:
+            argv += ["--epoch-ns", "-1"]  # wait for the epoch published once both are up
+        if name == "recorder":
+            argv += ["--output", str(self.output)]
+        return argv
+
+    def _spawn(self, name: str) -> None:
+        child = self.children.get(name) or Child(
+            name, self._argv(name), self.log_dir / f"{name}.log",
+            nice=self.cfg.services[name].niceness(name),
+        )
+        self.children[name] = child
+        child.start()
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        name = str(sample.key_expr).rsplit("/", 1)[-1]
+        if sample.kind == zenoh.SampleKind.PUT:
+            self._alive.add(name)
+        else:
+            self._alive.discard(name)
+
+    def _wait_alive(self, names: tuple[str, ...], timeout_s: float) -> list[str]:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and not self._stop:
+            missing = [n for n in names if n not in self._alive]
+            if not missing:
+                return []
+            for n in missing:
+                if self.children[n].poll() is not None:
+                    return [n]
+            time.sleep(0.05)
+        return [n for n in names if n not in self._alive]
+
+    def start(self) -> None:
+        try:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as err:  # e.g. an unwritable recordings folder: the recorder reports it
+            import tempfile
+
+            fallback = Path(tempfile.mkdtemp(prefix="loadcomp-logs-"))
+            self.console.log(
+                f"cannot write logs to {self.log_dir} ({err.strerror}); using {fallback}"
+            )
+            self.log_dir = fallback
+            for child in self.children.values():
+                child.log_path = fallback / child.log_path.name
+        self.epoch_ns = time.time_ns()
+        for group in START_GROUPS:
+            names = tuple(n for n in group if n in self.services)
+            if not names:
+                continue
+            for n in names:
+                self._spawn(n)
+            if names == ("router",):
+                self._connect_router()
+            elif self._session is None:
+                self._connect_router()
+            missing = self._wait_alive(names, 30.0)
+            if missing:
+                raise RuntimeError(
+                    f"service(s) {missing} did not come up; see {self.log_dir}/<service>.log"
+                )
+            if names[0] in SIM_SERVICES:
+                self._send_epoch()
+
+    def _send_epoch(self) -> None:
+        """Both simulators are up and waiting: give them one time zero, a little ahead."""
+        assert self._session is not None
+        self.epoch_ns = time.time_ns() + 200_000_000
+        pub = Publisher(self._session, self.cfg.key(SIM_EPOCH), "loadcomp.SimClock")
+        pub.put(
+            pb.SimClock(
+                seq=1,
+                source_time_ns=self.epoch_ns,
+                recv_time_ns=self.epoch_ns,
+                epoch_ns=self.epoch_ns,
+            )
+        )
+
+    def _connect_router(self) -> None:
+        ep = self.cfg.zenoh.connect[0] if self.cfg.zenoh.connect else ""
+        hostport = ep.split("/", 1)[-1]
+        host, _, port = hostport.rpartition(":")
+        if port.isdigit() and not _wait_port(host.strip("[]"), int(port), 15.0):
+            raise RuntimeError(
+                f"Zenoh router at {ep} did not come up; see {self.log_dir}/router.log"
+            )
+        self._session = open_session(self.cfg.zenoh)
+        self._session.liveliness().declare_subscriber(
+            self.cfg.key("alive", "*"), self._on_alive, history=True
+        )
+        self._inbox = Inbox(
+            self._session,
+            [self.cfg.key("diag", "*"), self.cfg.key("test", "state"), self.cfg.key("peak", "*")],
+        )
+        self._diag_pub = Publisher(self._session, self.cfg.key("diag", "launcher"), "loadcomp.Diag")
+
+    def stop(self) -> None:
+        for group in STOP_GROUPS:
+            names = [n for n in group if n in self.children]
+            for n in names:
+                self.children[n].terminate()
+            for n in names:
+                if not self.children[n].wait(STOP_GRACE_S):
+                    self.console.log(
+                        f"{n} did not stop within {STOP_GRACE_S:g} s of SIGTERM and was killed; "
+                        f"its threads' stacks are in {self.children[n].log_path}"
+                    )
+            if group[0] in SIM_SERVICES:
+                time.sleep(0.3)  # let the last datagrams flow through ingest and estimation
+        if self._session is not None:
+            self._session.close()
+            self._session = None
+
+    # -- watching ---------------------------------------------------------------------------------
+    def _drain(self) -> None:
+        if self._inbox is None:
+            return
+        while (r := self._inbox.get_nowait()) is not None:
+            if r.key.endswith("/test/state"):
+                self.test_state = pb.TestState.FromString(r.payload)
+                continue
+            if "/peak/" in r.key:
+                peak = pb.Peak.FromString(r.payload)
+                self.peaks[peak.estimator] = peak
+                continue
+            d = pb.Diag.FromString(r.payload)
+            v = self.views.get(d.service)
+            if v is None:
+                continue
+            if v.last is not None and d.source_time_ns > v.prev_t:
+                dt = (d.source_time_ns - v.prev_t) / 1e9
+                v.rate = (d.published - v.prev_published) / dt if dt > 0 else 0.0
+            v.prev_published, v.prev_t = d.published, d.source_time_ns
+            v.last = d
+
+    def _event(self, text: str) -> None:
+        self.last_event = text
+        self.console.log(text)
+        self._publish_diag(force=True)
+
+    def _publish_diag(self, *, force: bool = False) -> None:
+        """The launcher's own diag: restarts per service and the last supervision event."""
+        now = time.monotonic()
+        if self._diag_pub is None or (not force and now < self._next_diag):
+            return
+        self._next_diag = now + 1.0
+        self._diag_seq += 1
+        t = time.time_ns()
+        d = pb.Diag(
+            service="launcher",
+            seq=self._diag_seq,
+            source_time_ns=t,
+            recv_time_ns=t,
+            state="ok",
+            last_error=self.last_event,
+        )
+        for name, n in self.restarts.items():
+            d.extra[f"restarts.{name}"] = n
+        for name in self.services:
+            d.extra[f"alive.{name}"] = 1.0 if name in self._alive else 0.0
+        self._diag_pub.put(d)
+
+    def _supervise(self) -> None:
+        """Restart children that died, with backoff 0.5 s · 2^n (capped at 5 s), per policy."""
+        now = time.monotonic()
+        for name, child in self.children.items():
+            if child.stopping or child.poll() is None:
+                continue
+            policy = self.cfg.services[name]
+            if policy.restart != "on-failure" or child.restarts >= policy.max_restarts:
+                if child.next_restart != -1.0:
+                    child.next_restart = -1.0
+                    self._event(
+                        f"{name} exited with {child.exit_code}; not restarted "
+                        f"(policy {policy.restart}, {child.restarts} restarts)"
+                    )
+                continue
+            if child.next_restart == 0.0:
+                child.next_restart = now + min(5.0, 0.5 * 2**child.restarts)
+                self._event(
+                    f"{name} exited with {child.exit_code}; restarting in "
+                    f"{child.next_restart - now:.1f} s"
+                )
+            elif now >= child.next_restart:
+                child.restarts += 1
+                self.restarts[name] = child.restarts
+                child.next_restart = 0.0
+                if name in SIM_SERVICES:  # a restarted simulator keeps the cell's timeline
+                    child.argv = [*child.argv[:-1], str(self.epoch_ns)]
+                child.start()
+                self._event(f"{name} restarted (restart {child.restarts})")
+
+    def table(self) -> Table:
+        t = Table(title=f"loadcomp run → {self.output}", expand=False)
+        for col in (
+            "service",
+            "state",
+            "msg/s",
+            "received",
+            "published",
+            "bad",
+            "gaps",
+            "drops",
+            "restarts",
+            "last error",
+        ):
+            t.add_column(col)
+        for name in self.services:
+            v, child = self.views[name], self.children.get(name)
+            state = "starting"
+            if child is not None and child.poll() is not None:
+                state = f"exited {child.exit_code}"
+            elif child is not None and child.next_restart > 0:
+                state = "restarting"
+            elif name in self._alive:
+                state = v.last.state if v.last else "up"
+            elif v.last is not None:
+                state = "no liveliness"
+            d = v.last
+            bad = (d.malformed + d.rejected) if d else 0
+            t.add_row(
+                name,
+                state,
+                f"{v.rate:.0f}",
+                str(d.received if d else 0),
+                str(d.published if d else 0),
+                str(bad),
+                str(d.gaps if d else 0),
+                str(d.dropped if d else 0),
+                str(self.restarts.get(name, 0)),
+                (d.last_error[:40] if d else ""),
+            )
+        lines = []
+        ts = self.test_state
+        if ts is not None:
+            lines.append(
+                f"test: {'RUNNING' if ts.running else 'idle'}  run {ts.run_id or '-'}  "
+                f"step {ts.step}  depth {ts.depth_mm:g} mm  rate {ts.rate_cpm:g} cpm  "
+                f"count {ts.count}"
+            )
+        for name, pk in sorted(self.peaks.items()):
+            line = (
+                f"{name}: cycle {pk.cycle}  peak {pk.peak_force_n:.1f} N "
+                f"(raw {pk.raw_peak_force_n:.1f} N)"
+            )
+            if pk.HasField("reference_force_n"):
+                dev = pk.peak_force_n - pk.reference_force_n
+                line += f"  deviation {dev:+.2f} N ({dev / 9.80665:+.3f} kgf)"
+            lines.append(line)
+        if self.last_event:
+            lines.append(f"last event: {self.last_event}")
+        t.caption = "\n".join(lines) or None
+        return t
+
+    def run(self, duration_s: float | None) -> RunResult:
+        result = RunResult(self.output)
+
+        def _on_signal(_s: int, _f: FrameType | None) -> None:
+            self._stop = True
+            result.interrupted = True
+
+        old_int = signal.signal(signal.SIGINT, _on_signal)
+        old_term = signal.signal(signal.SIGTERM, _on_signal)
+        try:
+            self.start()
+            self.console.log(
+                f"all services up: {', '.join(self.services)}; recording to {self.output}"
+            )
+            deadline = None if duration_s is None else time.monotonic() + duration_s
+            live = (
+                None
+                if self.quiet
+                else Live(self.table(), console=self.console, refresh_per_second=2)
+            )
+            if live is not None:
+                live.start()
+            try:
+                while not self._stop and (deadline is None or time.monotonic() < deadline):
+                    time.sleep(0.2)
+                    self._drain()
+                    self._supervise()
+                    self._publish_diag()
+                    if live is not None:
+                        live.update(self.table())
+            finally:
+                if live is not None:
+                    live.stop()
+        finally:
+            self.stop()
+            signal.signal(signal.SIGINT, old_int)
+            signal.signal(signal.SIGTERM, old_term)
+        result.exit_codes = {n: c.exit_code for n, c in self.children.items()}
+        return result

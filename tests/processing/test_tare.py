@@ -1,0 +1,57 @@
+"""Tare: only from a stationary free-air window before the start, refused otherwise."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from loadcomp.processing.compensation import TareKeeper, TareSettings, evaluate_tare
+
+ST = TareSettings(expected_mass_kg=4.5, mass_tolerance_kg=0.3)
+REST = -4.5 * 9.80665
+
+
+def test_a_stationary_window_tares_the_tool_mass() -> None:
+    rng = np.random.default_rng(0)
+    res = evaluate_tare(0, (REST + rng.normal(0, 0.15, 1000)).tolist(),
+                        [620.0 + 1e-3 * (i % 2) for i in range(250)], ST)
+    assert res.ok
+    assert abs(res.m_tool_kg - 4.5) < 0.01
+    assert res.t_apply_ns == ST.apply_after_ns
+
+
+def test_windows_that_are_not_stationary_are_refused() -> None:
+    rng = np.random.default_rng(1)
+    noisy = (REST + rng.normal(0, 3.0, 1000)).tolist()
+    r1 = evaluate_tare(0, noisy, [620.0] * 250, ST)
+    assert not r1.ok and "force std" in r1.reason
+    moving = list(np.linspace(620.0, 615.0, 250))
+    r2 = evaluate_tare(0, [REST] * 1000, moving, ST)
+    assert not r2.ok and "pose moved" in r2.reason
+    # in contact with the preload: a steady window, but the mass is wrong
+    r3 = evaluate_tare(0, [REST + 5.0] * 1000, [600.0] * 250, ST)
+    assert not r3.ok and "kg" in r3.reason
+    r4 = evaluate_tare(0, [REST] * 5, [620.0] * 250, ST)
+    assert not r4.ok and "too few" in r4.reason
+    assert "not compensated" in r1.describe()
+
+
+def test_the_keeper_waits_for_both_streams_and_applies_after_the_state_wait() -> None:
+    st = TareSettings()
+    k = TareKeeper(st)
+    t0 = 3_000_000_000
+    for i in range(2950):  # forces every 1 ms up to 2.949 s
+        k.add_force(i * 1_000_000, REST)
+    k.on_running(t0, True, horizon_ns=2_949_000_000)
+    assert not k.results  # poses have not reached the window end yet
+    for i in range(800):
+        k.add_pose(i * 4_000_000, 620.0)  # up to 3.196 s
+    assert len(k.results) == 1 and k.results[0].ok
+    assert k.at(t0 + st.apply_after_ns - 1) is None
+    assert k.at(t0 + st.apply_after_ns) is k.results[0]
+    assert k.late_states == 0
+
+
+def test_a_test_state_arriving_after_the_state_wait_is_counted() -> None:
+    k = TareKeeper(TareSettings())
+    k.on_running(1_000_000_000, True, horizon_ns=1_200_000_000)
+    assert k.late_states == 1

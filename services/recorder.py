@@ -13,8 +13,8 @@ Files
   - An existing non-empty file is never overwritten: a restarted recorder (or a retry after a
     write error) continues in ``<stem>.1.mcap``, ``<stem>.2.mcap``, …
 
-Times: ``log_time`` = the message's own ``recv_time_ns`` (``foxglove.Log``: its timestamp),
-``publish_time`` = when the recorder got it (wall clock, ns).
+Times: ``log_time`` = ``publish_time`` = the message's own ``recv_time_ns`` (``foxglove.Log``: its
+timestamp); see :mod:`loadcomp.recording.mcapio`.
 
 Crash safety: every ``flush_s`` the open chunk is closed, written and fsynced, so SIGKILL or power
 loss loses at most the last ``flush_s`` (``loadcomp recover`` rewrites the rest into a valid
@@ -181,8 +181,7 @@ class Target:
                 return False
         assert self.writer is not None and self.current is not None
         try:
-            self.writer.write_raw(item.topic, item.cls.DESCRIPTOR, item.payload, item.log_time,
-                                  item.publish_time)
+            self.writer.write_raw(item.topic, item.cls.DESCRIPTOR, item.payload, item.log_time)
         except OSError as err:
             self.lost_on_error += self.pending
             self.pending = 0

@@ -124,37 +124,31 @@ def compensator_cost_us(cfg: Any, recording: Path) -> float:
     """The compensator's own work per wrench, µs: everything but Zenoh.
 
     The run's recorded inputs of the compensator (wrenches, estimates, poses, test states, truth)
-    are fed in log order to a fresh :class:`loadcomp.processing.node.CompensationNode` with the
-    run's
-    settings, exactly as ``services/compensator.py`` does: parse each payload, process, serialise
-    every output (forces, peaks). Measured in this process after the run, so nothing else competes.
+    are fed in log order to a fresh :class:`loadcomp.processing.live.LiveCompensator` with the
+    run's settings, exactly as ``services/compensator.py`` does: parse each payload, process,
+    serialise every output (forces, peaks). Measured in this process after the run, so nothing
+    else competes.
     """
-    from loadcomp.processing.node import CompensationNode, NodeSettings
+    from loadcomp.processing.live import LiveCompensator
+    from loadcomp.processing.settings import NodeSettings
+    from loadcomp.processing.streams import ForceChunk
 
-    node = CompensationNode(NodeSettings.from_config(cfg, base_dir=Path.cwd()), live=True)
-
-    def on_state(m: pb.TestState) -> list[Any]:
-        node.on_test_state(m)
-        return []
-
-    handlers = {"ft/wrench": (pb.Wrench, node.on_wrench), "robot/pose": (pb.Pose, node.on_pose),
-                "sim/truth": (pb.Truth, node.on_truth),
-                "test/state": (pb.TestState, on_state)}
-    items: list[tuple[Any, Any, bytes]] = []
-    for m in iter_messages(recording):
-        rel = m.topic.split("/", 1)[1]
-        if rel.startswith("estimate/"):
-            items.append((pb.Estimate, node.on_estimate, m.message.SerializeToString()))
-        elif rel in handlers:
-            cls, fn = handlers[rel]
-            items.append((cls, fn, m.message.SerializeToString()))
-    n_wrench = sum(1 for cls, _, _ in items if cls is pb.Wrench)
+    live = LiveCompensator(NodeSettings.from_config(cfg, base_dir=Path.cwd()))
+    wanted = ("ft/wrench", "robot/pose", "sim/truth", "test/state")
+    items = [(m.topic.split("/", 1)[1], m.message.SerializeToString())
+             for m in iter_messages(recording)
+             if m.topic.split("/", 1)[1] in wanted
+             or m.topic.split("/", 1)[1].startswith("estimate/")]
+    n_wrench = sum(1 for rel, _ in items if rel == "ft/wrench")
     if n_wrench == 0:
         return math.nan
     start = time.perf_counter_ns()
-    for cls, fn, payload in items:
-        for out in fn(cls.FromString(payload)):
-            out.SerializeToString()
+    for rel, payload in items:
+        for out in live.on_message(rel, payload):
+            if isinstance(out, ForceChunk):
+                out.payloads()
+            elif isinstance(out, pb.Peak):
+                out.SerializeToString()
     return (time.perf_counter_ns() - start) / n_wrench / 1e3
 
 

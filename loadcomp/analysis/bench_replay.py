@@ -1,13 +1,11 @@
 """``loadcomp bench replay``: replay throughput over a long recording (figures, not a test).
 
 Synthesises a session with the offline simulator (:mod:`loadcomp.analysis.simulate`; TA22, 50 mm,
-100 cpm,
-as many compressions as fill ``duration_s``, default one hour: 0.9 M poses, 3.6 M wrenches),
-writes its raw streams to an MCAP file, then times :func:`loadcomp.recording.replay.replay` on it
-with the
-given estimators (default the four published ones: diff, ldd, fcfe, kf), stage by stage. The
-real-time factor is the recording's duration over the replay's wall time. The wall clock is read
-here only, around the replay; never inside it.
+100 cpm, as many compressions as fill ``duration_s``, default one hour: 0.9 M poses, 3.6 M
+wrenches), writes its raw streams to an MCAP file, then times
+:func:`loadcomp.recording.replay.replay` on it with the given estimators (default the four
+published ones: diff, ldd, fcfe, kf). The real-time factor is the recording's duration over the
+replay's wall time. The wall clock is read here only, around the replay; never inside it.
 """
 
 from __future__ import annotations
@@ -27,7 +25,9 @@ from loadcomp.runtime.config import PipelineConfig
 def synthesize(path: str | Path, duration_s: float, cfg: PipelineConfig, *, seed: int = 1
                ) -> dict[str, int]:
     """Write the raw streams of a simulated session of about ``duration_s`` seconds."""
-    from loadcomp.analysis.simulate import Outputs, simulate_channels, write_recording
+    from loadcomp.analysis.simulate import simulate_session
+    from loadcomp.recording.mcapio import RecordingWriter
+    from loadcomp.recording.replay import SessionWriter
     from loadcomp.sim.params import CellParams, cell_params, with_sim
 
     base = cell_params(cfg)
@@ -37,11 +37,16 @@ def synthesize(path: str | Path, duration_s: float, cfg: PipelineConfig, *, seed
     params = CellParams.model_validate({**base.model_dump(), "seed": seed, "test_object": "TA22",
                                         "procedure": [{"depth_mm": 50, "rate_cpm": 100,
                                                        "count": count}]})
-    chans = simulate_channels(params, cfg)
-    meta = {"pipeline": {"config_json": with_sim(cfg, params).model_dump_json(),
-                         "recorder_output": str(path)}}
-    write_recording(path, chans, Outputs([], {}), metadata=meta)
-    return {t.split("/", 1)[-1]: len(c) for t, c in chans.items()}
+    sess = simulate_session(params, cfg)
+    with RecordingWriter(path) as w:
+        w.metadata("pipeline", {"config_json": with_sim(cfg, params).model_dump_json(),
+                                "recorder_output": str(path)})
+        SessionWriter(w, cfg.cell).write(sess.raw, [])
+    counts: dict[str, int] = {}
+    for r in sess.raw:
+        rel = r.topic.split("/", 1)[-1]
+        counts[rel] = counts.get(rel, 0) + 1
+    return counts
 
 
 def run_bench(*, duration_s: float = 3600.0, estimators: Sequence[str] = PUBLISHED,
@@ -63,7 +68,7 @@ def run_bench(*, duration_s: float = 3600.0, estimators: Sequence[str] = PUBLISH
         out = Path(tmp) / "replayed.mcap"
         ests = [EstimatorConfig(n, n) for n in estimators]
         t0 = time.perf_counter()
-        res = replay(src, out, estimators=ests, progress=progress, clock=time.perf_counter)
+        res = replay(src, out, estimators=ests)
         wall = time.perf_counter() - t0
         size_in = src.stat().st_size
         size_out = out.stat().st_size
@@ -73,8 +78,6 @@ def run_bench(*, duration_s: float = 3600.0, estimators: Sequence[str] = PUBLISH
         "samples": {"poses": res.samples["poses"], "wrenches": res.samples["wrenches"]},
         "wall_s": wall,
         "duration_s": res.duration_s,
-        "engine": res.engine,
-        "stages_s": res.stages_s,
         "synthesis_s": t_syn,
         "bytes": {"input": size_in, "output": size_out},
         "late_forces": res.late_forces,

@@ -10,7 +10,7 @@ Steps (all deterministic; seeds fixed per case):
    the arm's deflection table δ(F) (compliance), with the linear C of the 50 mm test beside it.
 2. **Delay identification** (:func:`identify_delays`): a free-air session (80 mm, 120 cpm, 20
    compressions, its own seed) through the node with zero delays; every estimator's lag D fitted
-   to F_mes = −m·a (:func:`loadcomp.processing.compensation.identify_delay`).
+   to F_mes = −m·a (:func:`loadcomp.calibration.delay.fit_delays`).
 3. **Cases**: free air 50/80 mm, TA22 50/80 mm, TA48 50 mm, each at 80/100/120 cpm, 60
    compressions, the last 30 counted; every case simulated (:mod:`loadcomp.analysis.simulate`:
    physics,
@@ -20,7 +20,8 @@ Steps (all deterministic; seeds fixed per case):
    published ``kf`` (which lags ≈ 11 samples, so delay matching shows) again, with one
    correction switched off at a time (:data:`CORRECTIONS`).
 
-Cases run in parallel over ``jobs`` processes (default 2). Rows: ``case``, ``estimator``
+Cases run in parallel over ``jobs`` processes (default 2), each case simulated once for its main
+run and its ablations. Rows: ``case``, ``estimator``
 (``none``: uncompensated), ``causal``, ``correction`` (None: all on), ``n``, ``mean_dev_n``,
 ``mean_dev_kgf``, ``mean_dev_pct`` (null in free air), ``u95_kgf``, ``pass``.
 """
@@ -36,10 +37,12 @@ from typing import Any
 
 import numpy as np
 
-from loadcomp.processing.compensation import Compliance, identify_delay
+from loadcomp.calibration.delay import fit_delays
+from loadcomp.processing.compliance import Compliance
 from loadcomp.processing.estimation import EstimatorConfig
-from loadcomp.processing.node import NodeSettings, run_batch
-from loadcomp.processing.peaks import KGF_N, detect_cycles, summarize
+from loadcomp.processing.offline import NodeInputs, NodeResult, run_node
+from loadcomp.processing.peaks import KGF_N, summarize
+from loadcomp.processing.settings import NodeSettings
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.sim import CellModel, CellParams, cell_params, validation_cases
 
@@ -130,11 +133,11 @@ def estimator_configs(names: Sequence[str], rate_cpm: float | None,
     return out
 
 
-def _session(cfg: PipelineConfig, case: str, seed: int) -> tuple[Any, CellParams]:
-    from loadcomp.analysis.simulate import case_session, input_streams, simulate_channels
+def _session(cfg: PipelineConfig, case: str, seed: int) -> tuple[NodeInputs, CellParams]:
+    from loadcomp.analysis.simulate import case_session, simulate_session
 
     params = case_session(case, seed, cfg)
-    return input_streams(simulate_channels(params, cfg)), params
+    return simulate_session(params, cfg, with_raw=False).inputs, params
 
 
 def identify_delays(cfg: PipelineConfig, base: NodeSettings, names: Sequence[str]
@@ -143,32 +146,12 @@ def identify_delays(cfg: PipelineConfig, base: NodeSettings, names: Sequence[str
     inp, params = _session(cfg, IDENTIFY_CASE, IDENTIFY_SEED)
     st = replace(base, delay_matching=False).with_estimators(
         estimator_configs(names, params.procedure[0].rate_cpm))
-    res = run_batch(inp, st)
-    return {f.estimator: f.delay_samples for f in fit_delays(res, inp)}
-
-
-def fit_delays(res: Any, inp: Any) -> list[Any]:
-    """Fit every estimator's delay on a free-air batch result (zero delays): samples within the
-    detected compressions of the test, tared."""
-    st: NodeSettings = res.settings
-    cycles = detect_cycles(res.pose_time_ns, inp.pose.z_mm, st.peaks.hysteresis_mm,
-                           st.peaks.close_after_ns)
-    tare = next((t for t in res.tares if t.ok), None)
-    if not cycles or tare is None:
-        raise ValueError("no tared compressions to identify a delay from")
-    lo = cycles[0].t_bottom - 200_000_000
-    hi = cycles[-1].t_bottom + 200_000_000
-    out = []
-    for name, e in res.estimates.items():
-        fc = res.forces[name]
-        sel = (fc.time_ns >= lo) & (fc.time_ns <= hi) & fc.tared
-        out.append(identify_delay(name, fc.time_ns[sel], fc.fz_mes_n[sel], tare.m_tool_kg,
-                                  e.time_ns, e.a_mm_s2, st.ts_s))
-    return out
+    res = run_node(inp, st)
+    return {f.estimator: f.delay_samples for f in fit_delays(res, inp.pose.z_mm)}
 
 
 # --------------------------------------------------------------------------- cases
-def _rows_for(case: str, res: Any, correction: str | None, only: str | None,
+def _rows_for(case: str, res: NodeResult, correction: str | None, only: str | None,
               tol: float) -> list[dict[str, Any]]:
     rows = []
     raw_done = correction is not None
@@ -208,24 +191,30 @@ class _Job:
     ablate: tuple[str, ...]
     corrections: tuple[str, ...]
     tol: float
+    inputs: NodeInputs | None = None  # the case's simulated streams, when already simulated
 
 
-def _run_case(job: _Job) -> list[dict[str, Any]]:
+def _run_case(job: _Job) -> tuple[list[dict[str, Any]], NodeInputs]:
+    """One case: every estimator with all corrections on (no ``ablate``), or the ablated
+    estimators with one correction off at a time; the case's inputs returned for reuse."""
     cfg = PipelineConfig.model_validate_json(job.cfg_json)
-    inp, params = _session(cfg, job.case, job.seed)
+    from loadcomp.analysis.simulate import case_session
+
+    params = case_session(job.case, job.seed, cfg)
+    inp = job.inputs if job.inputs is not None else _session(cfg, job.case, job.seed)[0]
     rate = params.procedure[0].rate_cpm
     delays = dict(job.delays)
     rows: list[dict[str, Any]] = []
     if not job.ablate:
         st = job.settings.with_estimators(estimator_configs(job.names, rate, delays))
-        rows += _rows_for(job.case, run_batch(inp, st), None, None, job.tol)
+        rows += _rows_for(job.case, run_node(inp, st), None, None, job.tol)
     else:
         st = job.settings.with_estimators(estimator_configs(job.ablate, rate, delays))
         for corr in job.corrections:
-            res = run_batch(inp, CORRECTIONS[corr](st))
+            res = run_node(inp, CORRECTIONS[corr](st))
             for name in job.ablate:
                 rows += _rows_for(job.case, res, corr, name, job.tol)
-    return rows
+    return rows, inp
 
 
 @dataclass
@@ -280,22 +269,27 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
     done = 0
     rows: list[dict[str, Any]] = []
 
+    inputs: dict[str, NodeInputs] = {}
+
     def run(jobs_list: list[_Job], stage: str) -> list[dict[str, Any]]:
         nonlocal done
         out: list[dict[str, Any]] = []
+
+        def take(job: _Job, res: tuple[list[dict[str, Any]], NodeInputs]) -> None:
+            nonlocal done
+            out.extend(res[0])
+            inputs[job.case] = res[1]
+            done += 1
+            if progress:
+                progress(stage, done, total)
+
         if jobs <= 1:
             for j in jobs_list:
-                out += _run_case(j)
-                done += 1
-                if progress:
-                    progress(stage, done, total)
+                take(j, _run_case(j))
             return out
         with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("fork")) as ex:
-            for r in ex.map(_run_case, jobs_list):
-                out += r
-                done += 1
-                if progress:
-                    progress(stage, done, total)
+            for j, r in zip(jobs_list, ex.map(_run_case, jobs_list), strict=True):
+                take(j, r)
         return out
 
     main = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, (), (), tol)
@@ -305,8 +299,8 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
     if ablate is None:
         ablate = [best] + (["kf"] if "kf" in estimators and best != "kf" else [])
     abl_names = tuple(ablate)
-    abl = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, abl_names, corr, tol)
-           for i, c in enumerate(cases)]
+    abl = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, abl_names, corr, tol,
+                inputs.get(c)) for i, c in enumerate(cases)]
     rows += run(abl, f"ablations ({', '.join(abl_names)})")
     return CampaignResult(rows, cal, delays, best, cases, list(estimators), list(abl_names))
 
@@ -414,7 +408,7 @@ def plot_campaign(res: CampaignResult, out_dir: str, tol: float) -> list[str]:
 
 
 __all__ = ["CORRECTIONS", "CampaignResult", "StaticCalibration", "best_causal",
-           "estimator_configs", "fit_delays", "identify_delays", "plot_campaign",
-           "print_campaign", "run_campaign", "static_calibration"]
+           "estimator_configs", "identify_delays", "plot_campaign", "print_campaign",
+           "run_campaign", "static_calibration"]
 
 _ = KGF_N

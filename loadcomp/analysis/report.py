@@ -2,27 +2,38 @@
 
 Peaks come from the recording's ``peak/<estimator>`` channels; a recording without them (e.g.
 made before the peak stage existed) gets them computed from its ``force/<estimator>`` channels,
-poses, test states and truth with the node's own peak code (:mod:`loadcomp.processing.peaks`).
+poses, test states and truth by the node's own peak stage (:mod:`loadcomp.processing.peak_stage`).
 Statistics (:func:`loadcomp.processing.peaks.summarize`): over counted compressions, mean deviation
-of the
-peak from the reference in N, kgf and % of the reference (null in free air, where the reference
-is 0 N), its expanded uncertainty U (k = 2), pass/fail against ±0.4 kgf; the uncompensated
-(raw) peaks beside them. ``--plot DIR`` writes PNG figures (matplotlib, Agg backend).
+of the peak from the reference in N, kgf and % of the reference (null in free air, where the
+reference is 0 N), its expanded uncertainty U (k = 2) including the reference's own relative
+uncertainty (``peaks.reference_u_rel``), pass/fail against ``peaks.tolerance_kgf`` (both from the
+recording's pipeline unless given); the uncompensated (raw) peaks beside them; the compressions
+excluded because their data was incomplete, with the reason. ``--plot DIR`` writes PNG figures
+(matplotlib, Agg backend).
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from loadcomp.processing.peak_stage import LATE, UNTARED
 from loadcomp.processing.peaks import KGF_N, PeakSummary, summarize
 from loadcomp.proto import loadcomp_pb2 as pb
+from loadcomp.recording.reading import (
+    iter_recorded,
+    node_inputs,
+    read_metadata,
+    settings_from_metadata,
+    topics_of,
+)
+from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.topics import FORCE, PEAK, TRUTH, leaf, relative
 
 IntArray = NDArray[np.int64]
@@ -39,12 +50,25 @@ class StreamReport:
     free_air: bool
 
 
+@dataclass(frozen=True)
+class Excluded:
+    """A compression left out of the statistics because its data was incomplete."""
+
+    estimator: str
+    cycle: int
+    step: int
+    cycle_in_step: int
+    reason: str
+
+
 @dataclass
 class Report:
     source: str
     uncompensated: StreamReport
     estimators: dict[str, StreamReport]
     tolerance_kgf: float
+    reference_u_rel: float = 0.0
+    excluded: list[Excluded] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         def one(r: StreamReport) -> dict[str, Any]:
@@ -54,8 +78,10 @@ class Report:
             return d
 
         return {"source": self.source, "tolerance_kgf": self.tolerance_kgf,
+                "reference_u_rel": self.reference_u_rel,
                 "uncompensated": one(self.uncompensated),
-                "estimators": {k: one(v) for k, v in self.estimators.items()}}
+                "estimators": {k: one(v) for k, v in self.estimators.items()},
+                "excluded": [asdict(e) for e in self.excluded]}
 
 
 def build_report(peaks: Mapping[str, Sequence[pb.Peak]], *, source: str = "",
@@ -77,89 +103,79 @@ def build_report(peaks: Mapping[str, Sequence[pb.Peak]], *, source: str = "",
                 tolerance_kgf=tolerance_kgf, reference_u_rel=reference_u_rel), free)
     if raw is None:
         raw = StreamReport("none", None, summarize([], [], free_air=False), False)
-    return Report(source, raw, reps, tolerance_kgf)
+    excluded = [Excluded(name, p.cycle, p.step, p.cycle_in_step, p.incomplete_reason)
+                for name, lst in peaks.items() for p in lst if p.incomplete and p.step >= 0]
+    return Report(source, raw, reps, tolerance_kgf, reference_u_rel, excluded)
 
 
 # --------------------------------------------------------------------------- from files
 def read_peaks(path: str | Path) -> dict[str, list[pb.Peak]]:
     """The recording's peak channels, decoded (empty if it has none)."""
-    from mcap.reader import make_reader
-
-    from loadcomp.recording.replay import decode_channel, read_columns
-
-    with open(path, "rb") as f:
-        summary = make_reader(f).get_summary()
-    if summary is not None:
-        topics = [c.topic for c in summary.channels.values()
-                  if relative(c.topic).startswith(PEAK + "/")]
-        if not topics:
-            return {}
-        chans = read_columns(path, topics)
-    else:
-        chans = {t: c for t, c in read_columns(path).items()
-                 if relative(t).startswith(PEAK + "/")}
-    return {leaf(t): decode_channel(c) for t, c in sorted(chans.items())}  # type: ignore[misc]
+    topics = [t for t in topics_of(path) if relative(t).startswith(PEAK + "/")]
+    out: dict[str, list[pb.Peak]] = {leaf(t): [] for t in sorted(topics)}
+    for r in iter_recorded(path, topics):
+        out[leaf(r.topic)].append(pb.Peak.FromString(r.data))
+    return out
 
 
 def peaks_from_forces(path: str | Path) -> dict[str, list[pb.Peak]]:
-    """Peaks computed from a recording's force channels (module docstring)."""
-    from loadcomp.analysis import simulate as offline
-    from loadcomp.processing.node import (
-        ForceColumns,
-        _batch_peaks,
-    )
-    from loadcomp.processing.timeline import timeline_batch
-    from loadcomp.recording.replay import ColumnCodec, read_columns, read_metadata
+    """Peaks computed from a recording's force channels by the node's peak stage: its poses (on
+    the common timeline), test states, truth and each estimator's recorded forces."""
+    from loadcomp.processing.peak_stage import PeakStage
+    from loadcomp.processing.timeline import StreamTimeline
 
-    chans = read_columns(path)
-    st = offline.settings_from_metadata(read_metadata(path))
-    inp = offline.input_streams(chans)
-    forces: dict[str, ForceColumns] = {}
-    codec = ColumnCodec(pb.Force.DESCRIPTOR)
-    tau = timeline_batch(st.egm_spec, inp.pose.seq, inp.pose.recv_time_ns)
-    wr = inp.wrench
-    for topic, ch in chans.items():
-        rel = relative(topic)
-        if not rel.startswith(FORCE + "/"):
-            continue
-        c = codec.decode(ch.buf, ch.starts, ch.ends,
-                         ["seq", "recv_time_ns", "time_ns", "fz_mes_n", "fz_comp_n", "a_mm_s2",
-                          "m_tool_kg", "tared", "fz_cal_n"])
-        o = np.argsort(c["recv_time_ns"], kind="stable")
-        c = {k: v[o] for k, v in c.items()}
-        t = c["time_ns"]
-        if not np.any(t):  # an older recording: no common timeline in the messages
-            t = c["recv_time_ns"]
-            tau = inp.pose.recv_time_ns
-        idx = np.searchsorted(wr.recv_time_ns, c["recv_time_ns"])
-        idx = np.minimum(idx, max(len(wr) - 1, 0))
-        forces[leaf(topic)] = ForceColumns(idx.astype(np.int64), t, c["fz_cal_n"], c["fz_mes_n"],
-                                           c["fz_comp_n"], c["a_mm_s2"], c["m_tool_kg"],
-                                           c["tared"])
+    st = settings_from_metadata(read_metadata(path))
+    inp = node_inputs(path)
+    topics = [t for t in topics_of(path) if relative(t).startswith(FORCE + "/")]
+    forces: dict[str, list[pb.Force]] = {leaf(t): [] for t in topics}
+    for r in iter_recorded(path, topics):
+        forces[leaf(r.topic)].append(pb.Force.FromString(r.data))
+    forces = {k: v for k, v in forces.items() if v}
     if not forces:
         return {}
-    from loadcomp.processing.estimation import EstimatorConfig
+    causal = {n: True for n in forces}
+    stage = PeakStage(st.peaks, st.compliance, causal)
+    for s in inp.states:
+        stage.add_state(s)
+    old = not any(m.time_ns for v in forces.values() for m in v)  # no common timeline then
+    tau = inp.pose.recv_time_ns if old else StreamTimeline(st.egm_spec).map(
+        inp.pose.seq, inp.pose.recv_time_ns)
+    out: dict[str, list[pb.Peak]] = {n: [] for n in forces}
+    for pk in stage.add_poses(tau, inp.pose.z_mm, inp.pose.flags):
+        out[pk.estimator].append(pk)
+    if inp.reference is not None:
+        for pk in stage.add_reference(inp.reference.t_ns, inp.reference.force_n):
+            out[pk.estimator].append(pk)
+    for name, msgs in forces.items():
+        t = np.array([(m.recv_time_ns if old else m.time_ns) for m in msgs], dtype=np.int64)
+        o = np.argsort(t, kind="stable")
+        cols = {"t": t[o], "f_mes": np.array([m.fz_mes_n for m in msgs])[o],
+                "f_comp": np.array([m.fz_comp_n for m in msgs])[o],
+                "src": np.array([m.source_time_ns for m in msgs], dtype=np.int64)[o],
+                "recv": np.array([m.recv_time_ns for m in msgs], dtype=np.int64)[o],
+                "flags": np.array([(LATE if m.late else 0) | (0 if m.tared else UNTARED)
+                                   for m in msgs], dtype=np.int64)[o]}
+        for pk in stage.add_forces(name, cols):
+            out[pk.estimator].append(pk)
+    return out
 
-    names = list(forces)
-    known = {e.label: e for e in st.estimators}
-    st = st.with_estimators([known.get(n, EstimatorConfig(n, n if n in _registry() else "diff"))
-                             for n in names])
-    return _batch_peaks(inp, st, st.bank(live=False), tau, forces, wr)
 
-
-def _registry() -> set[str]:
-    from loadcomp.processing.estimators import ESTIMATORS
-
-    return set(ESTIMATORS)
-
-
-def report_file(path: str | Path, *, tolerance_kgf: float = 0.4, reference_u_rel: float = 0.0
-                ) -> Report:
+def report_file(path: str | Path, *, tolerance_kgf: float | None = None,
+                reference_u_rel: float | None = None) -> Report:
+    """The report of a recording; tolerance and the reference's relative uncertainty from its
+    pipeline (``peaks.tolerance_kgf``, ``peaks.reference_u_rel``) unless given."""
+    meta = read_metadata(path)
+    cfg = None
+    if "pipeline" in meta and "config_json" in meta["pipeline"]:
+        cfg = PipelineConfig.model_validate_json(meta["pipeline"]["config_json"])
+    tol = tolerance_kgf if tolerance_kgf is not None else (
+        cfg.peaks.tolerance_kgf if cfg is not None else 0.4)
+    u_rel = reference_u_rel if reference_u_rel is not None else (
+        cfg.peaks.reference_u_rel if cfg is not None else 0.0)
     peaks = read_peaks(path)
     if not any(peaks.values()):
         peaks = peaks_from_forces(path)
-    return build_report(peaks, source=str(path), tolerance_kgf=tolerance_kgf,
-                        reference_u_rel=reference_u_rel)
+    return build_report(peaks, source=str(path), tolerance_kgf=tol, reference_u_rel=u_rel)
 
 
 # --------------------------------------------------------------------------- printing
@@ -189,6 +205,14 @@ def print_report(rep: Report, console: Any = None) -> None:
                   _fmt(s.mean_dev_pct, "+.3f"), _fmt(s.u95_kgf, ".4f"),
                   _fmt(s.max_abs_dev_kgf, ".4f"), ok)
     con.print(t)
+    by_cycle: dict[tuple[int, int, int], dict[str, str]] = {}
+    for e in rep.excluded:
+        by_cycle.setdefault((e.cycle, e.step, e.cycle_in_step), {})[e.estimator] = e.reason
+    if by_cycle:
+        con.print(f"excluded compressions ({len(by_cycle)}: incomplete data, never counted):")
+        for (cycle, step, k), reasons in sorted(by_cycle.items()):
+            why = "; ".join(sorted(set(reasons.values())))
+            con.print(f"  compression {cycle} (step {step}, #{k} in step): {why}")
 
 
 def report_json(rep: Report) -> str:
@@ -204,8 +228,6 @@ def plot_report(path: str | Path, rep: Report, out_dir: str | Path,
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from loadcomp.recording.replay import ColumnCodec, read_columns
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -242,29 +264,32 @@ def plot_report(path: str | Path, rep: Report, out_dir: str | Path,
         t_mid = [p.time_ns for p in cnt[:3]]
         half = 0.45e9
         lo, hi = min(t_mid) - half, max(t_mid) + half
-        topics = None
-        chans = read_columns(path, topics)
         fig, ax = plt.subplots(figsize=(9, 4.5))
-        fc = ColumnCodec(pb.Force.DESCRIPTOR)
+        ftopics = [tp for tp in topics_of(path) if relative(tp).startswith(FORCE + "/")]
+        series: dict[str, list[pb.Force]] = {leaf(tp): [] for tp in sorted(ftopics)}
+        truth: list[pb.Truth] = []
+        for r in iter_recorded(path, [*ftopics, *(tp for tp in topics_of(path)
+                                                  if relative(tp) == TRUTH)]):
+            if relative(r.topic) == TRUTH:
+                truth.append(pb.Truth.FromString(r.data))
+            else:
+                series[leaf(r.topic)].append(pb.Force.FromString(r.data))
         drew_raw = False
-        for topic, ch in sorted(chans.items()):
-            if not relative(topic).startswith(FORCE + "/"):
-                continue
-            d = fc.decode(ch.buf, ch.starts, ch.ends,
-                          ["time_ns", "recv_time_ns", "fz_mes_n", "fz_comp_n"])
-            t = d["time_ns"] if np.any(d["time_ns"]) else d["recv_time_ns"]
+        for name, msgs in series.items():
+            t = np.array([m.time_ns or m.recv_time_ns for m in msgs], dtype=np.int64)
             sel = (t >= lo) & (t <= hi)
             x = (t[sel] - lo) / 1e9
             if not drew_raw:
-                ax.plot(x, d["fz_mes_n"][sel], color="0.5", lw=1, label="raw (tared)")
+                ax.plot(x, np.array([m.fz_mes_n for m in msgs])[sel], color="0.5", lw=1,
+                        label="raw (tared)")
                 drew_raw = True
-            ax.plot(x, d["fz_comp_n"][sel], lw=1, label=f"compensated: {leaf(topic)}")
-        tr = next((c for t, c in chans.items() if relative(t) == TRUTH), None)
-        if tr is not None:
-            d = tr.decode(pb.Truth.DESCRIPTOR, ["recv_time_ns", "contact_force_n"])
-            sel = (d["recv_time_ns"] >= lo) & (d["recv_time_ns"] <= hi)
-            ax.plot((d["recv_time_ns"][sel] - lo) / 1e9, d["contact_force_n"][sel], "k--",
-                    lw=1, label="reference (true contact force)")
+            ax.plot(x, np.array([m.fz_comp_n for m in msgs])[sel], lw=1,
+                    label=f"compensated: {name}")
+        if truth:
+            tt = np.array([m.recv_time_ns for m in truth], dtype=np.int64)
+            sel = (tt >= lo) & (tt <= hi)
+            ax.plot((tt[sel] - lo) / 1e9, np.array([m.contact_force_n for m in truth])[sel],
+                    "k--", lw=1, label="reference (true contact force)")
         ax.set_xlabel("time, s")
         ax.set_ylabel("force, N (compression positive)")
         ax.set_title("Three counted compressions")
@@ -278,6 +303,6 @@ def plot_report(path: str | Path, rep: Report, out_dir: str | Path,
     return files
 
 
-__all__ = ["Report", "StreamReport", "build_report", "peaks_from_forces", "plot_report",
-           "print_report", "read_peaks", "report_file", "report_json"]
+__all__ = ["Excluded", "Report", "StreamReport", "build_report", "peaks_from_forces",
+           "plot_report", "print_report", "read_peaks", "report_file", "report_json"]
 

@@ -11,69 +11,49 @@ simulated host timestamps instead of the wall clock:
   per stream) is a floor plus an exponential jitter plus rare spikes (a scheduler hiccup): what
   the host clock sees of UDP on a busy PC. (The physics package has no host-side timing; it is
   modelled here.)
-- RWS: the supervisor's poller (:class:`loadcomp.protocols.supervision.Poller` / ``TestTracker``,
-the live
-  code) at ``poll_hz`` with a random phase, each request taking ``rws_request_s`` + jitter; a
-  TestState is stamped when its poll completes.
+- RWS: the supervisor's poller (:class:`loadcomp.protocols.supervision.Poller` /
+  ``TestTracker``, the live code) at ``poll_hz`` with a random phase, each request taking
+  ``rws_request_s`` + jitter; a TestState is stamped when its poll completes.
 - ``sim/truth`` at every EGM cycle (k·T on the host clock), ``sim/epoch`` once.
 
-The node (:func:`loadcomp.processing.node.run_batch`) then adds ``estimate/*``, ``force/*`` and
-``peak/*``,
-and everything is written with :class:`loadcomp.recording.replay.FastWriter` (log time = receive
-time),
-plus metadata: ``pipeline`` (the config, as the recorder writes it), ``node`` (the node's
-settings) and ``simulate`` (case, seed, link model).
+:func:`simulate_session` gives the node's inputs directly (columns, for the campaign) and the raw
+messages (for a file); :func:`simulate` runs the node (:mod:`loadcomp.processing.offline`) and
+writes the recording (:class:`loadcomp.recording.replay.SessionWriter`, log time = receive time)
+with metadata ``pipeline`` (the config, as the recorder writes it), ``node`` (the node's settings)
+and ``simulate`` (case, seed, link model).
 """
 
 from __future__ import annotations
 
 import json
-import math
-from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from google.protobuf.descriptor import Descriptor
-from google.protobuf.message import Message
 from numpy.typing import NDArray
 
-from loadcomp.processing.node import (
-    BatchResult,
-    InputStreams,
-    NodeSettings,
-    PoseColumns,
-    ProcessingNode,
-    TruthColumns,
-    WrenchColumns,
-    run_batch,
+from loadcomp.processing.node import Output, ProcessingNode
+from loadcomp.processing.offline import (
+    NodeInputs,
+    NodeResult,
+    Reference,
+    collect,
+    feed,
+    run_windows,
 )
+from loadcomp.processing.offline import window_ns as node_window_ns
+from loadcomp.processing.settings import NodeSettings
+from loadcomp.processing.streams import PoseChunk, WrenchChunk
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.recording.replay import (
-    ChannelColumns,
-    ColumnCodec,
-    FastWriter,
-    Part,
-    SourceFile,
-    channel_records,
-    is_derived,
-    merged_order,
-    raw_records,
-)
+from loadcomp.protocols.netft_xml import NetFtCalibration
+from loadcomp.recording.mcapio import RecordingWriter
+from loadcomp.recording.reading import Recorded
+from loadcomp.recording.replay import SessionWriter
 from loadcomp.runtime.config import PipelineConfig
-from loadcomp.runtime.topics import (
-    ESTIMATE,
-    FORCE,
-    PEAK,
-    POSE,
-    SIM_EPOCH,
-    TEST_STATE,
-    TRUTH,
-    WRENCH,
-)
-from loadcomp.sim import CellModel, CellParams, case_params
+from loadcomp.runtime.topics import POSE, SIM_EPOCH, TEST_STATE, TRUTH, WRENCH
+from loadcomp.sim import CellModel, CellParams, TruthArrays, case_params
 from loadcomp.sim.params import with_sim
 
 IntArray = NDArray[np.int64]
@@ -128,12 +108,6 @@ def _rng(seed: int, key: str) -> np.random.Generator:
         seed, spawn_key=(_LINK_KEYS[key],))))
 
 
-# --------------------------------------------------------------------------- raw streams
-def _channel(topic: str, descriptor: Descriptor, n: int, columns: dict[str, Any],
-             log_time: IntArray) -> ChannelColumns:
-    buf, offs = ColumnCodec(descriptor).encode_bytes(n, columns)
-    return ChannelColumns.from_payloads(topic, descriptor.full_name, log_time, buf, offs)
-
 
 def _rapid_snapshot_reader(model: CellModel, clock: list[int], epoch_ns: int,
                            rng: np.random.Generator, links: Links) -> Callable[[str], str]:
@@ -173,458 +147,133 @@ def _test_states(model: CellModel, cfg: PipelineConfig, epoch_ns: int, seed: int
     return out
 
 
-def simulate_channels(params: CellParams, cfg: PipelineConfig, *, links: Links | None = None,
-                      epoch_ns: int = SIM_EPOCH_NS, duration_s: float | None = None
-                      ) -> dict[str, ChannelColumns]:
-    """The raw channels of a simulated session (module docstring), keyed by topic."""
+
+
+# --------------------------------------------------------------------------- the session
+@dataclass
+class SimSession:
+    """A simulated session: the node's inputs and the raw messages a recorder would store."""
+
+    params: CellParams
+    inputs: NodeInputs
+    raw: list[Recorded]
+    duration_s: float
+    truth_t_ns: IntArray  # host ns of the truth samples (every EGM cycle)
+    truth: TruthArrays  # the simulator's ground truth there (diagnosis only)
+
+    def raw_until(self) -> Callable[[int | None], list[Recorded]]:
+        """A reader of the raw messages in log order: ``take(t)`` → those logged before t (all
+        the rest for None)."""
+        lt = np.fromiter((r.log_time for r in self.raw), np.int64, len(self.raw))
+        pos = [0]
+
+        def take(t: int | None) -> list[Recorded]:
+            b = len(lt) if t is None else int(np.searchsorted(lt, t, side="left"))
+            part = self.raw[pos[0]:b]
+            pos[0] = max(pos[0], b)
+            return part
+
+        return take
+
+
+def simulate_session(params: CellParams, cfg: PipelineConfig, *, links: Links | None = None,
+                     epoch_ns: int = SIM_EPOCH_NS, duration_s: float | None = None,
+                     with_raw: bool = True) -> SimSession:
+    """The raw streams of a simulated session (module docstring); ``with_raw``: also the
+    serialized messages (for a file; the campaign needs only the node's inputs)."""
     links = links or Links()
     model = CellModel(params)
     dur = model.timeline_s if duration_s is None else duration_s
     egm = model.egm_arrays(dur)
     ft = model.ft_arrays(duration_s=dur)
     seed = params.seed
-    key = cfg.key
     n = len(egm)
     # --- EGM → Pose (what EgmIngestCore makes of robot_sim's frames)
     fb_ns = epoch_ns + np.rint(egm.t_s * 1e9).astype(np.int64)
     src = (fb_ns // 1000) * 1000  # (sec, usec) on the wire
     recv = links.egm.receive(fb_ns, _rng(seed, "egm"))
-    tm = ((fb_ns - epoch_ns + ROBOT_BOOT_NS) // 1_000_000) % (1 << 32)
-    joints = np.ascontiguousarray(egm.joints_deg, dtype=np.float64)
-    pose_cols: dict[str, Any] = {
-        "seq": egm.k + 1, "source_time_ns": src, "recv_time_ns": recv,
-        "recv_mono_ns": recv - MONO_OFFSET_NS, "robot_tm_ms": tm, "x_mm": egm.x_mm,
-        "y_mm": egm.y_mm, "z_mm": egm.z_mm, "qw": np.zeros(n), "qx": np.zeros(n),
-        "qy": np.ones(n), "qz": np.zeros(n), "planned_x_mm": egm.x_mm,
-        "planned_y_mm": egm.y_mm, "planned_z_mm": egm.planned_z_mm, "joints_deg": joints,
-        "planned_joints_deg": joints, "motors_on": np.ones(n, bool),
-        "rapid_running": np.ones(n, bool)}
-    chans = {key(POSE): _channel(key(POSE), pb.Pose.DESCRIPTOR, n, pose_cols, recv)}
+    pose = PoseChunk(egm.k + 1, src, recv, egm.z_mm, np.zeros(n, dtype=np.int64))
     # --- RDT → Wrench (RdtIngestCore with the box's calibration)
-    from loadcomp.protocols.netft_xml import NetFtCalibration
-
     cal = NetFtCalibration(params.counts_per_force, params.counts_per_torque)
-    fs, tsc = cal.force_scale_n(), cal.torque_scale_nm()
+    fs = cal.force_scale_n()
     m = len(ft)
     t_ns = epoch_ns + np.rint(ft.t_s * 1e9).astype(np.int64)
     ft_seq = (ft.t_s * FT_CLOCK_HZ).astype(np.int64)
     wrecv = links.netft.receive(t_ns, _rng(seed, "netft"))
-    c = ft.counts
-    forces = c[:, :3] * fs
+    forces = ft.counts[:, :3] * fs
     axis = ("fx", "fy", "fz").index(cfg.netft_ingest.force_axis)
+    force_n = (cfg.netft_ingest.force_sign * forces[:, axis]).astype(np.float64)
     status = ft.status
-    w_cols: dict[str, Any] = {
-        "seq": np.arange(1, m + 1, dtype=np.int64),
-        "source_time_ns": ft_seq * 1_000_000_000 // FT_CLOCK_HZ, "recv_time_ns": wrecv,
-        "recv_mono_ns": wrecv - MONO_OFFSET_NS, "ft_sequence": ft_seq, "status": status,
-        "fx_n": forces[:, 0], "fy_n": forces[:, 1], "fz_n": forces[:, 2],
-        "tx_nm": c[:, 3] * tsc, "ty_nm": c[:, 4] * tsc, "tz_nm": c[:, 5] * tsc,
-        "force_n": cfg.netft_ingest.force_sign * forces[:, axis],
-        "saturated": (status & 0x00020000) != 0, "error": (status & 0x80000000) != 0}
-    chans[key(WRENCH)] = _channel(key(WRENCH), pb.Wrench.DESCRIPTOR, m, w_cols, wrecv)
-    # --- RWS → TestState (the live poller and tracker)
+    sat = (status & 0x00020000) != 0
+    err = (status & 0x80000000) != 0
+    wrench = WrenchChunk(np.arange(1, m + 1, dtype=np.int64),
+                         ft_seq * 1_000_000_000 // FT_CLOCK_HZ, wrecv, ft_seq, force_n,
+                         np.zeros(m, dtype=np.int64),
+                         WrenchChunk.flags_of(np.zeros(m, np.int64), np.zeros(m, bool), sat, err))
+    # --- RWS → TestState (the live poller and tracker); truth at every EGM cycle
     states = _test_states(model, cfg, epoch_ns, seed, links, dur)
-    s_lt = np.array([s.recv_time_ns for s in states], dtype=np.int64)
-    s_bytes = [s.SerializeToString() for s in states]
-    chans[key(TEST_STATE)] = _bytes_channel(key(TEST_STATE), pb.TestState.DESCRIPTOR, s_bytes,
-                                            s_lt)
-    # --- truth (robot_sim publishes it at every EGM cycle, stamped with the sample time)
     tr = egm.truth
     tt = epoch_ns + np.rint(tr.t_s * 1e9).astype(np.int64)
-    t_cols = {"seq": egm.k, "source_time_ns": tt, "recv_time_ns": tt,
-              "z_true_mm": tr.z_true_mm, "v_true_mm_s": tr.v_true_mm_s,
-              "a_true_mm_s2": tr.a_true_mm_s2, "z_encoder_mm": tr.z_encoder_mm,
-              "contact_force_n": tr.contact_force_n, "depth_true_mm": tr.depth_true_mm}
-    chans[key(TRUTH)] = _channel(key(TRUTH), pb.Truth.DESCRIPTOR, n, t_cols, tt)
+    inputs = NodeInputs(pose, wrench, states, Reference(tt, tr.contact_force_n))
+    raw: list[Recorded] = []
+    if with_raw:
+        raw = _raw_messages(cfg, epoch_ns, egm, ft, cal, pose, wrench, states, tt, status)
+    return SimSession(params, inputs, raw, dur, tt, tr)
+
+
+def _raw_messages(cfg: PipelineConfig, epoch_ns: int, egm: Any, ft: Any,
+                  cal: NetFtCalibration, pose: PoseChunk, wrench: WrenchChunk,
+                  states: list[pb.TestState], tt: IntArray, status: IntArray) -> list[Recorded]:
+    """Every raw message, serialized, in log order (ties: pose, wrench, state, truth, epoch)."""
+    key = cfg.key
+    out: list[tuple[int, int, str, bytes]] = []
+    tm = ((pose.source_time_ns - epoch_ns + ROBOT_BOOT_NS) // 1_000_000) % (1 << 32)
+    p = pb.Pose(qy=1.0, motors_on=True, rapid_running=True)
+    k_pose = key(POSE)
+    for i, (q, s, r, z, x, y, pz, tmi) in enumerate(zip(
+            pose.seq.tolist(), pose.source_time_ns.tolist(), pose.recv_time_ns.tolist(),
+            pose.z_mm.tolist(), egm.x_mm.tolist(), egm.y_mm.tolist(), egm.planned_z_mm.tolist(),
+            tm.tolist(), strict=True)):
+        p.seq, p.source_time_ns, p.recv_time_ns, p.recv_mono_ns = q, s, r, r - MONO_OFFSET_NS
+        p.robot_tm_ms, p.x_mm, p.y_mm, p.z_mm = tmi, x, y, z
+        p.planned_x_mm, p.planned_y_mm, p.planned_z_mm = x, y, pz
+        j = egm.joints_deg[i].tolist()
+        p.joints_deg[:] = j
+        p.planned_joints_deg[:] = j
+        out.append((r, 0, k_pose, p.SerializeToString()))
+    ts = cal.torque_scale_nm()
+    fs = cal.force_scale_n()
+    c = ft.counts
+    w = pb.Wrench()
+    k_wr = key(WRENCH)
+    cols = zip(wrench.seq.tolist(), wrench.source_time_ns.tolist(),
+               wrench.recv_time_ns.tolist(), wrench.ft_sequence.tolist(), status.tolist(),
+               (c[:, 0] * fs).tolist(), (c[:, 1] * fs).tolist(), (c[:, 2] * fs).tolist(),
+               (c[:, 3] * ts).tolist(), (c[:, 4] * ts).tolist(), (c[:, 5] * ts).tolist(),
+               wrench.force_n.tolist(), strict=True)
+    for q, s, r, fq, stt, fx, fy, fz, tx, ty, tz, f in cols:
+        w.seq, w.source_time_ns, w.recv_time_ns, w.recv_mono_ns = q, s, r, r - MONO_OFFSET_NS
+        w.ft_sequence, w.status = fq, stt
+        w.fx_n, w.fy_n, w.fz_n, w.tx_nm, w.ty_nm, w.tz_nm, w.force_n = fx, fy, fz, tx, ty, tz, f
+        w.saturated, w.error = bool(stt & 0x00020000), bool(stt & 0x80000000)
+        out.append((r, 1, k_wr, w.SerializeToString()))
+    for s_ in states:
+        out.append((s_.recv_time_ns, 2, key(TEST_STATE), s_.SerializeToString()))
+    tr = egm.truth
+    t_msg = pb.Truth()
+    k_tr = key(TRUTH)
+    for k, (t_, zt, vt, at, ze, fc, dt) in enumerate(zip(
+            tt.tolist(), tr.z_true_mm.tolist(), tr.v_true_mm_s.tolist(),
+            tr.a_true_mm_s2.tolist(), tr.z_encoder_mm.tolist(), tr.contact_force_n.tolist(),
+            tr.depth_true_mm.tolist(), strict=True)):
+        t_msg.seq, t_msg.source_time_ns, t_msg.recv_time_ns = k, t_, t_
+        t_msg.z_true_mm, t_msg.v_true_mm_s, t_msg.a_true_mm_s2 = zt, vt, at
+        t_msg.z_encoder_mm, t_msg.contact_force_n, t_msg.depth_true_mm = ze, fc, dt
+        out.append((t_, 3, k_tr, t_msg.SerializeToString()))
     ep = pb.SimClock(seq=1, source_time_ns=epoch_ns, recv_time_ns=epoch_ns, epoch_ns=epoch_ns)
-    chans[key(SIM_EPOCH)] = _bytes_channel(key(SIM_EPOCH), pb.SimClock.DESCRIPTOR,
-                                           [ep.SerializeToString()],
-                                           np.array([epoch_ns], dtype=np.int64))
-    # file order = merged log order, ties in this channel order
-    order_ch, order_row = merged_order(list(chans.values()))
-    pos = np.arange(len(order_ch), dtype=np.int64)
-    for i, ch in enumerate(chans.values()):
-        sel = order_ch == i
-        ch.file_pos[order_row[sel]] = pos[sel]
-        ch.channel_id = i + 1
-    return chans
-
-
-def _bytes_channel(topic: str, descriptor: Descriptor, payloads: Sequence[bytes],
-                   log_time: IntArray) -> ChannelColumns:
-    offs = np.zeros(len(payloads) + 1, dtype=np.int64)
-    np.cumsum([len(p) for p in payloads], out=offs[1:])
-    buf = np.frombuffer(b"".join(payloads), dtype=np.uint8).copy()
-    return ChannelColumns.from_payloads(topic, descriptor.full_name, log_time, buf, offs)
-
-
-# --------------------------------------------------------------------------- node inputs
-def cell_of(chans: dict[str, ChannelColumns]) -> str:
-    for t in chans:
-        if t.endswith("/" + POSE):
-            return t[: -len(POSE) - 1]
-    return next(iter(chans)).split("/", 1)[0] if chans else "cell1"
-
-
-def _find(chans: dict[str, ChannelColumns], rel: str) -> ChannelColumns | None:
-    for t, c in chans.items():
-        if t.split("/", 1)[-1] == rel:
-            return c
-    return None
-
-
-def _empty(topic: str) -> ChannelColumns:
-    z = np.zeros(0, dtype=np.int64)
-    return ChannelColumns(topic, "", z, z, z, np.zeros(0, np.uint8), z, z, z)
-
-
-def input_streams(chans: dict[str, ChannelColumns]) -> InputStreams:
-    """Decode the node's inputs (pose, wrench, test state, truth) in log order."""
-    pose = _find(chans, POSE) or _empty(POSE)
-    wr = _find(chans, WRENCH) or _empty(WRENCH)
-    stc = _find(chans, TEST_STATE) or _empty(TEST_STATE)
-    tru = _find(chans, TRUTH)
-    used = [pose, wr, stc] + ([tru] if tru is not None else [])
-    order_ch, order_row = merged_order(used)
-    log_idx = []
-    for i, ch in enumerate(used):
-        li = np.empty(len(ch), dtype=np.int64)
-        sel = np.flatnonzero(order_ch == i)
-        li[order_row[sel]] = sel
-        log_idx.append(li)
-
-    def sorted_by_log(ch: ChannelColumns, li: IntArray, names: list[str], desc: Descriptor
-                      ) -> tuple[dict[str, NDArray[Any]], IntArray]:
-        cols = ch.decode(desc, names)
-        o = np.argsort(li, kind="stable")
-        return {k: v[o] for k, v in cols.items()}, li[o]
-
-    pc, pli = sorted_by_log(pose, log_idx[0], ["seq", "source_time_ns", "recv_time_ns", "z_mm"],
-                            pb.Pose.DESCRIPTOR)
-    wc, wli = sorted_by_log(wr, log_idx[1], ["seq", "source_time_ns", "recv_time_ns",
-                                             "ft_sequence", "force_n", "gap_before"],
-                            pb.Wrench.DESCRIPTOR)
-    states = []
-    for i in np.argsort(log_idx[2], kind="stable").tolist():
-        m = pb.TestState()
-        m.ParseFromString(stc.payload(i))
-        states.append((int(log_idx[2][i]), m))
-    truth = None
-    if tru is not None:
-        tc, tli = sorted_by_log(tru, log_idx[3], ["recv_time_ns", "contact_force_n"],
-                                pb.Truth.DESCRIPTOR)
-        truth = TruthColumns(tc["recv_time_ns"], tc["contact_force_n"], tli)
-    return InputStreams(
-        PoseColumns(pc["seq"], pc["source_time_ns"], pc["recv_time_ns"], pc["z_mm"], pli),
-        WrenchColumns(wc["seq"], wc["source_time_ns"], wc["recv_time_ns"], wc["ft_sequence"],
-                      wc["force_n"], wc["gap_before"], wli),
-        truth, states)
-
-
-def settings_from_metadata(meta: dict[str, dict[str, str]]) -> NodeSettings:
-    """The node settings a recording was made with: its ``node`` record, else its pipeline."""
-    if "node" in meta and "json" in meta["node"]:
-        return NodeSettings.from_description(json.loads(meta["node"]["json"]))
-    if "pipeline" in meta and "config_json" in meta["pipeline"]:
-        cfg = PipelineConfig.model_validate_json(meta["pipeline"]["config_json"])
-        return NodeSettings.from_config(cfg)
-    return NodeSettings()
-
-
-# --------------------------------------------------------------------------- outputs
-@dataclass
-class Shared:
-    """Columns shared by several channels (the wrench or pose fields of forces/estimates),
-    over all samples of the stream; parts are cached for the last row range asked."""
-
-    codec: ColumnCodec
-    columns: dict[str, Any]
-    _key: tuple[int, int] | None = None
-    _parts: dict[str, Part | None] = field(default_factory=dict)
-
-    def parts(self, lo: int, hi: int) -> dict[str, Part | None]:
-        if self._key != (lo, hi):
-            self._key = (lo, hi)
-            self._parts = {k: self.codec.part(k, hi - lo, v[lo:hi])
-                           for k, v in self.columns.items()}
-        return self._parts
-
-
-@dataclass
-class OutChannel:
-    """One derived channel to write, log times sorted. Payloads come from ``own`` columns plus
-    ``shared`` columns at ``rows``, or from ready ``buf``/``offsets`` (protobuf-serialized)."""
-
-    topic: str
-    descriptor: Descriptor
-    log_time: IntArray
-    own: dict[str, Any] | None = None
-    shared: Shared | None = None
-    rows: IntArray | None = None
-    buf: NDArray[np.uint8] | None = None
-    offsets: IntArray | None = None
-
-    def __len__(self) -> int:
-        return len(self.log_time)
-
-    def parts(self, a: int, b: int) -> list[Part]:
-        n = b - a
-        if self.buf is not None and self.offsets is not None:
-            o = self.offsets
-            ln = np.diff(o[a:b + 1])
-            w = int(ln.max()) if n else 0
-            mat = np.zeros((n, w), dtype=np.uint8)
-            mat[np.arange(w)[None, :] < ln[:, None]] = self.buf[o[a]:o[b]]
-            return [Part(mat, ln)]
-        codec = ColumnCodec(self.descriptor)
-        own = self.own or {}
-        sh: dict[str, Part | None] = {}
-        rel: IntArray | None = None
-        if self.shared is not None and self.rows is not None and n:
-            r = self.rows[a:b]
-            lo, hi = int(r.min()), int(r.max()) + 1
-            sh = self.shared.parts(lo, hi)
-            rel = r - lo
-        out: list[Part] = []
-        for f in codec.fields:
-            if f.name in own:
-                v = own[f.name]
-                pt = codec.part(f.name, n, v[a:b] if isinstance(v, np.ndarray) else v)
-            elif f.name in sh:
-                sp = sh[f.name]
-                pt = None if sp is None or rel is None else sp.rows(rel)
-            else:
-                continue
-            if pt is not None:
-                out.append(pt)
-        return out
-
-
-@dataclass
-class Outputs:
-    channels: list[OutChannel]
-    peaks: dict[str, list[pb.Peak]]
-    late_forces: dict[str, int] = field(default_factory=dict)
-
-
-def batch_outputs(res: BatchResult, inp: InputStreams, chans: dict[str, ChannelColumns]
-                  ) -> Outputs:
-    """The node's batch result as channels to write (same messages as the streaming node)."""
-    cell = cell_of(chans)
-    p, w = inp.pose, inp.wrench
-    chs: list[OutChannel] = []
-    if res.estimates:
-        e0 = next(iter(res.estimates.values()))
-        n = len(e0.index)
-        i = e0.index
-        pose_sh = Shared(ColumnCodec(pb.Estimate.DESCRIPTOR), {
-            "seq": p.seq[i], "source_time_ns": p.source_time_ns[i],
-            "recv_time_ns": p.recv_time_ns[i], "time_ns": e0.time_ns, "z_corr_mm": e0.z_corr_mm})
-        for name, e in res.estimates.items():
-            own = {"estimator": name, "p_mm": e.p_mm, "v_mm_s": e.v_mm_s, "a_mm_s2": e.a_mm_s2,
-                   "delay_s": np.full(n, e.delay_s), "causal": np.full(n, e.causal),
-                   "late": e.late}
-            chs.append(_channel_out(f"{cell}/{ESTIMATE}/{name}", pb.Estimate.DESCRIPTOR,
-                                    p.recv_time_ns[i], own, pose_sh, np.arange(n)))
-    if res.forces:
-        wsh_cols = _force_shared(res, w)
-        wsh = Shared(ColumnCodec(pb.Force.DESCRIPTOR), wsh_cols)
-        for name, f in res.forces.items():
-            own = {"estimator": name, "fz_comp_n": f.fz_comp_n, "a_mm_s2": f.a_mm_s2}
-            chs.append(_channel_out(f"{cell}/{FORCE}/{name}", pb.Force.DESCRIPTOR,
-                                    w.recv_time_ns[f.index], own, wsh, f.index))
-    for name, pk in res.peaks.items():
-        chs.append(_message_channel(f"{cell}/{PEAK}/{name}", pb.Peak.DESCRIPTOR, pk))
-    return Outputs(chs, res.peaks, {n: 0 for n in res.forces})
-
-
-def _force_shared(res: BatchResult, w: WrenchColumns) -> dict[str, Any]:
-    """Per-wrench fields of the force messages (the same for every estimator)."""
-    nw = len(w)
-    cols: dict[str, Any] = {"seq": w.seq, "source_time_ns": w.source_time_ns,
-                            "recv_time_ns": w.recv_time_ns, "time_ns": res.wrench_time_ns,
-                            "fz_cal_n": res.f_cal_n}
-    fm = res.f_cal_n.copy()
-    m = np.zeros(nw)
-    tared = np.zeros(nw, dtype=bool)
-    for f in res.forces.values():  # every estimator has the same values at its samples
-        fm[f.index] = f.fz_mes_n
-        m[f.index] = f.m_tool_kg
-        tared[f.index] = f.tared
-    cols.update({"fz_mes_n": fm, "m_tool_kg": m, "tared": tared})
-    return cols
-
-
-def _channel_out(topic: str, desc: Descriptor, lt: IntArray, own: dict[str, Any],
-                 shared: Shared, rows: IntArray) -> OutChannel:
-    o = np.argsort(lt, kind="stable")
-    if len(o) and not np.all(o[1:] > o[:-1]):
-        own = {k: (v[o] if isinstance(v, np.ndarray) else v) for k, v in own.items()}
-        lt, rows = lt[o], rows[o]
-    return OutChannel(topic, desc, lt, own=own, shared=shared, rows=rows)
-
-
-def _message_channel(topic: str, desc: Descriptor, msgs: Sequence[Message]) -> OutChannel:
-    lt = np.array([m.recv_time_ns for m in msgs], dtype=np.int64)  # type: ignore[attr-defined]
-    o = np.argsort(lt, kind="stable")
-    payloads = [msgs[i].SerializeToString() for i in o.tolist()]
-    offs = np.zeros(len(payloads) + 1, dtype=np.int64)
-    np.cumsum([len(x) for x in payloads], out=offs[1:])
-    return OutChannel(topic, desc, lt[o],
-                      buf=np.frombuffer(b"".join(payloads), dtype=np.uint8).copy(),
-                      offsets=offs)
-
-
-def stream_outputs(chans: dict[str, ChannelColumns], st: NodeSettings,
-                   progress: Callable[[float], None] | None = None) -> Outputs:
-    """Run the streaming :class:`ProcessingNode` message by message in log order."""
-    node = ProcessingNode(st)
-    kinds = {POSE: ("pose", pb.Pose), WRENCH: ("wrench", pb.Wrench),
-             TEST_STATE: ("state", pb.TestState), TRUTH: ("truth", pb.Truth)}
-    used: list[tuple[ChannelColumns, str, type[Message]]] = []
-    for rel, (kind, cls) in kinds.items():
-        ch = _find(chans, rel)
-        if ch is not None:
-            used.append((ch, kind, cls))
-    order_ch, order_row = merged_order([u[0] for u in used])
-    handlers = {"pose": node.on_pose, "wrench": node.on_wrench,
-                "state": node.on_test_state, "truth": node.on_truth}
-    by_topic: dict[str, list[Message]] = {}
-    cell = cell_of(chans)
-    total = len(order_ch)
-    subs = {"Estimate": ESTIMATE, "Force": FORCE, "Peak": PEAK}
-    for k, (ci, ri) in enumerate(zip(order_ch.tolist(), order_row.tolist(), strict=True)):
-        ch, kind, cls = used[ci]
-        msg = cls()
-        msg.ParseFromString(ch.payload(ri))
-        for out in handlers[kind](msg):  # type: ignore[operator]
-            name = out.estimator  # type: ignore[attr-defined]
-            by_topic.setdefault(f"{cell}/{subs[out.DESCRIPTOR.name]}/{name}", []).append(out)
-        if progress is not None and k % 200_000 == 0:
-            progress(k / max(total, 1))
-    channels = []
-    names = [e.label for e in st.estimators]
-    peaks: dict[str, list[pb.Peak]] = {}
-    for sub, desc in ((ESTIMATE, pb.Estimate.DESCRIPTOR), (FORCE, pb.Force.DESCRIPTOR),
-                      (PEAK, pb.Peak.DESCRIPTOR)):
-        for name in names:
-            msgs = by_topic.get(f"{cell}/{sub}/{name}", [])
-            if sub == PEAK:
-                peaks[name] = msgs  # type: ignore[assignment]
-            channels.append(_message_channel(f"{cell}/{sub}/{name}", desc, msgs))
-    late = {n: node.comp.matchers[n].late for n in names}
-    return Outputs(channels, peaks, late)
-
-
-# --------------------------------------------------------------------------- writing
-RAW_SLICE = 200_000
-"""Raw messages merged and written per slice (bounds the memory of a one-hour file)."""
-
-
-def write_recording(output: str | Path, src: SourceFile | dict[str, ChannelColumns],
-                    outputs: Outputs, *, metadata: dict[str, dict[str, str]],
-                    compression: str = "zstd", window_s: float = 60.0,
-                    progress: Callable[[float], None] | None = None) -> None:
-    """Raw channels copied byte for byte (under their own channel ids; whole chunks when they
-    hold nothing else) and the derived ones, by windows of log time."""
-    chans = src.channels if isinstance(src, SourceFile) else src
-    chunks = src.chunks if isinstance(src, SourceFile) else []
-    w = FastWriter(output, compression=compression)
-    raw = {t: c for t, c in chans.items() if not is_derived(t) and message_class(t) is not None}
-    for t, c in sorted(raw.items(), key=lambda kv: kv[1].channel_id):
-        cls = message_class(t)
-        assert cls is not None
-        w.channel(t, cls.DESCRIPTOR, c.channel_id or None)
-    raw_ids = {c.channel_id for c in raw.values()}
-    out_ids = [w.channel(oc.topic, oc.descriptor) for oc in outputs.channels]
-    for name, data in sorted(metadata.items()):
-        w.metadata(name, data)
-    raw_list = list(raw.values())
-    # raw data: whole chunks, or records merged from the columns
-    plan: list[tuple[int, Any]] = []  # (start log time, action)
-    if chunks:
-        for ci, sc in enumerate(chunks):
-            if sc.counts and set(sc.counts) <= raw_ids:
-                plan.append((sc.start, ("copy", sc)))
-            elif set(sc.counts) & raw_ids:
-                plan.append((sc.start, ("chunk", ci)))
-    else:
-        oc_, orow = merged_order(raw_list)
-        for a in range(0, len(oc_), RAW_SLICE):
-            plan.append((int(raw_list[int(oc_[a])].log_time[int(orow[a])]),
-                         ("slice", (a, min(a + RAW_SLICE, len(oc_))))))
-    merged = merged_order(raw_list) if not chunks else None
-    lts = [oc.log_time for oc in outputs.channels if len(oc)]
-    t_lo = min([p_[0] for p_ in plan] + [int(x[0]) for x in lts], default=0)
-    t_hi = max([int(x[-1]) for x in lts], default=t_lo)
-    step = max(1, round(window_s * 1e9))
-    nwin = max(1, (t_hi - t_lo) // step + 1)
-    def encode(k: int) -> list[tuple[Any, ...]]:
-        """The derived channels' records of window k (pure: runs in a worker thread)."""
-        a_t = t_lo + k * step
-        end = t_lo + (k + 1) * step if k + 1 < nwin else None
-        out = []
-        for cid, oc in zip(out_ids, outputs.channels, strict=True):
-            lo = int(np.searchsorted(oc.log_time, a_t, side="left")) if k else 0
-            hi = len(oc) if end is None else int(np.searchsorted(oc.log_time, end, side="left"))
-            if hi > lo:
-                seq = np.arange(lo + 1, hi + 1, dtype=np.int64)
-                out.append(channel_records(cid, oc.log_time[lo:hi], oc.log_time[lo:hi], seq,
-                                           oc.parts(lo, hi)))
-        return out
-
-    pi = 0
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        nxt = pool.submit(encode, 0)
-        for k in range(nwin):
-            recs = nxt.result()
-            if k + 1 < nwin:
-                nxt = pool.submit(encode, k + 1)
-            end = t_lo + (k + 1) * step if k + 1 < nwin else None
-            while pi < len(plan) and (end is None or plan[pi][0] < end):
-                _write_raw(w, plan[pi][1], raw_list, merged)
-                pi += 1
-            for r in recs:
-                w.write_records(*r)
-            if progress is not None:
-                progress((k + 1) / nwin)
-    w.finish()
-
-
-def _write_raw(w: FastWriter, action: tuple[str, Any], raw_list: list[ChannelColumns],
-               merged: tuple[IntArray, IntArray] | None) -> None:
-    kind, arg = action
-    if kind == "copy":
-        w.copy_chunk(arg)
-        return
-    if kind == "chunk":
-        sub = []
-        for c in raw_list:
-            ck = c.file_pos >> np.int64(32)
-            a = int(np.searchsorted(ck, arg, side="left"))
-            b = int(np.searchsorted(ck, arg, side="right"))
-            sub.append(_rows(c, np.arange(a, b)))
-    else:
-        assert merged is not None
-        a, b = arg
-        oc_, orow = merged[0][a:b], merged[1][a:b]
-        sub = [_rows(c, orow[oc_ == i]) for i, c in enumerate(raw_list)]
-    sub = [c for c in sub if len(c)]
-    if sub:
-        recs, offs, lt, cids = raw_records(sub)
-        w.write_records(recs, offs, lt, cids)
-
-
-def _rows(c: ChannelColumns, r: IntArray) -> ChannelColumns:
-    return ChannelColumns(c.topic, c.schema_name, c.log_time[r], c.publish_time[r],
-                          c.sequence[r], c.buf, c.starts[r], c.ends[r], c.file_pos[r],
-                          c.channel_id)
-
-
-def message_class(topic: str) -> type[Message] | None:
-    from loadcomp.runtime.topics import message_class as mc
-
-    return mc(topic)
+    out.append((epoch_ns, 4, key(SIM_EPOCH), ep.SerializeToString()))
+    out.sort(key=lambda x: (x[0], x[1]))
+    return [Recorded(topic, lt, data) for lt, _, topic, data in out]
 
 
 # --------------------------------------------------------------------------- simulate
@@ -635,9 +284,8 @@ class SimulateResult:
     seed: int
     duration_s: float
     messages: dict[str, int]
-    result: BatchResult
-    inputs: InputStreams
-    channels: dict[str, ChannelColumns]
+    result: NodeResult
+    session: SimSession
 
 
 def case_session(case: str, seed: int, cfg: PipelineConfig) -> CellParams:
@@ -651,11 +299,13 @@ def simulate(params: CellParams, cfg: PipelineConfig, st: NodeSettings, *,
              compression: str = "zstd") -> SimulateResult:
     """Simulate a session, run the node, optionally write the recording (module docstring)."""
     links = links or Links()
-    chans = simulate_channels(params, cfg, links=links)
-    inp = input_streams(chans)
-    res = run_batch(inp, st)
-    if output is not None:
-        outs = batch_outputs(res, inp, chans)
+    sess = simulate_session(params, cfg, links=links, with_raw=output is not None)
+    node = ProcessingNode(st)
+    width = node_window_ns(st)
+    if output is None:
+        res = collect(st, node, run_windows(node, sess.inputs.windows(width)),
+                      sess.inputs.pose)
+    else:
         meta = {
             "pipeline": {"config_json": with_sim(cfg, params).model_dump_json(),
                          "recorder_output": str(output)},
@@ -664,28 +314,28 @@ def simulate(params: CellParams, cfg: PipelineConfig, st: NodeSettings, *,
                                              "links": links.describe(),
                                              "epoch_ns": SIM_EPOCH_NS}, sort_keys=True)},
         }
-        write_recording(output, chans, outs, metadata=meta, compression=compression)
-    counts = {t: len(c) for t, c in chans.items()}
-    dur = CellModel(params).timeline_s
-    return SimulateResult(None if output is None else str(output), case, params.seed, dur,
-                          counts, res, inp, chans)
+        with RecordingWriter(output, compression=compression) as w:
+            for name, data in meta.items():
+                w.metadata(name, data)
+            sw = SessionWriter(w, cfg.cell)
+            take = sess.raw_until()
+
+            def written() -> Iterator[list[Output]]:
+                for win in sess.inputs.windows(width):
+                    o = feed(node, win)
+                    sw.write(take(win.end_ns), o)
+                    yield o
+                last = node.finish()
+                sw.write(take(None), last)
+                yield last
+
+            res = collect(st, node, written(), sess.inputs.pose)
+    counts: dict[str, int] = {}
+    for r in sess.raw:
+        counts[r.topic] = counts.get(r.topic, 0) + 1
+    return SimulateResult(None if output is None else str(output), case, params.seed,
+                          sess.duration_s, counts, res, sess)
 
 
-__all__ = [
-    "SIM_EPOCH_NS",
-    "LinkModel",
-    "Links",
-    "OutChannel",
-    "Outputs",
-    "SimulateResult",
-    "batch_outputs",
-    "case_session",
-    "input_streams",
-    "settings_from_metadata",
-    "simulate",
-    "simulate_channels",
-    "stream_outputs",
-    "write_recording",
-]
-
-_ = math
+__all__ = ["SIM_EPOCH_NS", "LinkModel", "Links", "SimSession", "SimulateResult", "case_session",
+           "simulate", "simulate_session"]

@@ -105,10 +105,11 @@ def _stage_progress(prog: Progress) -> Any:
     return cb
 
 
-def _print_peak_table(peaks: dict[str, Any], source: str, as_json: bool, tol: float) -> None:
+def _print_peak_table(peaks: dict[str, Any], source: str, as_json: bool, tol: float,
+                      u_rel: float = 0.0) -> None:
     from loadcomp.analysis.report import build_report, print_report, report_json
 
-    rep = build_report(peaks, source=source, tolerance_kgf=tol)
+    rep = build_report(peaks, source=source, tolerance_kgf=tol, reference_u_rel=u_rel)
     if as_json:
         typer.echo(report_json(rep))
     else:
@@ -129,7 +130,7 @@ def simulate_command(
 ) -> None:
     """Simulate a case offline: the recording a live run would make, much faster."""
     from loadcomp.analysis.simulate import case_session, simulate
-    from loadcomp.processing.node import NodeSettings
+    from loadcomp.processing.settings import NodeSettings
 
     cfg = _config(config)
     try:
@@ -161,7 +162,8 @@ def simulate_command(
         res = simulate(params, cfg, st, output=out, case=case)
     err.print(f"{out}: {res.duration_s:.1f} s session, "
               + ", ".join(f"{t.split('/', 1)[-1]} {n}" for t, n in res.messages.items()))
-    _print_peak_table(res.result.peaks, str(out), as_json, cfg.peaks.tolerance_kgf)
+    _print_peak_table(res.result.peaks, str(out), as_json, cfg.peaks.tolerance_kgf,
+                      cfg.peaks.reference_u_rel)
 
 
 # --------------------------------------------------------------------------- replay
@@ -169,16 +171,12 @@ def replay_command(
     file: Annotated[Path, typer.Argument(help="MCAP recording")],
     out: Annotated[Path, typer.Option("--out", "-o", help="MCAP file to write")],
     estimator: EstimatorOpt = None,
-    engine: Annotated[str, typer.Option(help="auto | batch | stream")] = "auto",
     as_json: Annotated[bool, typer.Option("--json", help="the peak table as JSON")] = False,
 ) -> None:
     """Replay a recording offline through the node; writes raw + new estimate/force/peak."""
-    from loadcomp.analysis.simulate import settings_from_metadata
-    from loadcomp.recording.replay import read_metadata, replay
+    from loadcomp.recording.reading import read_metadata, settings_from_metadata
+    from loadcomp.recording.replay import replay
 
-    if engine not in ("auto", "batch", "stream"):
-        err.print("[red]--engine must be auto, batch or stream[/red]")
-        raise typer.Exit(2)
     if not file.exists():
         err.print(f"[red]{file}: no such file[/red]")
         raise typer.Exit(1)
@@ -187,15 +185,16 @@ def replay_command(
     rate = next((dict(e.params).get("rate_cpm") for e in st.estimators
                  if "rate_cpm" in dict(e.params)), None)
     ests = parse_estimators(estimator, rate_cpm=rate, known=known)
-    with _progress() as prog:
-        res = replay(file, out, estimators=ests, engine=engine, progress=_stage_progress(prog))
-    msg = f"{out}: engine {res.engine}, estimators {', '.join(res.estimators)}"
+    with err.status(f"replaying {file}"):
+        res = replay(file, out, estimators=ests)
+    msg = f"{out}: estimators {', '.join(res.estimators)}"
     if res.late_forces:
         msg += f", {res.late_forces} late force samples"
-    if res.reasons:
-        msg += f" ({'; '.join(res.reasons[:3])})"
     err.print(msg)
-    _print_peak_table(res.peaks, str(out), as_json, 0.4)
+    from loadcomp.analysis.report import report_file
+
+    rep = report_file(out)
+    _print_peak_table(res.peaks, str(out), as_json, rep.tolerance_kgf, rep.reference_u_rel)
 
 
 # --------------------------------------------------------------------------- report
@@ -204,7 +203,8 @@ def report_command(
     as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
     plot: Annotated[Path | None, typer.Option(help="write PNG figures into this directory")]
     = None,
-    tolerance_kgf: Annotated[float, typer.Option(help="pass/fail limit, kgf")] = 0.4,
+    tolerance_kgf: Annotated[float | None, typer.Option(
+        help="pass/fail limit, kgf (default: the recording's peaks.tolerance_kgf)")] = None,
 ) -> None:
     """Per-estimator mean peak deviation from the reference, with U95 and pass/fail."""
     from loadcomp.analysis.report import plot_report, print_report, report_file, report_json
@@ -277,28 +277,31 @@ def identify_delay_command(
 
     import numpy as np
 
-    from loadcomp.analysis.campaign import fit_delays
-    from loadcomp.analysis.simulate import input_streams, settings_from_metadata
-    from loadcomp.processing.node import run_batch
-    from loadcomp.recording.replay import read_file
+    from loadcomp.calibration.delay import fit_delays
+    from loadcomp.processing.offline import run_node
+    from loadcomp.recording.reading import node_inputs, read_metadata, settings_from_metadata
 
-    src = read_file(file)
-    st = settings_from_metadata(src.metadata)
+    if not file.exists():
+        err.print(f"[red]{file}: no such file[/red]")
+        raise typer.Exit(1)
+    st = settings_from_metadata(read_metadata(file))
     ests = parse_estimators(estimator, known={e.label: e for e in st.estimators})
     if ests is not None:
         st = st.with_estimators(ests)
-    inp = input_streams(src.channels)
-    if inp.truth is not None and len(inp.truth) and float(np.max(inp.truth.contact_force_n)) > 2:
+    inp = node_inputs(file)
+    ref = inp.reference
+    if ref is not None and len(ref) and float(np.max(ref.force_n)) > 2:
         err.print("[red]this recording has contact forces: identify-delay needs free air[/red]")
         raise typer.Exit(1)
-    res = run_batch(inp, replace(st, delay_matching=False))
+    res = run_node(inp, replace(st, delay_matching=False))
     try:
-        fits = fit_delays(res, inp)
+        fits = fit_delays(res, inp.pose.z_mm)
     except ValueError as e:
         err.print(f"[red]{e}[/red]")
         raise typer.Exit(1) from None
     bank = st.bank(live=False)
-    rows = [{"estimator": f.estimator, "delay_samples": f.delay_samples, "delay_s": f.delay_s,
+    rows: list[dict[str, Any]] = [
+            {"estimator": f.estimator, "delay_samples": f.delay_samples, "delay_s": f.delay_s,
              "nominal_samples": bank.estimators[f.estimator].delay_samples,
              "rms_n": f.rms_n, "samples": f.samples} for f in fits]
     if as_json:
@@ -346,9 +349,7 @@ def bench_replay_command(
     c.print(f"replayed {res['duration_s']:.0f} s ({res['samples']['poses']} poses, "
             f"{res['samples']['wrenches']} wrenches) with {', '.join(res['estimators'])} "
             f"in {res['wall_s']:.1f} s: [bold]{res['realtime_factor']:.0f}× real time[/bold] "
-            f"(engine {res['engine']})")
-    c.print("stages: " + ", ".join(f"{k} {v:.1f} s" for k, v in res["stages_s"].items())
-            + f"; output {res['bytes']['output'] / 1e6:.0f} MB")
+            f"(target ≥ 30×); output {res['bytes']['output'] / 1e6:.0f} MB")
 
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:

@@ -158,7 +158,7 @@ def run_recording_bench(seconds: float) -> dict[str, float | int]:
         for topic, payload, t in stream:
             cls = message_class(topic)
             assert cls is not None
-            w.write_raw(topic, cls.DESCRIPTOR, payload, t, t)
+            w.write_raw(topic, cls.DESCRIPTOR, payload, t)
         w.finish()
         baseline_s = time.perf_counter() - start
         rec_time = [0.0]

@@ -20,11 +20,11 @@ from rich import box
 from rich.console import Console
 from rich.table import Table
 
+from loadcomp.processing.static_data import load_static_csv
 from loadcomp.processing.static_test import (
     Instruments,
     SpringRateResult,
     StaticDataError,
-    load_static_csv,
     spring_rate,
 )
 

@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from loadcomp.processing.compensation import Compliance
+from loadcomp.processing.compliance import Compliance
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -284,7 +284,7 @@ def peak_of_cycle(c: Cycle, p: PeakParams, compliance: Compliance | None,
     depth_enc = c.z_ref - _interp_z(t_z, z, t_pk)
 
     def dl(f: float) -> float:
-        return compliance.delta(max(f, 0.0)) if compliance is not None else 0.0
+        return compliance.delta_at(max(f, 0.0)) if compliance is not None else 0.0
 
     depth = depth_enc - dl(comp)
     if ref is None and p.spring_rate_n_mm is not None:

@@ -26,12 +26,12 @@ below by the clock offset line; jitter only ever adds. So:
 The mapped time estimates when the sample was taken, on the host clock, plus the stream's
 *minimum* latency. The difference of the two streams' minimum latencies (and anything the
 controller adds before sending) is not observable from timestamps; it is part of the delay the
-compensator identifies from the signals (:func:`loadcomp.processing.compensation.identify_delay`).
+compensator identifies from the signals (:mod:`loadcomp.calibration.delay`).
 
 Counters wrap at 2³²; a step backwards or a forward jump larger than ``max_jump`` starts a new
-segment with a fresh fit (a controller or box restart). Every function here has a streaming form
-(one sample at a time, for the live services) and a vectorised ``batch`` form (replay) that gives
-the same integers.
+segment with a fresh fit (a controller or box restart). :class:`StreamTimeline` maps chunks of any
+length (one sample live, thousands in replay) to the same integers: the result never depends on
+how a stream is cut into chunks.
 """
 
 from __future__ import annotations
@@ -60,8 +60,10 @@ class ClockLine:
     d_ref: int
     slope: float
 
-    def offset(self, s: int) -> int:
-        return self.d_ref + round(self.slope * float(s - self.s_ref))
+    def offsets(self, s: IntArray) -> IntArray:
+        """The offsets at source times ``s`` (ns); half-way cases round to even, like ``round``."""
+        rel = (s - self.s_ref).astype(np.float64)
+        return self.d_ref + np.rint(self.slope * rel).astype(np.int64)
 
 
 def _cross(o: tuple[int, int], a: tuple[int, int], b: tuple[int, int]) -> int:
@@ -93,7 +95,7 @@ def lower_hull_line(points: Sequence[tuple[int, int]]) -> ClockLine:
 
 
 class ClockMap:
-    """Streaming minimum-delay map of one segment (see the module docstring, steps 1–4)."""
+    """Minimum-delay map of one segment (module docstring, steps 1, 2 and 4)."""
 
     __slots__ = ("_cur_b", "_cur_d", "_cur_s", "_points", "_s0", "block_ns", "line")
 
@@ -108,49 +110,37 @@ class ClockMap:
         self._cur_s = 0
         self.line: ClockLine | None = None
 
-    def estimate(self, s: int, r: int) -> int:
-        """Host-time estimate of a sample (before the ``≤ r`` clamp and monotonicity)."""
+    def estimate(self, s: IntArray, r: IntArray) -> IntArray:
+        """Host-time estimates of samples with source times ``s`` (non-decreasing, continuing the
+        previous call's) received at ``r`` — before the ``≤ r`` clamp and monotonicity."""
+        n = len(s)
+        out = np.empty(n, dtype=np.int64)
+        if n == 0:
+            return out
         d = r - s
         if self._s0 is None:
-            self._s0 = s
-            self._cur_b, self._cur_d, self._cur_s = 0, d, s
+            self._s0 = int(s[0])
+            self._cur_b, self._cur_d, self._cur_s = 0, int(d[0]), int(s[0])
+        b = (s - self._s0) // self.block_ns
+        if b[0] == b[-1]:  # b never decreases: one block throughout (the common case)
+            bounds = [0, n]
         else:
-            b = (s - self._s0) // self.block_ns
-            if b > self._cur_b:
+            bounds = [0, *(np.flatnonzero(b[1:] != b[:-1]) + 1).tolist(), n]
+        for a, e in zip(bounds[:-1], bounds[1:], strict=True):
+            bb = int(b[a])
+            if bb > self._cur_b:  # a new block: the finished one's minimum joins the fit
                 self._points.append((self._cur_s, self._cur_d))
                 self.line = lower_hull_line(self._points)
-                self._cur_b, self._cur_d, self._cur_s = b, d, s
-            elif d < self._cur_d:
-                self._cur_d, self._cur_s = d, s
-        line = self.line
-        if line is None:
-            return s + self._cur_d
-        return s + line.d_ref + round(line.slope * float(s - line.s_ref))
-
-
-def clock_map_batch(s: IntArray, r: IntArray, block_ns: int, window_blocks: int) -> IntArray:
-    """:meth:`ClockMap.estimate` over one segment's arrays (same integers)."""
-    n = len(s)
-    est = np.empty(n, dtype=np.int64)
-    if n == 0:
-        return est
-    d = r - s
-    b = np.maximum.accumulate((s - s[0]) // block_ns)
-    starts = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])
-    ends = np.r_[starts[1:], n]
-    points: deque[tuple[int, int]] = deque(maxlen=window_blocks)
-    line: ClockLine | None = None
-    for a, e in zip(starts.tolist(), ends.tolist(), strict=True):
-        sb, db = s[a:e], d[a:e]
-        if line is None:
-            est[a:e] = sb + np.minimum.accumulate(db)
-        else:
-            rel = (sb - line.s_ref).astype(np.float64)
-            est[a:e] = sb + line.d_ref + np.rint(line.slope * rel).astype(np.int64)
-        k = int(np.argmin(db))
-        points.append((int(sb[k]), int(db[k])))
-        line = lower_hull_line(points)
-    return est
+                self._cur_b, self._cur_d, self._cur_s = bb, int(d[a]), int(s[a])
+            db = d[a:e]
+            if self.line is None:  # first block: the running minimum so far
+                out[a:e] = s[a:e] + np.minimum(np.minimum.accumulate(db), self._cur_d)
+            else:
+                out[a:e] = s[a:e] + self.line.offsets(s[a:e])
+            k = int(np.argmin(db))
+            if int(db[k]) < self._cur_d:
+                self._cur_d, self._cur_s = int(db[k]), int(s[a + k])
+        return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -177,9 +167,15 @@ class TimelineSpec:
         """Net F/T: ft_sequence at 7 kHz."""
         return cls(NS_PER_S, FT_CLOCK_HZ, align, round(block_s * NS_PER_S), window_blocks)
 
+    def source_ns(self, n: IntArray) -> IntArray:
+        """Source time (ns) of count ``n`` since the segment start, ``n·num // den`` without
+        overflowing int64 for counts of months."""
+        q, rem = np.divmod(n, self.den)
+        return q * self.num + (rem * self.num) // self.den
+
 
 class StreamTimeline:
-    """Streaming: (counter, recv ns) of successive samples → strictly increasing host ns."""
+    """(counter, recv ns) of successive samples → strictly increasing host ns, chunk by chunk."""
 
     __slots__ = ("_last_c", "_last_t", "_map", "_n", "segments", "spec")
 
@@ -196,57 +192,50 @@ class StreamTimeline:
         """The current fit (None before the first block is complete or without alignment)."""
         return self._map.line
 
-    def map(self, counter: int, recv_ns: int) -> int:
-        sp = self.spec
-        if not sp.align:
-            t = recv_ns
+    def map(self, counter: IntArray, recv_ns: IntArray) -> IntArray:
+        """Host-timeline ns of the next samples (module docstring)."""
+        counter = np.asarray(counter, dtype=np.int64)
+        recv = np.asarray(recv_ns, dtype=np.int64)
+        n = len(recv)
+        if n == 0:
+            return recv.copy()
+        t = recv.copy() if not self.spec.align else self._aligned(counter, recv)
+        last = self._last_t if self._last_t is not None else int(t[0]) - 1
+        if int(t[0]) > last and (n == 1 or bool(np.all(t[1:] > t[:-1]))):
+            out = t  # already strictly increasing (the common case)
         else:
-            if self._last_c is None:
-                self._n = 0
-                self.segments = 1
-            else:
-                delta = (counter - self._last_c) % WRAP32
-                if delta > sp.max_jump:
-                    self._n = 0
-                    self._map = ClockMap(sp.block_ns, sp.window_blocks)
-                    self.segments += 1
-                else:
-                    self._n += delta
-            self._last_c = counter
-            s = self._n * sp.num // sp.den
-            t = min(recv_ns, self._map.estimate(s, recv_ns))
-        last = self._last_t
-        if last is not None and t <= last:
-            t = last + 1
-        self._last_t = t
-        return t
+            idx = np.arange(n + 1, dtype=np.int64)
+            out = np.maximum.accumulate(np.concatenate(([last], t)) - idx)[1:] + idx[1:]
+        self._last_t = int(out[-1])
+        return out
 
-
-def timeline_batch(spec: TimelineSpec, counter: IntArray, recv_ns: IntArray) -> IntArray:
-    """:class:`StreamTimeline` over whole arrays (same integers)."""
-    counter = np.asarray(counter, dtype=np.int64)
-    recv = np.asarray(recv_ns, dtype=np.int64)
-    n = len(recv)
-    if n == 0:
-        return recv.copy()
-    if not spec.align:
-        t = recv.copy()
-    else:
-        delta = np.zeros(n, dtype=np.int64)
-        delta[1:] = (counter[1:] - counter[:-1]) % WRAP32
-        brk = np.flatnonzero(delta > spec.max_jump)
-        delta[brk] = 0
-        starts = np.r_[0, brk]
-        ends = np.r_[brk, n]
+    def _aligned(self, counter: IntArray, recv: IntArray) -> IntArray:
+        sp = self.spec
+        n = len(counter)
+        first = self._last_c is None
+        delta = np.empty(n, dtype=np.int64)
+        delta[0] = int(counter[0]) - (int(counter[0]) if self._last_c is None else self._last_c)
+        delta[1:] = counter[1:] - counter[:-1]
+        delta %= WRAP32
+        self._last_c = int(counter[-1])
+        brk = delta > sp.max_jump
+        if first:
+            brk[0] = True
+        if not first and not brk.any():  # one segment, continuing (the common case)
+            bounds = [0, n]
+        else:
+            delta[brk] = 0
+            bounds = sorted({0, *np.flatnonzero(brk).tolist(), n})
         t = np.empty(n, dtype=np.int64)
-        for a, e in zip(starts.tolist(), ends.tolist(), strict=True):
-            cnt = np.cumsum(delta[a:e])
-            cnt -= cnt[0]
-            s = cnt * spec.num // spec.den
-            t[a:e] = np.minimum(recv[a:e], clock_map_batch(s, recv[a:e], spec.block_ns,
-                                                          spec.window_blocks))
-    idx = np.arange(n, dtype=np.int64)
-    return np.maximum.accumulate(t - idx) + idx
+        for a, e in zip(bounds[:-1], bounds[1:], strict=True):
+            if brk[a]:  # a new segment: a fresh count and a fresh fit
+                self._n = 0
+                self._map = ClockMap(sp.block_ns, sp.window_blocks)
+                self.segments += 1
+            cnt = self._n + np.cumsum(delta[a:e])
+            self._n = int(cnt[-1])
+            t[a:e] = np.minimum(recv[a:e], self._map.estimate(sp.source_ns(cnt), recv[a:e]))
+        return t
 
 
 __all__ = [
@@ -256,7 +245,5 @@ __all__ = [
     "ClockMap",
     "StreamTimeline",
     "TimelineSpec",
-    "clock_map_batch",
     "lower_hull_line",
-    "timeline_batch",
 ]

@@ -1,11 +1,16 @@
 """MCAP recordings: protobuf channels with complete FileDescriptorSets, explicit times.
 
 - One schema per message type (name = full protobuf name, data = serialized FileDescriptorSet with
-the
-  file and all its imports), one channel per topic, ``message_encoding = "protobuf"``: Foxglove and
-  any third-party reader can decode every message from the file alone.
-- ``log_time`` = the host receive time carried in the message (``recv_time_ns``), ``publish_time`` =
-  when the recorder got it (the writer is told both; it never reads a clock itself).
+  the file and all its imports), one channel per topic, ``message_encoding = "protobuf"``: Foxglove
+  and any third-party reader can decode every message from the file alone.
+- Written with foxglove-sdk's compiled MCAP writer (:class:`RecordingWriter`); read with the
+  ``mcap`` library.
+- Times (the MCAP spec: ``log_time`` when the message was recorded, ``publish_time`` when it was
+  published, equal when not known apart): ``log_time = publish_time =`` the host receive time the
+  message carries (``recv_time_ns``: when the ingest received the datagram and published it;
+  derived messages carry the time of the sample they were computed from). So every time in a file
+  comes from the messages themselves: a replay writes the same times however fast it runs. When
+  the recorder itself got a message is not kept.
 """
 
 from __future__ import annotations
@@ -13,20 +18,19 @@ from __future__ import annotations
 import errno
 import os
 from collections import defaultdict
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+import foxglove
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from google.protobuf import descriptor_pb2
 from google.protobuf.descriptor import Descriptor, FileDescriptor
 from google.protobuf.message import Message
 from mcap.reader import make_reader
-from mcap.writer import CompressionType, IndexType, Writer
 
 from loadcomp.runtime.topics import message_class
-
-PROFILE = ""  # no ROS profile; Foxglove reads plain protobuf channels
 
 
 def file_descriptor_set(descriptor: Descriptor) -> bytes:
@@ -48,15 +52,60 @@ def file_descriptor_set(descriptor: Descriptor) -> bytes:
     return fds.SerializeToString()
 
 
-_COMPRESSION = {
-    "zstd": CompressionType.ZSTD,
-    "lz4": CompressionType.LZ4,
-    "none": CompressionType.NONE,
-}
+_COMPRESSION = {"zstd": MCAPCompression.Zstd, "lz4": MCAPCompression.Lz4, "none": None}
+
+
+class _Sink:
+    """The file under the writer. It remembers the first write error (the SDK reports it only on
+    the next flush), so the next message fails at once with the OSError itself; after an error
+    it reports the position of the last complete write (the SDK checks its bookkeeping)."""
+
+    def __init__(self, f: IO[bytes]) -> None:
+        self.f = f
+        self.error: OSError | None = None
+        self._pos = 0
+
+    def write(self, data: bytes | bytearray) -> int:
+        if self.error is not None:
+            raise self.error
+        try:
+            n = self.f.write(data)
+        except OSError as err:
+            self.error = err
+            raise
+        self._pos += len(data)
+        return len(data) if n is None else n
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        if self.error is not None:
+            return self._pos
+        try:  # a buffered file writes out its buffer first: the write error may come here
+            self._pos = self.f.seek(offset, whence)
+        except OSError as err:
+            self.error = err
+            raise
+        return self._pos
+
+    def flush(self) -> None:
+        if self.error is not None:
+            raise self.error
+        try:
+            self.f.flush()
+        except OSError as err:
+            self.error = err
+            raise
+
+
+def _is_panic(err: BaseException) -> bool:
+    """A Rust panic inside the SDK (pyo3's PanicException, a BaseException)."""
+    return type(err).__name__ == "PanicException"
 
 
 class RecordingWriter:
-    """Writes protobuf messages to one MCAP file; not thread-safe (one writer thread)."""
+    """Writes protobuf messages to one MCAP file; not thread-safe (one writer thread).
+
+    ``write_raw``/``checkpoint``/``finish`` raise OSError (e.g. ENOSPC) like any file write.
+    """
 
     def __init__(
         self,
@@ -64,86 +113,96 @@ class RecordingWriter:
         *,
         compression: str = "zstd",
         chunk_size: int = 1 << 20,
-        library: str = "loadcomp",
     ) -> None:
         self._own = isinstance(output, (str, Path))
         self._stream: IO[bytes] = (
             open(output, "wb") if isinstance(output, (str, Path)) else output  # noqa: SIM115
         )
-        self._writer = Writer(
-            self._stream,
-            chunk_size=chunk_size,
-            compression=_COMPRESSION[compression],
-            index_types=IndexType.ALL,
-            use_chunking=True,
-            use_statistics=True,
-            use_summary_offsets=True,
-        )
-        self._writer.start(profile=PROFILE, library=library)
-        self._schemas: dict[str, int] = {}
-        self._channels: dict[str, int] = {}
-        self._seq: dict[int, int] = defaultdict(int)
-        self.messages = 0
+        self._sink = _Sink(self._stream)
+        self._ctx = foxglove.Context()
+        opts = MCAPWriteOptions(compression=_COMPRESSION[compression], chunk_size=chunk_size,
+                                compression_threads=0, profile="")
         self.finished = False
+        self._writer: Any = None
+        try:
+            self._writer = foxglove.open_mcap(self._sink, context=self._ctx,
+                                              writer_options=opts)
+        except BaseException as err:
+            if not isinstance(err, RuntimeError) and not _is_panic(err):
+                raise
+            self.finished = True
+            if self._own:
+                self._stream.close()
+            raise self._sink.error or OSError(errno.EIO, str(err)) from err
+        self._schemas: dict[str, foxglove.Schema] = {}
+        self._channels: dict[str, Any] = {}
+        self.messages = 0
 
-    def schema_id(self, descriptor: Descriptor) -> int:
-        name = descriptor.full_name
-        if name not in self._schemas:
-            self._schemas[name] = self._writer.register_schema(
-                name=name, encoding="protobuf", data=file_descriptor_set(descriptor)
-            )
-        return self._schemas[name]
+    def _channel(self, topic: str, descriptor: Descriptor) -> Any:
+        ch = self._channels.get(topic)
+        if ch is None:
+            name = descriptor.full_name
+            sch = self._schemas.get(name)
+            if sch is None:
+                sch = foxglove.Schema(name=name, encoding="protobuf",
+                                      data=file_descriptor_set(descriptor))
+                self._schemas[name] = sch
+            ch = foxglove.Channel(topic, message_encoding="protobuf", schema=sch,
+                                  context=self._ctx)
+            self._channels[topic] = ch
+        return ch
 
-    def channel_id(self, topic: str, descriptor: Descriptor) -> int:
-        if topic not in self._channels:
-            self._channels[topic] = self._writer.register_channel(
-                topic=topic, message_encoding="protobuf", schema_id=self.schema_id(descriptor)
-            )
-        return self._channels[topic]
-
-    def write_raw(
-        self, topic: str, descriptor: Descriptor, payload: bytes, log_time: int, publish_time: int
-    ) -> None:
-        """Write already-serialized bytes of ``descriptor``'s type."""
-        cid = self.channel_id(topic, descriptor)
-        self._seq[cid] += 1
-        self._writer.add_message(
-            channel_id=cid,
-            log_time=log_time,
-            data=payload,
-            publish_time=publish_time,
-            sequence=self._seq[cid] & 0xFFFFFFFF,
-        )
+    def write_raw(self, topic: str, descriptor: Descriptor, payload: bytes, log_time: int) -> None:
+        """Write already-serialized bytes of ``descriptor``'s type at ``log_time`` (ns)."""
+        if self._sink.error is not None:
+            raise self._sink.error
+        self._channel(topic, descriptor).log(payload, log_time=log_time)
         self.messages += 1
 
-    def write(
-        self, topic: str, msg: Message, log_time: int, publish_time: int | None = None
-    ) -> None:
-        self.write_raw(
-            topic,
-            msg.DESCRIPTOR,
-            msg.SerializeToString(),
-            log_time,
-            log_time if publish_time is None else publish_time,
-        )
+    def write(self, topic: str, msg: Message, log_time: int) -> None:
+        self.write_raw(topic, msg.DESCRIPTOR, msg.SerializeToString(), log_time)
+
+    def write_many(self, topics: Sequence[str], which: Sequence[int], log_times: Sequence[int],
+                   payloads: Iterable[bytes]) -> None:
+        """Many messages in the order given: message i is ``payloads[i]`` on
+        ``topics[which[i]]`` at ``log_times[i]`` (ns); every topic must have a known type."""
+        if self._sink.error is not None:
+            raise self._sink.error
+        logs = []
+        for topic in topics:
+            cls = message_class(topic)
+            if cls is None:
+                raise ValueError(f"{topic}: no message type is known for this topic")
+            logs.append(self._channel(topic, cls.DESCRIPTOR).base.log)
+        n = 0
+        for k, lt, data in zip(which, log_times, payloads, strict=True):
+            logs[k](data, lt, None)
+            n += 1
+        self.messages += n
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
-        self._writer.add_metadata(name=name, data=data)
+        self._call(self._writer.write_metadata, name, data)
 
     def attachment(self, name: str, data: bytes, log_time: int, media_type: str) -> None:
-        self._writer.add_attachment(
-            create_time=log_time, log_time=log_time, name=name, media_type=media_type, data=data
-        )
+        self._call(self._writer.attach, log_time=log_time, create_time=log_time, name=name,
+                   media_type=media_type, data=data)
 
-    def flush(self) -> None:
-        self._stream.flush()
+    def _call(self, fn: Any, *args: Any, **kwargs: Any) -> None:
+        """An SDK call; its failure after a write error is that error (OSError)."""
+        try:
+            fn(*args, **kwargs)
+        except BaseException as err:
+            if not isinstance(err, RuntimeError) and not _is_panic(err):
+                raise
+            if self._sink.error is not None:
+                raise self._sink.error from err
+            raise OSError(errno.EIO, str(err)) from err
 
     def checkpoint(self, *, fsync: bool = True) -> None:
         """Close the open chunk (if it holds messages), write it out and, with ``fsync``, force it
         to the disk: after this, a SIGKILL or power loss loses nothing written so far (``loadcomp
         recover`` gets it back). Raises OSError (e.g. ENOSPC) like any write."""
-        self._writer.flush()
-        self._stream.flush()
+        self._call(self._writer.flush)
         if fsync:
             try:
                 os.fsync(self._stream.fileno())
@@ -156,7 +215,16 @@ class RecordingWriter:
     def abandon(self) -> None:
         """Stop using a file that failed (disk full, I/O error) without finishing it; never raises.
         What reached the disk stays readable with ``loadcomp recover``."""
+        if self.finished:
+            return
         self.finished = True
+        if self._sink.error is None:
+            self._sink.error = OSError(errno.EIO, "the file was abandoned")
+        try:
+            self._writer.close()
+        except BaseException as err:  # the writer refuses after the error: expected
+            if not isinstance(err, Exception) and not _is_panic(err):
+                raise
         if self._own:
             try:
                 self._stream.close()
@@ -166,10 +234,19 @@ class RecordingWriter:
     def finish(self) -> None:
         if self.finished:
             return
-        self._writer.finish()
+        self._call(self._writer.close)
         self.finished = True
         if self._own:
             self._stream.close()
+
+    def __enter__(self) -> RecordingWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if exc[0] is None:
+            self.finish()
+        else:
+            self.abandon()
 
 
 def log_time_of(msg: Message, fallback_ns: int) -> int:

@@ -319,9 +319,11 @@ def recover(
         partial = out.with_name(out.name + ".partial")
         partial.parent.mkdir(parents=True, exist_ok=True)
         with open(partial, "wb") as g:
+            # no summary offsets: mcap's writer points them at empty groups too (no attachment
+            # or metadata index), which the spec does not allow; they are optional
             writer = Writer(g, chunk_size=chunk_size, compression=_COMPRESSION[comp],
                             index_types=IndexType.ALL, use_chunking=True, use_statistics=True,
-                            use_summary_offsets=True)
+                            use_summary_offsets=False)
             profile, library = _header(src)
             writer.start(profile=profile, library=library or "loadcomp-recover")
             try:

@@ -16,7 +16,8 @@ from typing import Any
 import pytest
 
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.recording.replay import read_file, replay
+from loadcomp.recording.reading import payloads_by_topic
+from loadcomp.recording.replay import replay
 from tests.helpers import ROOT, write_pipeline
 
 SHORT_SIM = {"idle_before_s": 2.0, "idle_after_s": 1.0,
@@ -38,8 +39,7 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _decoded(path: Path, kind: str) -> dict[str, list[bytes]]:
-    return {t: [c.payload(i) for i in range(len(c))] for t, c in read_file(path).channels.items()
-            if t.split("/")[1] == kind}
+    return {t: v for t, v in payloads_by_topic(path).items() if t.split("/")[1] == kind}
 
 
 def test_replay_reproduces_the_live_estimates_forces_and_peaks(live: Path,

@@ -9,7 +9,9 @@ import pytest
 
 from loadcomp.analysis.report import peaks_from_forces, read_peaks
 from loadcomp.processing.estimation import EstimatorConfig
-from loadcomp.recording.replay import FastWriter, raw_records, read_file, replay
+from loadcomp.recording.mcapio import RecordingWriter
+from loadcomp.recording.reading import iter_recorded, read_metadata, topics_of
+from loadcomp.recording.replay import replay
 from loadcomp.runtime.topics import message_class
 from tests.helpers import loadcomp
 
@@ -28,18 +30,19 @@ def simulated(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _data(path: Path) -> dict[str, list[tuple[int, bytes]]]:
-    src = read_file(path)
-    return {t: [(int(c.log_time[i]), c.payload(i)) for i in range(len(c))]
-            for t, c in src.channels.items()}
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    for r in iter_recorded(path):
+        out.setdefault(r.topic, []).append((r.log_time, r.data))
+    return out
 
 
 def test_simulate_writes_the_live_topics(simulated: Path) -> None:
-    topics = set(read_file(simulated).channels)
+    topics = set(topics_of(simulated))
     for rel in ("robot/pose", "ft/wrench", "test/state", "sim/truth", "sim/epoch",
                 "estimate/diff", "estimate/kf", "force/diff", "force/kf", "peak/diff",
                 "peak/kf"):
         assert f"cell1/{rel}" in topics, rel
-    meta = read_file(simulated).metadata
+    meta = read_metadata(simulated)
     assert {"pipeline", "node", "simulate"} <= set(meta)
 
 
@@ -48,20 +51,17 @@ def test_replays_are_identical_and_reproduce_the_recorded_outputs(simulated: Pat
     a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
     loadcomp("replay", str(simulated), "--out", str(a), "-e", "diff", "-e", "kf")
     r = replay(simulated, b, estimators=None)
-    assert r.engine == "batch" and r.late_forces == 0
+    assert r.late_forces == 0
     da, db, ds = _data(a), _data(b), _data(simulated)
     assert da == db  # two replays: the same message data
+    assert da.keys() == ds.keys()
     for topic, msgs in ds.items():  # raw copied unchanged, derived reproduced exactly
         assert da[topic] == msgs, topic
-    s = tmp_path / "s.mcap"
-    replay(simulated, s, engine="stream")
-    assert _data(s) == da
 
 
 def test_a_non_causal_estimator_is_replayed_and_labelled(simulated: Path, tmp_path: Path) -> None:
     out = tmp_path / "rts.mcap"
-    r = replay(simulated, out, estimators=[EstimatorConfig("rts", "rts")])
-    assert r.engine == "batch"
+    replay(simulated, out, estimators=[EstimatorConfig("rts", "rts")])
     peaks = read_peaks(out)["rts"]
     assert peaks and not any(p.causal for p in peaks)
 
@@ -74,18 +74,14 @@ def test_report_from_peaks_and_from_forces(simulated: Path, tmp_path: Path) -> N
         assert v["pass"] is True
     assert doc["uncompensated"]["pass"] is False
     # the same recording without its peak channels: the report computes them from the forces
-    src = read_file(simulated)
-    stripped = [c for t, c in src.channels.items() if "/peak/" not in t]
     bare = tmp_path / "bare.mcap"
-    w = FastWriter(bare)
-    for c in stripped:
-        cls = message_class(c.topic)
-        assert cls is not None
-        w.channel(c.topic, cls.DESCRIPTOR, c.channel_id)
-    for name, data in src.metadata.items():
-        w.metadata(name, data)
-    w.write_records(*raw_records(stripped))
-    w.finish()
+    with RecordingWriter(bare) as w:
+        for name, data in read_metadata(simulated).items():
+            w.metadata(name, data)
+        for r in iter_recorded(simulated):
+            cls = message_class(r.topic)
+            if "/peak/" not in r.topic and cls is not None:
+                w.write_raw(r.topic, cls.DESCRIPTOR, r.data, r.log_time)
     computed = peaks_from_forces(bare)
     recorded = read_peaks(simulated)
     assert {k: [p.SerializeToString() for p in v] for k, v in computed.items()} == \

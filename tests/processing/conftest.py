@@ -6,10 +6,9 @@ from dataclasses import replace
 from functools import lru_cache
 
 from loadcomp.analysis.campaign import static_calibration
-from loadcomp.analysis.simulate import case_session, input_streams, simulate_channels
+from loadcomp.analysis.simulate import SimSession, case_session, simulate_session
 from loadcomp.processing.estimation import EstimatorConfig
-from loadcomp.processing.node import InputStreams, NodeSettings
-from loadcomp.recording.replay import ChannelColumns
+from loadcomp.processing.settings import NodeSettings
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.sim import cell_params
 
@@ -17,9 +16,8 @@ CFG = PipelineConfig.model_validate({})
 
 
 @lru_cache(maxsize=8)
-def session(case: str, seed: int = 3) -> tuple[dict[str, ChannelColumns], InputStreams]:
-    chans = simulate_channels(case_session(case, seed, CFG), CFG)
-    return chans, input_streams(chans)
+def session(case: str, seed: int = 3) -> SimSession:
+    return simulate_session(case_session(case, seed, CFG), CFG)
 
 
 @lru_cache(maxsize=1)

@@ -1,46 +1,91 @@
-"""The processing node: streaming == vectorised (bit for bit), accurate, refuses bad tares."""
+"""The processing node: one implementation, the same bytes however the streams are cut or
+interleaved; accurate on the simulated cell; refuses bad tares; flags incomplete cycles."""
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from loadcomp.analysis.simulate import batch_outputs, stream_outputs
-from loadcomp.processing.node import run_batch
+from loadcomp.analysis.simulate import SimSession
+from loadcomp.processing.node import CompensationNode, EstimationNode, Output, ProcessingNode
+from loadcomp.processing.offline import NodeInputs, collect, run_node, run_windows
 from loadcomp.processing.peaks import summarize
+from loadcomp.processing.settings import NodeSettings
+from loadcomp.processing.streams import EstimateChunk, ForceChunk, PoseChunk, WrenchChunk
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.recording.replay import assemble
+from loadcomp.runtime.topics import POSE, TEST_STATE, TRUTH, WRENCH, relative
 from tests.processing.conftest import calibrated, estimators, session
 
 
-def _payloads(outputs) -> dict[str, list[bytes]]:  # type: ignore[no-untyped-def]
-    out = {}
-    for oc in outputs.channels:
-        b, o = assemble(oc.parts(0, len(oc))) if len(oc) else (np.zeros(0, np.uint8), [0])
-        out[oc.topic] = [bytes(b[o[i]:o[i + 1]]) for i in range(len(oc))]
+def _bytes(outs: Iterable[Output]) -> dict[str, list[bytes]]:
+    """Every output as the services publish it, per topic."""
+    out: dict[str, list[bytes]] = {}
+    for o in outs:
+        if isinstance(o, (EstimateChunk, ForceChunk)):
+            kind = "estimate" if isinstance(o, EstimateChunk) else "force"
+            out.setdefault(f"{kind}/{o.estimator}", []).extend(o.payloads())
+        else:
+            out.setdefault(f"peak/{o.estimator}", []).append(o.SerializeToString())
     return out
 
 
+def _windowed(sess: SimSession, st: NodeSettings, width_ns: int) -> dict[str, list[bytes]]:
+    node = ProcessingNode(st)
+    return _bytes(o for outs in run_windows(node, sess.inputs.windows(width_ns)) for o in outs)
+
+
+def _live(sess: SimSession, st: NodeSettings) -> dict[str, list[bytes]]:
+    """What the two live services publish: one message at a time in log order, each estimate
+    crossing the bus as a message and arriving one input message later."""
+    est, comp = EstimationNode(st, live=False), CompensationNode(st, live=False)
+    outs: list[Output] = []
+    in_flight: list[bytes] = []
+    for r in sess.raw:
+        rel = relative(r.topic)
+        arrived, in_flight = in_flight, []
+        ests: list[EstimateChunk] = []
+        if rel == POSE:
+            p = PoseChunk.from_messages([pb.Pose.FromString(r.data)])
+            ests = est.on_poses(p)
+            outs.extend(comp.on_poses(p))
+        elif rel == WRENCH:
+            w = WrenchChunk.from_messages([pb.Wrench.FromString(r.data)])
+            ests = est.on_wrenches(w)
+            outs.extend(comp.on_wrenches(w))
+        elif rel == TEST_STATE:
+            s = pb.TestState.FromString(r.data)
+            est.on_test_state(s)
+            comp.on_test_state(s)
+        elif rel == TRUTH:
+            tr = pb.Truth.FromString(r.data)
+            outs.extend(comp.on_reference(np.array([tr.recv_time_ns]),
+                                          np.array([tr.contact_force_n])))
+        for e in ests:
+            outs.append(e)
+            in_flight.extend(e.payloads())
+        for b in arrived:
+            outs.extend(comp.on_estimates(EstimateChunk.from_messages([pb.Estimate.FromString(b)])))
+    return _bytes(outs)
+
+
 @pytest.mark.parametrize("variant", ["all-on", "ablations"])
-def test_streaming_node_and_batch_engine_write_the_same_bytes(variant: str) -> None:
-    chans, inp = session("TA22-50mm-120cpm-8x")
+def test_the_node_gives_the_same_bytes_however_the_streams_are_cut(variant: str) -> None:
+    sess = session("TA22-50mm-120cpm-8x")
     st = calibrated().with_estimators(estimators("diff", "ldd", "kf", "savgol", "harmonic"))
     if variant == "ablations":
         st = replace(st, align_clocks=False, delay_matching=False,
                      calibration=replace(st.calibration, filter_hz=None), match_filter_hz=8.0)
-    res = run_batch(inp, st)
-    assert not res.needs_stream, res.reasons
-    batch = _payloads(batch_outputs(res, inp, chans))
-    stream = _payloads(stream_outputs(chans, st))
-    assert batch.keys() == stream.keys()
-    for topic in batch:
-        assert batch[topic] == stream[topic], topic
-    assert all(len(v) > 0 for v in batch.values())
-    # and a second batch run is identical
-    again = _payloads(batch_outputs(run_batch(inp, st), inp, chans))
-    assert again == batch
+    wide = _windowed(sess, st, 100_000_000)
+    assert all(len(v) > 0 for v in wide.values()) and len(wide) == 15
+    assert _windowed(sess, st, 7_000_000) == wide
+    assert _windowed(sess, st, 100_000_000) == wide  # and again: deterministic
+    live = _live(sess, st)
+    assert live.keys() == wide.keys()
+    for topic in wide:
+        assert live[topic] == wide[topic], topic
 
 
 def _dev_kgf(peaks: list[pb.Peak], raw: bool = False) -> float:
@@ -54,8 +99,7 @@ def _dev_kgf(peaks: list[pb.Peak], raw: bool = False) -> float:
 @pytest.mark.parametrize(("case", "limit_kgf"), [("TA22-80mm-120cpm-40x", 0.4),
                                                   ("free-80mm-120cpm-40x", 0.2)])
 def test_compensated_peaks_are_within_the_target(case: str, limit_kgf: float) -> None:
-    _chans, inp = session(case)
-    res = run_batch(inp, calibrated().with_estimators(estimators("diff", "fcfe")))
+    res = run_node(session(case).inputs, calibrated().with_estimators(estimators("diff", "fcfe")))
     assert len(res.tares) == 1 and res.tares[0].ok
     assert res.tares[0].m_tool_kg == pytest.approx(4.5, abs=0.01)
     for name in ("diff", "fcfe"):
@@ -66,46 +110,94 @@ def test_compensated_peaks_are_within_the_target(case: str, limit_kgf: float) ->
 
 
 def test_free_air_peaks_are_the_force_at_the_bottom_with_zero_reference() -> None:
-    chans, inp = session("free-80mm-120cpm-40x")
-    res = run_batch(inp, calibrated().with_estimators(estimators("diff")))
+    sess = session("free-80mm-120cpm-40x")
+    res = run_node(sess.inputs, calibrated().with_estimators(estimators("diff")))
     p = [x for x in res.peaks["diff"] if x.counted]
     assert all(x.free_air and x.reference_force_n == 0.0 for x in p)
     assert 75.0 < np.mean([x.depth_mm for x in p]) < 81.0  # the regulator converging
     # uncompensated: F_mes = −m·a_true at the bottom (the simulator's true acceleration)
-    tru = chans["cell1/sim/truth"].decode(pb.Truth.DESCRIPTOR, ["recv_time_ns", "a_true_mm_s2"])
-    a_b = np.interp([x.time_ns for x in p], tru["recv_time_ns"], tru["a_true_mm_s2"])
+    a_b = np.interp([x.time_ns for x in p], sess.truth_t_ns, sess.truth.a_true_mm_s2)
     raw = np.array([x.raw_peak_force_n for x in p])
     assert np.mean(np.abs(raw + 4.5 * a_b * 1e-3)) < 0.3
     assert np.mean(raw) < -40.0
 
 
 def test_a_tare_window_with_motion_is_refused_and_nothing_is_compensated() -> None:
-    _chans, inp = session("TA22-50mm-120cpm-8x")
+    inp = session("TA22-50mm-120cpm-8x").inputs
     # the running flag "rises" during the compressions: the window before it is not at rest
-    li, first = next((li, s) for li, s in inp.states if s.running)
+    i, first = next((i, s) for i, s in enumerate(inp.states) if s.running)
     moved = pb.TestState()
     moved.CopyFrom(first)
     moved.recv_time_ns = first.recv_time_ns + 3_000_000_000
-    states = [(li, s) for li, s in inp.states
-              if not s.running or s.recv_time_ns > moved.recv_time_ns]
-    states.insert(1, (li, moved))
-    bad = replace(inp, states=states)
-    res = run_batch(bad, calibrated().with_estimators(estimators("diff")))
+    states = [s for s in inp.states if not s.running or s.recv_time_ns > moved.recv_time_ns]
+    states.insert(1, moved)
+    res = run_node(replace(inp, states=states), calibrated().with_estimators(estimators("diff")))
     assert len(res.tares) == 1 and not res.tares[0].ok
     assert "not stationary" in res.tares[0].reason
     f = res.forces["diff"]
     assert not f.tared.any()
     assert np.array_equal(f.fz_comp_n, f.fz_cal_n)
+    # every compression is then incomplete ("not tared") and none is counted
+    pk = res.peaks["diff"]
+    assert pk and not any(p.counted for p in pk)
+    assert all("not tared" in p.incomplete_reason for p in pk)
 
 
 def test_without_truth_a_known_spring_gives_the_reference() -> None:
-    _chans, inp = session("TA22-50mm-120cpm-40x")
+    inp = session("TA22-50mm-120cpm-40x").inputs
     st = calibrated().with_estimators(estimators("diff"))
-    with_truth = [p for p in run_batch(inp, st).peaks["diff"] if p.counted]
+    with_truth = [p for p in run_node(inp, st).peaks["diff"] if p.counted]
     spring = replace(st, peaks=replace(st.peaks, spring_rate_n_mm=14.60, preload_n=5.0))
-    no_truth = [p for p in run_batch(replace(inp, truth=None), spring).peaks["diff"] if p.counted]
+    no_truth = [p for p in run_node(replace(inp, reference=None), spring).peaks["diff"]
+                if p.counted]
     assert len(no_truth) == len(with_truth) >= 10
     ref_t = np.array([p.reference_force_n for p in with_truth])
     ref_s = np.array([p.reference_force_n for p in no_truth])
     # F = preload + k·(encoder depth − δ(F)): within the spring law's and the depth's errors
     assert np.max(np.abs(ref_s - ref_t)) < 0.01 * np.mean(ref_t)
+
+
+def _without(inp: NodeInputs, lo_ns: int, hi_ns: int) -> NodeInputs:
+    """The inputs with the wrenches received in [lo, hi) gone (a dead Net F/T), the first one
+    after the outage flagged as the ingest does (records missing, stale before)."""
+    w = inp.wrench
+    keep = (w.recv_time_ns < lo_ns) | (w.recv_time_ns >= hi_ns)
+    idx = np.flatnonzero(keep)
+    gap = np.zeros(len(idx), dtype=np.int64)
+    after = int(np.searchsorted(w.recv_time_ns[idx], hi_ns))
+    gap[after] = len(w) - len(idx)
+    flags = WrenchChunk.flags_of(gap, gap > 0, np.zeros(len(idx), bool), np.zeros(len(idx), bool))
+    return replace(inp, wrench=WrenchChunk(w.seq[idx], w.source_time_ns[idx],
+                                           w.recv_time_ns[idx], w.ft_sequence[idx],
+                                           w.force_n[idx], gap, flags))
+
+
+def test_a_cycle_with_a_gap_is_incomplete_never_counted_and_says_why() -> None:
+    inp = session("TA22-50mm-120cpm-40x").inputs
+    st = calibrated().with_estimators(estimators("diff"))
+    good = run_node(inp, st).peaks["diff"]
+    counted = [p for p in good if p.counted]
+    victim = counted[len(counted) // 2]
+    t = victim.recv_time_ns
+    res = run_node(_without(inp, t - 50_000_000, t + 50_000_000), st)
+    bad = {p.cycle: p for p in res.peaks["diff"]}
+    hit = bad[victim.cycle]
+    assert hit.incomplete and not hit.counted
+    assert "force gap" in hit.incomplete_reason
+    # the other compressions are untouched
+    others = [p for p in res.peaks["diff"] if not p.incomplete and p.counted]
+    assert len(others) == len(counted) - 1
+
+
+def test_collect_and_counters() -> None:
+    sess = session("TA22-50mm-120cpm-8x")
+    st = calibrated().with_estimators(estimators("diff", "rts"))
+    node = ProcessingNode(st)
+    res = collect(st, node, run_windows(node, sess.inputs.windows(100_000_000)),
+                  sess.inputs.pose)
+    assert len(res.estimates["rts"]) == len(res.estimates["diff"]) == len(sess.inputs.pose)
+    assert not res.estimates["rts"].causal and res.estimates["diff"].causal
+    assert res.counters.poses == len(sess.inputs.pose)
+    assert res.counters.wrenches == len(sess.inputs.wrench)
+    assert res.counters.peaks == sum(len(v) for v in res.peaks.values()) > 0
+    assert res.late_forces == {"diff": 0, "rts": 0}

@@ -13,11 +13,11 @@ from pydantic import ValidationError
 from typer.testing import CliRunner
 
 from loadcomp.commands.springrate import register
+from loadcomp.processing.static_data import load_static_csv
 from loadcomp.processing.static_test import (
     Instruments,
     StaticDataError,
     StaticRows,
-    load_static_csv,
     spring_rate,
 )
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from loadcomp.processing.compensation import TareKeeper, TareSettings, evaluate_tare
+from loadcomp.processing.tare import TareKeeper, TareSettings, evaluate_tare
 
 ST = TareSettings(expected_mass_kg=4.5, mass_tolerance_kg=0.3)
 REST = -4.5 * 9.80665
@@ -39,13 +39,13 @@ def test_the_keeper_waits_for_both_streams_and_applies_after_the_state_wait() ->
     st = TareSettings()
     k = TareKeeper(st)
     t0 = 3_000_000_000
-    for i in range(2950):  # forces every 1 ms up to 2.949 s
-        k.add_force(i * 1_000_000, REST)
+    t_f = np.arange(2950, dtype=np.int64) * 1_000_000  # forces every 1 ms up to 2.949 s
+    for a in range(0, 2950, 7):  # in chunks of any size
+        k.add_forces(t_f[a:a + 7], np.full(len(t_f[a:a + 7]), REST))
     k.on_running(t0, True, horizon_ns=2_949_000_000)
-    assert not k.results  # poses have not reached the window end yet
-    for i in range(800):
-        k.add_pose(i * 4_000_000, 620.0)  # up to 3.196 s
-    assert len(k.results) == 1 and k.results[0].ok
+    assert not k.results and k.pending_from() == t0 + st.apply_after_ns  # poses lag behind
+    k.add_poses(np.arange(800, dtype=np.int64) * 4_000_000, np.full(800, 620.0))  # to 3.196 s
+    assert len(k.results) == 1 and k.results[0].ok and k.pending_from() is None
     assert k.at(t0 + st.apply_after_ns - 1) is None
     assert k.at(t0 + st.apply_after_ns) is k.results[0]
     assert k.late_states == 0
@@ -55,3 +55,27 @@ def test_a_test_state_arriving_after_the_state_wait_is_counted() -> None:
     k = TareKeeper(TareSettings())
     k.on_running(1_000_000_000, True, horizon_ns=1_200_000_000)
     assert k.late_states == 1
+
+
+def test_the_study_tare_is_taken_at_the_contact_dwell_with_the_preload_on() -> None:
+    """mode contact-dwell: the 0.2 s at rest at the contact point before the first compression."""
+    st = TareSettings(apply_after_ns=0)
+    k = TareKeeper(st, mode="contact-dwell", cycles=(5.0, 300_000_000))
+    t0 = 1_000_000_000
+    t_p = np.arange(0, 6_000_000_000, 4_000_000, dtype=np.int64)
+    s = t_p / 1e9
+    # at rest at 620 mm until 1.5 s, approach to 600 mm by 2.0 s, dwell to 2.5 s, then
+    # compressions of 50 mm at 1 Hz
+    z = np.where(s < 1.5, 620.0, np.where(s < 2.0, 620.0 - 40.0 * (s - 1.5), 600.0))
+    comp = s >= 2.5
+    z = np.where(comp, 600.0 - 25.0 * (1 - np.cos(2 * np.pi * (s - 2.5))), z)
+    t_f = np.arange(0, 6_000_000_000, 1_000_000, dtype=np.int64)
+    sf = t_f / 1e9
+    f = np.where(sf < 1.9, REST, REST + 5.0)  # the preload is on from the contact on
+    k.on_running(t0, True, horizon_ns=0)
+    k.add_forces(t_f, f)
+    k.add_poses(t_p, z)
+    assert len(k.results) == 1
+    r = k.results[0]
+    assert r.ok and r.samples == 200
+    assert r.f_rest_n == REST + 5.0  # the study's flaw: the preload is taken for tool weight

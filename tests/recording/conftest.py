@@ -62,5 +62,5 @@ def write_synthetic(path: Path, seconds: float = 2.0, *, checkpoint_every: int =
     if finish:
         w.finish()
     else:
-        w.flush()
+        w.abandon()  # as if the process died: no summary, the open chunk lost
     return msgs

@@ -1,63 +1,139 @@
-"""The fast MCAP writer and reader: files any reader decodes, the same data back."""
+"""Recordings written with foxglove-sdk's writer and read through their indexes: files any reader
+decodes, the same data back in the same order as ``mcap``'s own reader, valid by a third party's
+checker (pymcap-cli doctor, in a throwaway venv)."""
 
 from __future__ import annotations
 
+import io
+import json
+import subprocess
+import sys
 from pathlib import Path
 
-import numpy as np
+import pytest
 from mcap.reader import make_reader
 
-from loadcomp.analysis.simulate import Outputs, write_recording
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.recording.mcapio import file_info
-from loadcomp.recording.replay import ChannelColumns, ColumnCodec, FastWriter, read_file
+from loadcomp.recording.mcapio import RecordingWriter, file_info
+from loadcomp.recording.reading import iter_recorded, payloads_by_topic, read_metadata
 from tests.mcap_check import decode_with_embedded_schemas
 
-
-def _chans() -> dict[str, ChannelColumns]:
-    out = {}
-    spec = (("cell1/robot/pose", pb.Pose.DESCRIPTOR, 500, 4),
-            ("cell1/ft/wrench", pb.Wrench.DESCRIPTOR, 2000, 1))
-    for i, (topic, desc, n, step) in enumerate(spec):
-        lt = (10**18 + np.arange(n) * step * 1_000_000 + 37 * i).astype(np.int64)
-        cols = {"seq": np.arange(1, n + 1), "recv_time_ns": lt,
-                ("z_mm" if i == 0 else "force_n"): np.linspace(0, 1, n)}
-        buf, offs = ColumnCodec(desc).encode_bytes(n, cols)
-        ch = ChannelColumns.from_payloads(topic, desc.full_name, lt, buf, offs)
-        ch.channel_id = i + 1
-        ch.file_pos[:] = np.arange(n) * 2 + i
-        out[topic] = ch
-    return out
+DOCTOR_VENV = Path("/tmp/loadcomp-test-doctor-venv")
 
 
-def test_written_files_are_read_back_by_mcap_and_by_the_fast_reader(tmp_path: Path) -> None:
-    path = tmp_path / "x.mcap"
-    chans = _chans()
-    write_recording(path, chans, Outputs([], {}), metadata={"pipeline": {"a": "b"}})
+def _write(path: Path, *, chunk_size: int = 4096, finish: bool = True) -> list[tuple[str, int]]:
+    """Poses and wrenches, written out of log order in places (as a live recorder does)."""
+    w = RecordingWriter(path, chunk_size=chunk_size)
+    w.metadata("pipeline", {"a": "b"})
+    sent: list[tuple[str, int]] = []
+    t0 = 10**18
+    for k in range(2000):
+        t = t0 + k * 1_000_000
+        w.write("cell1/ft/wrench", pb.Wrench(seq=k + 1, recv_time_ns=t, force_n=k * 0.1), t)
+        sent.append(("cell1/ft/wrench", t))
+        if k % 4 == 3:  # a pose received 3 ms earlier, written now
+            tp = t - 3_000_000
+            w.write("cell1/robot/pose", pb.Pose(seq=k // 4 + 1, recv_time_ns=tp, z_mm=k), tp)
+            sent.append(("cell1/robot/pose", tp))
+    if finish:
+        w.finish()
+    else:
+        w.checkpoint(fsync=False)
+    return sent
+
+
+def _mcap_order(path: Path, topics: list[str] | None = None) -> list[tuple[str, int, bytes]]:
     with open(path, "rb") as f:
-        msgs = list(make_reader(f).iter_messages())
-    assert len(msgs) == 2500
-    times = [m.log_time for _s, _c, m in msgs]
-    assert times == sorted(times)
+        return [(c.topic, m.log_time, m.data)
+                for _s, c, m in make_reader(f).iter_messages(topics=topics)]
+
+
+def test_a_written_file_reads_back_in_log_order_like_mcaps_own_reader(tmp_path: Path) -> None:
+    path = tmp_path / "x.mcap"
+    sent = _write(path)
     dec = decode_with_embedded_schemas(path)
     assert [m.seq for _, _, m in dec["cell1/robot/pose"]] == list(range(1, 501))
+    # MCAP times: publish_time = log_time = the message's receive time
+    assert all(lt == pt == m.recv_time_ns for v in dec.values() for lt, pt, m in v)
+    ours = [(r.topic, r.log_time, r.data) for r in iter_recorded(path)]
+    assert len(ours) == len(sent) == 2500
+    assert ours == _mcap_order(path)
+    assert [t for _, t, _ in ours] == sorted(t for _, t in sent)
+    only = [(r.topic, r.log_time, r.data) for r in iter_recorded(path, ["cell1/robot/pose"])]
+    assert only == _mcap_order(path, ["cell1/robot/pose"])
+    assert len(payloads_by_topic(path)["cell1/ft/wrench"]) == 2000
     info = file_info(path)
     assert info.messages == 2500 and "pipeline" in info.metadata
-    src = read_file(path, keep_chunks=True)
-    for topic, ch in chans.items():
-        back = src.channels[topic]
-        assert np.array_equal(back.log_time, ch.log_time)
-        assert [back.payload(i) for i in range(len(back))] == \
-            [ch.payload(i) for i in range(len(ch))]
-    # copying its chunks verbatim gives the same messages again
-    out = tmp_path / "copy.mcap"
-    w = FastWriter(out)
-    for topic, ch in src.channels.items():
-        w.channel(topic, (pb.Pose if "pose" in topic else pb.Wrench).DESCRIPTOR, ch.channel_id)
-    for c in src.chunks:
-        w.copy_chunk(c)
-    w.finish()
-    assert decode_with_embedded_schemas(out).keys() == dec.keys()
-    with open(out, "rb") as f:
-        assert [m.data for _s, _c, m in make_reader(f).iter_messages()] == \
-            [m.data for _s, _c, m in msgs]
+    assert read_metadata(path) == {"pipeline": {"a": "b"}}
+
+
+def test_an_unfinished_file_is_read_without_its_indexes(tmp_path: Path) -> None:
+    path = tmp_path / "cut.mcap"
+    sent = _write(path, finish=False)
+    ours = list(iter_recorded(path))
+    assert len(ours) == len(sent)
+    assert read_metadata(path) == {"pipeline": {"a": "b"}}
+
+
+class _FillsUp(io.BytesIO):
+    """A file that holds 20 000 bytes, then fails a write with ENOSPC (partway through)."""
+
+    def write(self, b: bytes) -> int:  # type: ignore[override]
+        room = 20_000 - self.tell()
+        if len(b) > room:
+            super().write(bytes(b)[:max(room, 0)])
+            raise OSError(28, "No space left on device")
+        return super().write(b)
+
+
+def test_a_write_error_is_raised_as_the_os_error(tmp_path: Path) -> None:
+    w = RecordingWriter(_FillsUp(), chunk_size=4096)  # type: ignore[arg-type]
+    with pytest.raises(OSError) as err:
+        for k in range(10_000):
+            w.write("cell1/ft/wrench", pb.Wrench(seq=k, recv_time_ns=k, force_n=1.0), k)
+            if k % 100 == 0:
+                w.checkpoint(fsync=False)
+    assert err.value.errno == 28
+    w.abandon()
+    if Path("/dev/full").exists():  # every write fails: at the first checkpoint at the latest
+        with pytest.raises(OSError) as full:
+            RecordingWriter("/dev/full").checkpoint(fsync=False)
+        assert full.value.errno == 28
+
+
+@pytest.fixture(scope="session")
+def doctor() -> Path:
+    """pymcap-cli in a throwaway venv (not a dependency of the project)."""
+    exe = DOCTOR_VENV / "bin" / "pymcap-cli"
+    if not exe.exists():
+        subprocess.run([sys.executable, "-m", "venv", str(DOCTOR_VENV)], check=True)
+        subprocess.run([str(DOCTOR_VENV / "bin" / "pip"), "install", "-q", "pymcap-cli"],
+                       check=True, timeout=600)
+    return exe
+
+
+def doctor_summary(doctor: Path, path: Path) -> dict[str, object]:
+    out = subprocess.run([str(doctor), "doctor", str(path), "--format", "jsonl"],
+                         capture_output=True, text=True, timeout=600).stdout
+    lines = [json.loads(x) for x in out.splitlines() if x.strip()]
+    problems = [x for x in lines if x.get("type") == "finding"
+                and x.get("severity") in ("error", "warning")]
+    summary = next(x for x in lines if x.get("type") == "summary")
+    return {"summary": summary, "problems": problems[:5]}
+
+
+@pytest.mark.slow
+def test_recordings_pass_a_third_party_mcap_doctor(doctor: Path, tmp_path: Path) -> None:
+    from tests.helpers import loadcomp
+
+    sim, rep, rec = tmp_path / "sim.mcap", tmp_path / "rep.mcap", tmp_path / "rec.mcap"
+    loadcomp("simulate", "--case", "TA22-50mm-120cpm-3x", "--out", str(sim), "-e", "diff")
+    loadcomp("replay", str(sim), "--out", str(rep), "-e", "ldd")
+    cut = tmp_path / "cut.mcap"
+    _write(cut, finish=False)
+    loadcomp("recover", str(cut), "--out", str(rec))
+    for path in (sim, rep, rec):
+        d = doctor_summary(doctor, path)
+        s = d["summary"]
+        assert isinstance(s, dict)
+        assert s["errors"] == 0 and s["warnings"] == 0, (path.name, d["problems"])

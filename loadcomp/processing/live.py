@@ -1,0 +1,96 @@
+"""The estimator's and the compensator's service logic without sockets: messages in, outputs out.
+
+Each live service hands its Zenoh samples (topic relative to the cell, payload) to one of these
+and publishes what comes back; tests and the pipeline benchmark drive them the same way without
+a bus. Wrenches are held until the node needs them (:class:`~.streams.WrenchBuffer`): the
+estimator needs them when a pose arrives or waits for the force at its time, the compensator
+when an estimate arrives; :meth:`tick` (every 0.1 s) hands over the rest, so the tare and the
+stall rule never wait longer. Outputs depend on timestamps only, so holding changes no number.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from loadcomp.processing.node import CompensationNode, EstimationNode, Output
+from loadcomp.processing.settings import NodeSettings
+from loadcomp.processing.streams import EstimateChunk, PoseChunk, WrenchBuffer
+from loadcomp.proto import loadcomp_pb2 as pb
+from loadcomp.runtime.topics import ESTIMATE, POSE, TEST_STATE, TRUTH, WRENCH
+
+
+class UnknownTopic(ValueError):
+    """A message on a topic the service does not consume."""
+
+
+class LiveEstimator:
+    """Poses, wrenches, test states → estimates (``services/estimator.py``)."""
+
+    topics = (POSE, WRENCH, TEST_STATE)
+
+    def __init__(self, st: NodeSettings) -> None:
+        self.node = EstimationNode(st, live=True)
+        self._held = WrenchBuffer()
+
+    def _wrenches(self) -> list[EstimateChunk]:
+        chunk = self._held.take()
+        return self.node.on_wrenches(chunk) if chunk is not None else []
+
+    def on_message(self, topic: str, payload: bytes) -> list[EstimateChunk]:
+        """One sample (``topic`` relative to the cell); raises on a bad payload or topic."""
+        if topic == WRENCH:
+            full = self._held.add(pb.Wrench.FromString(payload))
+            return self._wrenches() if full or self.node.waiting else []
+        if topic == POSE:
+            out = self._wrenches()
+            return out + self.node.on_poses(PoseChunk.from_messages([pb.Pose.FromString(payload)]))
+        if topic == TEST_STATE:
+            out = self._wrenches()
+            self.node.on_test_state(pb.TestState.FromString(payload))
+            return out
+        raise UnknownTopic(topic)
+
+    def tick(self) -> list[EstimateChunk]:
+        return self._wrenches()
+
+
+class LiveCompensator:
+    """Wrenches, estimates, poses, test states, truth → forces and peaks
+    (``services/compensator.py``)."""
+
+    topics = (WRENCH, f"{ESTIMATE}/*", POSE, TEST_STATE, TRUTH)
+
+    def __init__(self, st: NodeSettings) -> None:
+        self.node = CompensationNode(st, live=True)
+        self._held = WrenchBuffer()
+
+    def _wrenches(self) -> list[Output]:
+        chunk = self._held.take()
+        return self.node.on_wrenches(chunk) if chunk is not None else []
+
+    def on_message(self, topic: str, payload: bytes) -> list[Output]:
+        """One sample (``topic`` relative to the cell); raises on a bad payload or topic."""
+        if topic == WRENCH:
+            return self._wrenches() if self._held.add(pb.Wrench.FromString(payload)) else []
+        if topic.startswith(ESTIMATE + "/"):
+            m = pb.Estimate.FromString(payload)
+            if m.estimator not in self.node.matchers:
+                return []  # another compensator's estimator
+            return self._wrenches() + self.node.on_estimates(EstimateChunk.from_messages([m]))
+        if topic == POSE:
+            return self.node.on_poses(PoseChunk.from_messages([pb.Pose.FromString(payload)]))
+        if topic == TEST_STATE:
+            out = self._wrenches()
+            self.node.on_test_state(pb.TestState.FromString(payload))
+            return out
+        if topic == TRUTH:
+            m = pb.Truth.FromString(payload)
+            return self.node.on_reference(np.array([m.recv_time_ns], dtype=np.int64),
+                                          np.array([m.contact_force_n]))
+        raise UnknownTopic(topic)
+
+    def tick(self) -> list[Output]:
+        return self._wrenches()
+
+
+__all__ = ["LiveCompensator", "LiveEstimator", "UnknownTopic"]

@@ -1,0 +1,169 @@
+"""Everything the node computes with, from ``pipeline.yaml`` or a recording's metadata."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from loadcomp.processing.compliance import Compliance
+from loadcomp.processing.estimation import EstimatorBank, EstimatorConfig
+from loadcomp.processing.loadcell import LoadCellCalibration
+from loadcomp.processing.peaks import PeakParams
+from loadcomp.processing.tare import TareSettings
+from loadcomp.processing.timeline import TimelineSpec
+from loadcomp.runtime.config import PipelineConfig
+
+TARE_MODES = ("before-start", "contact-dwell")
+"""``before-start``: a free-air window before the running flag (ours); ``contact-dwell``: the
+study's tare, at rest at the contact zero point before the first compression (preload on)."""
+
+
+@dataclass(frozen=True)
+class NodeSettings:
+    """The node's settings (:mod:`loadcomp.processing.node`); units in the names, times ns."""
+
+    ts_s: float = 0.004
+    estimators: tuple[EstimatorConfig, ...] = (EstimatorConfig("diff", "diff"),)
+    align_clocks: bool = True
+    clock_block_s: float = 1.0
+    clock_window_blocks: int = 30
+    delay_matching: bool = True
+    bound_ns: int = 200_000_000
+    calibration: LoadCellCalibration = LoadCellCalibration()
+    compliance: Compliance | None = None
+    tare: TareSettings = TareSettings()
+    peaks: PeakParams = PeakParams()
+    match_filter_hz: float | None = None  # ablation: low-pass a_est like the load cell instead
+    # of inverting the load cell's filter ("compensate like with like"); None: off
+    tare_mode: str = "before-start"
+
+    def __post_init__(self) -> None:
+        if self.tare_mode not in TARE_MODES:
+            raise ValueError(f"tare_mode {self.tare_mode!r}: expected one of {TARE_MODES}")
+
+    @property
+    def match_alpha(self) -> float | None:
+        """α of the acceleration's matched low-pass (None: off)."""
+        if self.match_filter_hz is None:
+            return None
+        return LoadCellCalibration(filter_hz=self.match_filter_hz,
+                                   rate_hz=self.calibration.rate_hz).alpha
+
+    @property
+    def egm_spec(self) -> TimelineSpec:
+        return TimelineSpec.egm(self.ts_s, align=self.align_clocks, block_s=self.clock_block_s,
+                                window_blocks=self.clock_window_blocks)
+
+    @property
+    def ft_spec(self) -> TimelineSpec:
+        return TimelineSpec.netft(align=self.align_clocks, block_s=self.clock_block_s,
+                                  window_blocks=self.clock_window_blocks)
+
+    @classmethod
+    def from_config(cls, cfg: PipelineConfig, *,
+                    estimators: Sequence[EstimatorConfig] | None = None,
+                    base_dir: Path | None = None) -> NodeSettings:
+        """Settings from the pipeline config (``calibration_csv`` relative to ``base_dir``)."""
+        c, pk = cfg.compensator, cfg.peaks
+        gain = c.gain
+        compliance: Compliance | None = None
+        if c.compliance_table:
+            compliance = Compliance.from_table(c.compliance_table)
+        elif c.compliance_mm_per_kgf > 0:
+            compliance = Compliance.linear(c.compliance_mm_per_kgf)
+        if c.calibration_csv is not None:
+            from loadcomp.processing.static_data import load_static_csv
+            from loadcomp.processing.static_test import spring_rate
+
+            path = c.calibration_csv
+            if not path.is_absolute() and base_dir is not None:
+                path = base_dir / path
+            res = spring_rate(load_static_csv(path))
+            gain = res.loadcell_gain
+            if compliance is None:
+                compliance = Compliance.linear(res.compliance_mm_per_kgf)
+        ests = tuple(estimators) if estimators is not None else tuple(
+            EstimatorConfig.from_spec(s) for s in cfg.estimator.estimators)
+        return cls(
+            ts_s=cfg.estimator.ts_s,
+            estimators=ests,
+            align_clocks=c.align_clocks,
+            clock_block_s=c.clock_block_s,
+            clock_window_blocks=c.clock_window_blocks,
+            delay_matching=c.delay_matching,
+            bound_ns=round(c.bound_ms * 1e6),
+            calibration=LoadCellCalibration(gain, c.offset_n, c.loadcell_filter_hz,
+                                            c.loadcell_rate_hz),
+            compliance=compliance,
+            tare=TareSettings(
+                window_ns=round(c.tare_window_s * 1e9), margin_ns=round(c.tare_margin_s * 1e9),
+                apply_after_ns=round(c.state_wait_ms * 1e6), max_std_n=c.tare_max_std_n,
+                max_motion_mm=c.tare_max_motion_mm, g_m_s2=c.g_m_s2,
+                expected_mass_kg=c.tool_mass_expected_kg,
+                mass_tolerance_kg=c.tool_mass_tolerance_kg),
+            peaks=PeakParams(
+                hysteresis_mm=pk.hysteresis_mm, close_after_ns=round(pk.close_after_s * 1e9),
+                fit_half_ns=round(pk.fit_half_window_s * 1e9), count_last=pk.count_last,
+                skip_first=pk.skip_first, free_air_threshold_n=pk.free_air_threshold_n,
+                spring_rate_n_mm=pk.spring_rate_n_mm, preload_n=pk.preload_n),
+        )
+
+    def with_estimators(self, estimators: Sequence[EstimatorConfig]) -> NodeSettings:
+        return replace(self, estimators=tuple(estimators))
+
+    def bank(self, *, live: bool) -> EstimatorBank:
+        return EstimatorBank.build(self.estimators, self.ts_s, live=live,
+                                   delay_matching=self.delay_matching)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able description (stored in recordings' metadata)."""
+        cal, tr, pk = self.calibration, self.tare, self.peaks
+        comp = None if self.compliance is None else [list(p) for p in self.compliance.table()]
+        return {
+            "ts_s": self.ts_s, "estimators": [e.describe() for e in self.estimators],
+            "align_clocks": self.align_clocks, "clock_block_s": self.clock_block_s,
+            "clock_window_blocks": self.clock_window_blocks,
+            "delay_matching": self.delay_matching, "bound_ns": self.bound_ns,
+            "calibration": {"gain": cal.gain, "offset_n": cal.offset_n,
+                            "filter_hz": cal.filter_hz, "rate_hz": cal.rate_hz},
+            "compliance_table": comp,
+            "tare": {"window_ns": tr.window_ns, "margin_ns": tr.margin_ns,
+                     "apply_after_ns": tr.apply_after_ns, "max_std_n": tr.max_std_n,
+                     "max_motion_mm": tr.max_motion_mm, "g_m_s2": tr.g_m_s2,
+                     "expected_mass_kg": tr.expected_mass_kg,
+                     "mass_tolerance_kg": tr.mass_tolerance_kg},
+            "peaks": {"hysteresis_mm": pk.hysteresis_mm, "close_after_ns": pk.close_after_ns,
+                      "fit_half_ns": pk.fit_half_ns, "count_last": pk.count_last,
+                      "skip_first": pk.skip_first,
+                      "free_air_threshold_n": pk.free_air_threshold_n,
+                      "spring_rate_n_mm": pk.spring_rate_n_mm, "preload_n": pk.preload_n},
+            "match_filter_hz": self.match_filter_hz, "tare_mode": self.tare_mode,
+        }
+
+    @classmethod
+    def from_description(cls, d: dict[str, Any]) -> NodeSettings:
+        """Inverse of :meth:`describe`."""
+        cal, tr, pk = d["calibration"], d["tare"], d["peaks"]
+        comp = d.get("compliance_table")
+        return cls(
+            ts_s=float(d["ts_s"]),
+            estimators=tuple(EstimatorConfig(e["label"], e["name"],
+                                             tuple(sorted(e["params"].items())),
+                                             e["delay_samples"]) for e in d["estimators"]),
+            align_clocks=bool(d["align_clocks"]), clock_block_s=float(d["clock_block_s"]),
+            clock_window_blocks=int(d["clock_window_blocks"]),
+            delay_matching=bool(d["delay_matching"]), bound_ns=int(d["bound_ns"]),
+            calibration=LoadCellCalibration(cal["gain"], cal["offset_n"], cal["filter_hz"],
+                                            cal["rate_hz"]),
+            compliance=None if comp is None else Compliance(tuple(float(p[0]) for p in comp),
+                                                            tuple(float(p[1]) for p in comp)),
+            tare=TareSettings(**tr),
+            peaks=PeakParams(**pk),
+            match_filter_hz=d.get("match_filter_hz"),
+            tare_mode=str(d.get("tare_mode", "before-start")),
+        )
+
+
+__all__ = ["TARE_MODES", "NodeSettings"]

@@ -305,6 +305,52 @@ class FoxgloveBridgeSettings(Strict):
     queue_max: int = Field(100_000, gt=0, description="receive queue bound (drops counted)")
 
 
+class CatalogSettings(Strict):
+    """The run catalog (loadcomp.catalog): a database of every run's results, filled by
+    ``loadcomp run`` when it ends and by ``loadcomp catalog add``. Credentials never live in the
+    URL: ``password_env`` or ``password_file`` name where the database password is."""
+
+    enabled: bool = Field(True, description="`loadcomp run` adds its recordings when it ends")
+    url: str | None = Field(
+        None,
+        description="SQLAlchemy URL, e.g. postgresql+psycopg://loadcomp@db.lab/catalog "
+        "(null: the SQLite file catalog.sqlite in recorder.directory)",
+    )
+    password_env: str | None = Field(
+        None, description="environment variable holding the database password"
+    )
+    password_file: Path | None = Field(None, description="file holding the database password")
+    test_object: str | None = Field(
+        None,
+        description="the object under test recorded with each run (e.g. TA22); null: the "
+        "simulated cell's sim.test_object when the simulators run",
+    )
+
+    @model_validator(mode="after")
+    def _no_password_in_url(self) -> CatalogSettings:
+        if self.url is not None:
+            from urllib.parse import urlsplit
+
+            try:
+                has_password = urlsplit(self.url).password is not None
+            except ValueError:
+                has_password = False
+            if has_password:
+                raise ValueError(
+                    "catalog.url must not hold a password; put it in the file named by "
+                    "catalog.password_file or the variable named by catalog.password_env"
+                )
+        return self
+
+    def password(self) -> str | None:
+        """The database password from the file or the environment (None: none given)."""
+        if self.password_file is not None:
+            return self.password_file.read_text().strip()
+        if self.password_env:
+            return os.environ.get(self.password_env)
+        return None
+
+
 class ServiceSettings(Strict):
     enabled: bool = True
     restart: Literal["never", "on-failure"] = "on-failure"
@@ -363,6 +409,9 @@ class PipelineConfig(Strict):
     compensator: CompensatorSettings = Field(default_factory=CompensatorSettings)
     peaks: PeakSettings = Field(default_factory=PeakSettings)
     recorder: RecorderSettings = Field(default_factory=RecorderSettings)
+    catalog: CatalogSettings = Field(
+        default_factory=lambda: CatalogSettings.model_validate({})
+    )
     foxglove_bridge: FoxgloveBridgeSettings = Field(
         default_factory=lambda: FoxgloveBridgeSettings.model_validate({})
     )

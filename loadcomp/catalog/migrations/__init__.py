@@ -1,0 +1,1 @@
+"""Alembic migrations of the catalog (``loadcomp catalog migrate``); see ``loadcomp.catalog.db``."""

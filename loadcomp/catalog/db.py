@@ -15,6 +15,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -52,7 +54,7 @@ def catalog_url(cfg: PipelineConfig, override: str | None = None) -> URL:
         if "://" not in override:
             return sqlite_url(override)
         url = make_url(override)
-        if url.password is not None:
+        if url.password:
             raise CatalogError("--catalog: the URL must not hold a password; set "
                                "catalog.password_env or catalog.password_file in the pipeline")
         return _with_password(url, cfg.catalog)
@@ -85,13 +87,38 @@ def make_engine(url: URL) -> Engine:
 
         @sa.event.listens_for(engine, "connect")
         def _pragmas(dbapi_conn: object, _rec: object) -> None:
+            # SQLAlchemy's recipe for real SQLite transactions (DDL included): the driver's own
+            # implicit BEGIN off, ours in "begin" below
+            dbapi_conn.isolation_level = None  # type: ignore[attr-defined]
             cur = dbapi_conn.cursor()  # type: ignore[attr-defined]
             cur.execute("PRAGMA journal_mode=WAL")
             cur.execute("PRAGMA foreign_keys=ON")
             cur.close()
 
+        @sa.event.listens_for(engine, "begin")
+        def _begin(conn: sa.Connection) -> None:
+            conn.exec_driver_sql(conn.get_execution_options().get(_BEGIN, "BEGIN"))
+
         return engine
     return sa.create_engine(url, pool_pre_ping=True)
+
+
+_BEGIN = "loadcomp_sqlite_begin"
+_LOCK_KEY = 0x10AD_C0DE  # PostgreSQL advisory lock: one schema change at a time
+
+
+@contextmanager
+def _schema_lock(engine: Engine) -> Iterator[sa.Connection]:
+    """A transaction that holds the database's schema lock: SQLite's write lock (BEGIN
+    IMMEDIATE), PostgreSQL's advisory lock; two writers creating or migrating the catalog at
+    once take turns, and the second finds the work done."""
+    with engine.connect() as conn:
+        if conn.dialect.name == "sqlite":
+            conn.execution_options(**{_BEGIN: "BEGIN IMMEDIATE"})
+        with conn.begin():
+            if conn.dialect.name == "postgresql":
+                conn.execute(sa.text("SELECT pg_advisory_xact_lock(:k)"), {"k": _LOCK_KEY})
+            yield conn
 
 
 def _alembic(conn: sa.Connection) -> Config:
@@ -144,11 +171,15 @@ def _first_line(err: BaseException) -> str:
     return text.strip().splitlines()[0] if text.strip() else type(err).__name__
 
 
-def migrate(engine: Engine, revision: str = "head") -> tuple[str | None, str]:
-    """Upgrade the catalog to ``revision``; returns (before, after)."""
-    before = schema_state(engine).current
-    with engine.begin() as conn:
-        command.upgrade(_alembic(conn), revision)
+def migrate(engine: Engine, revision: str = "head", *, only_if_empty: bool = False
+            ) -> tuple[str | None, str]:
+    """Upgrade the catalog to ``revision`` under the schema lock; returns (before, after).
+    ``only_if_empty``: create a new catalog, leave one that is there (made meanwhile) alone."""
+    schema_state(engine)  # a clear error when the database cannot be reached
+    with _schema_lock(engine) as conn:
+        before = MigrationContext.configure(conn).get_current_revision()
+        if not only_if_empty or (before is None and not sa.inspect(conn).get_table_names()):
+            command.upgrade(_alembic(conn), revision)
     return before, schema_state(engine).current or ""
 
 
@@ -162,12 +193,10 @@ def ensure_schema(engine: Engine, *, create: bool = True) -> None:
     if st.current is None and not st.tables:
         if not create:
             raise SchemaError(f"{where}: no catalog there yet")
-        try:
-            migrate(engine)
-        except sa.exc.SQLAlchemyError:
-            if not schema_state(engine).ok:  # a second writer creating it at the same time wins
-                raise
-        return
+        migrate(engine, only_if_empty=True)
+        if schema_state(engine).ok:
+            return
+        st = schema_state(engine)  # someone made something else of it meanwhile
     if st.current is None:
         raise SchemaError(f"{where} holds tables but is not a loadcomp catalog "
                           "(no Alembic revision); give another catalog.url")

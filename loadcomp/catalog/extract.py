@@ -13,7 +13,7 @@
 - **Figures**: :mod:`loadcomp.analysis.report` is the one source, called as a black box
   (:func:`results_of`): the whole run (what ``loadcomp report --json`` gives for the file) and
   each step alone, per stream, against ``peaks.tolerance_kgf`` of the recorded pipeline.
-- **Calibration** (:func:`calibration_of`), **test object** (:func:`test_object_of`) and the
+- **Calibration** (:func:`calibration_of`), **test object** (:func:`object_under_test`) and the
   estimators come from the pipeline recorded in the file's ``pipeline`` metadata.
 """
 
@@ -226,7 +226,7 @@ def _entry(readable: Path, original: Path, sha: str, size: int, *, damaged: bool
                                     reference_u_rel=u_rel)
         entry.runs.append(RunFacts(
             run_id=seg.run_id, cell=cell, start_ns=seg.start_ns, end_ns=seg.end_ns,
-            ended=seg.ended, origin=origin, test_object=test_object_of(cfg),
+            ended=seg.ended, origin=origin, test_object=object_under_test(cfg),
             software_version=meta.get("recording", {}).get("software_version")
             or software_version(),
             estimators=_estimators(cfg), calibration=calibration, tolerance_kgf=tol,
@@ -448,7 +448,7 @@ def calibration_of(config: Mapping[str, Any]) -> CalibrationFacts:
                             file_sha, content)
 
 
-def test_object_of(cfg: PipelineConfig | None) -> str | None:
+def object_under_test(cfg: PipelineConfig | None) -> str | None:
     """``catalog.test_object``, else the simulated cell's object when the simulators ran."""
     if cfg is None:
         return None
@@ -465,4 +465,4 @@ def test_object_of(cfg: PipelineConfig | None) -> str | None:
 __all__ = ["CalibrationFacts", "RecordingEntry", "RecordingFacts", "ResultFacts", "RunFacts",
            "Segment", "StepFacts", "calibration_of", "file_digest", "is_finished",
            "read_recording", "results_of", "run_segments", "software_version", "split_peaks",
-           "test_object_of", "verdict"]
+           "object_under_test", "verdict"]

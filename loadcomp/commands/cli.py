@@ -69,7 +69,13 @@ def run(
         output = cfg.recorder.directory / f"{run_id_for(time.time_ns(), cfg.cell)}.mcap"
     if duration is None and "robot_sim" in cfg.enabled_services(only):
         duration = CellModel(cell_params(cfg)).timeline_s + 1.0
-    launcher = Launcher(cfg, config, output=output, only=only, quiet=quiet)
+    live = None
+    if cfg.catalog.enabled and "recorder" in cfg.enabled_services(only):
+        from loadcomp.catalog.live import LiveCatalog
+
+        live = LiveCatalog(cfg, output)
+    launcher = Launcher(cfg, config, output=output, only=only, quiet=quiet,
+                        on_test_state=live.on_test_state if live is not None else None)
     try:
         result = launcher.run(duration)
     except RuntimeError as err:
@@ -77,8 +83,15 @@ def run(
         raise typer.Exit(1) from None
     failed = {n: c for n, c in result.exit_codes.items() if c not in (0, None, -15)}
     err_console.print(f"recording: {result.output}")
+    catalogued = True
+    if live is not None:
+        from loadcomp.commands.runs import catalog_after_run
+
+        catalogued = catalog_after_run(live, err_console)
     if failed:
         err_console.print(f"[red]services that failed: {failed}[/red] (logs in {launcher.log_dir})")
+        raise typer.Exit(1)
+    if not catalogued:
         raise typer.Exit(1)
 
 
@@ -171,7 +184,8 @@ def info(
 def _register_commands() -> None:
     import importlib
 
-    for mod in ("study", "springrate", "simcheck", "analysis", "recording", "protocols", "ops"):
+    for mod in ("study", "springrate", "simcheck", "analysis", "recording", "protocols", "ops",
+                "runs"):
         try:
             module = importlib.import_module(f"loadcomp.commands.{mod}")
         except ModuleNotFoundError as err:

@@ -18,6 +18,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -149,8 +150,10 @@ class Launcher:
         only: list[str] | None = None,
         console: Console | None = None,
         quiet: bool = False,
+        on_test_state: Callable[[pb.TestState], None] | None = None,
     ) -> None:
         self.cfg = cfg
+        self.on_test_state = on_test_state  # sees every TestState (the run catalog)
         self.config_path = config_path
         self.output = output
         self.services = cfg.enabled_services(only)
@@ -296,6 +299,8 @@ class Launcher:
         while (r := self._inbox.get_nowait()) is not None:
             if r.key.endswith("/test/state"):
                 self.test_state = pb.TestState.FromString(r.payload)
+                if self.on_test_state is not None:
+                    self.on_test_state(self.test_state)
                 continue
             if "/peak/" in r.key:
                 peak = pb.Peak.FromString(r.payload)

@@ -1,0 +1,1 @@
+"""Tests of loadcomp.catalog (SQLite always; PostgreSQL through a real server, pgserver)."""

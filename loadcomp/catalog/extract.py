@@ -162,14 +162,21 @@ def software_version() -> str:
     return v
 
 
-def read_recording(path: str | Path, *, digest: tuple[str, int] | None = None
-                   ) -> RecordingEntry:
+UNKNOWN_VERSION = "unknown"
+
+
+def read_recording(path: str | Path, *, digest: tuple[str, int] | None = None,
+                   live: bool = False) -> RecordingEntry:
     """Everything the catalog keeps of one file (module docstring). Raises OSError when the
-    file cannot be read at all."""
+    file cannot be read at all.
+
+    ``live``: the file was just recorded by this software (``loadcomp run``), so its version
+    is this one; otherwise the version is what the recording says, else ``unknown`` (the
+    cataloguing version is kept apart, ``recordings.added_by``)."""
     p = Path(path)
     sha, size = digest if digest is not None else file_digest(p)
     if is_finished(p):
-        return _entry(p, p, sha, size, damaged=False, recover_info=None)
+        return _entry(p, p, sha, size, damaged=False, recover_info=None, live=live)
     from loadcomp.recording.recover import RecoverError, recover
 
     with tempfile.TemporaryDirectory(prefix="loadcomp-catalog-") as tmp:
@@ -182,14 +189,14 @@ def read_recording(path: str | Path, *, digest: tuple[str, int] | None = None
             return RecordingEntry(facts, [], [f"unreadable: {err}"])
         info: dict[str, Any] = {**rep.to_dict(), "lines": rep.lines()}
         info.pop("output", None)  # a temporary file
-        entry = _entry(out, p, sha, size, damaged=True, recover_info=info)
+        entry = _entry(out, p, sha, size, damaged=True, recover_info=info, live=live)
         entry.notes.insert(0, "damaged: read through recover (" + "; ".join(
             line for line in rep.lines() if line.startswith("lost")) + ")")
         return entry
 
 
 def _entry(readable: Path, original: Path, sha: str, size: int, *, damaged: bool,
-           recover_info: dict[str, Any] | None) -> RecordingEntry:
+           recover_info: dict[str, Any] | None, live: bool) -> RecordingEntry:
     from loadcomp.recording.replay import read_metadata
 
     meta = read_metadata(readable)
@@ -228,7 +235,7 @@ def _entry(readable: Path, original: Path, sha: str, size: int, *, damaged: bool
             run_id=seg.run_id, cell=cell, start_ns=seg.start_ns, end_ns=seg.end_ns,
             ended=seg.ended, origin=origin, test_object=object_under_test(cfg),
             software_version=meta.get("recording", {}).get("software_version")
-            or software_version(),
+            or (software_version() if live else UNKNOWN_VERSION),
             estimators=_estimators(cfg), calibration=calibration, tolerance_kgf=tol,
             passed=verdict(results), config_json=cfg_json, report_extra=extra,
             steps=seg.steps, results=results, peaks=seg_peaks))
@@ -380,12 +387,8 @@ def results_of(peaks: Mapping[str, Sequence[pb.Peak]], *, source: str, tolerance
 
     top, results = one(peaks, None)
     steps = sorted({p.step for lst in peaks.values() for p in lst if p.step >= 0})
-    if len(steps) > 1:
-        for st in steps:
-            results += one({k: [p for p in v if p.step == st] for k, v in peaks.items()}, st)[1]
-    elif len(steps) == 1:  # one step: its table is the run's
-        results += [ResultFacts(steps[0], r.stream, r.summary, r.excluded, r.excluded_reasons)
-                    for r in results]
+    for st in steps:  # a compression before the first step was announced is in none
+        results += one({k: [p for p in v if p.step == st] for k, v in peaks.items()}, st)[1]
     top.pop("source", None)
     top.pop("tolerance_kgf", None)
     return top, results

@@ -59,7 +59,7 @@ def force_plot(peaks: Sequence[dict[str, Any]], title: str) -> Markup | None:
     ref = [p for p in first if p["reference_force_n"] is not None]
     if ref:
         ax.plot([p["cycle"] for p in ref], [p["reference_force_n"] for p in ref], "k--", lw=1,
-                label="reference")
+                label="reference", zorder=5)
     ax.plot([p["cycle"] for p in first], [p["raw_peak_force_n"] for p in first], color="0.55",
             lw=1, label=UNCOMPENSATED)
     for name, lst in streams.items():

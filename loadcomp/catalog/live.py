@@ -128,7 +128,7 @@ class LiveCatalog:
                 return
             self._done.add(path)
         try:
-            self.added.append(self._open().add_file(path))
+            self.added.append(self._open().add_file(path, live=True))
         except (CatalogError, OSError) as err:
             self.errors.append(f"{path}: {err}")
         except Exception as err:  # noqa: BLE001 - a database error must not end the run

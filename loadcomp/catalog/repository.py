@@ -100,13 +100,14 @@ class Catalog:
         with Session(self.engine) as s:
             return s.scalars(sa.select(Recording).where(Recording.sha256 == sha256)).first()
 
-    def add_file(self, path: str | Path) -> AddResult:
-        """Catalogue one recording (idempotent); OSError if it cannot be read."""
+    def add_file(self, path: str | Path, *, live: bool = False) -> AddResult:
+        """Catalogue one recording (idempotent); OSError if it cannot be read. ``live``: it
+        was just recorded by this software (see :func:`read_recording`)."""
         sha, size = file_digest(path)
         rec = self.known(sha)
         if rec is not None:
             return self._existing(str(path), rec)
-        return self.add(read_recording(path, digest=(sha, size)))
+        return self.add(read_recording(path, digest=(sha, size), live=live))
 
     def _existing(self, path: str, rec: Recording) -> AddResult:
         with Session(self.engine) as s:

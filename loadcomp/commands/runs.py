@@ -22,7 +22,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-err = Console(stderr=True)
+err = Console(stderr=True, soft_wrap=True)  # messages are lines: never wrapped
 runs_app = typer.Typer(no_args_is_help=False, invoke_without_command=True,
                        help="The run catalog: list runs, show one, export, HTML report.")
 catalog_app = typer.Typer(no_args_is_help=True,
@@ -66,6 +66,12 @@ def parse_when(text: str, now: datetime) -> int:
 
 def _local_now() -> datetime:
     return datetime.now().astimezone()
+
+
+def _out() -> Console:
+    """Standard output; tables keep their columns when piped to a file."""
+    c = Console()
+    return c if c.is_terminal else Console(width=200, soft_wrap=True)
 
 
 def _fmt(v: float | None, spec: str) -> str:
@@ -163,7 +169,7 @@ def runs_list(
     if as_json:
         typer.echo(json.dumps(rows, indent=2))
         return
-    out = Console(width=200) if not Console().is_terminal else Console()
+    out = _out()
     t = Table("id", "run", "cell", "start (UTC)", "object", "procedure", "results (kgf ± U95)",
               "verdict", "recording", title=f"{len(rows)} run(s)")
     for r in rows:
@@ -192,7 +198,7 @@ def runs_show(
     if as_json:
         typer.echo(json.dumps(d, indent=2))
         return
-    print_detail(d, Console())
+    print_detail(d, _out())
 
 
 def print_detail(d: dict[str, Any], out: Console) -> None:
@@ -411,9 +417,11 @@ def catalog_after_run(live: Any, console: Console) -> bool:
     for r in results:
         console.print(f"catalog ({where}): {'added' if r.added else 'known'} "
                       f"{', '.join(r.runs) or 'no run'} ← {Path(r.path).name}"
-                      + (" (damaged: read through recover)" if r.damaged else ""))
+                      + (" (damaged: read through recover)" if r.damaged else ""),
+                      soft_wrap=True)
     for e in live.errors:
-        console.print(f"[red]catalog: {e}[/red]; add it later with `loadcomp catalog add`")
+        console.print(f"[red]catalog: {e}[/red]; add it later with `loadcomp catalog add`",
+                      soft_wrap=True)
     return not live.errors
 
 

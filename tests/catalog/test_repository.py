@@ -38,6 +38,8 @@ def test_add_twice_changes_nothing(any_url: str, recordings: dict[str, Path]) ->
         assert again.recording_id == first.recording_id and again.runs == first.runs
         assert cat.counts() == before
         assert before["runs"] == 1 and before["peaks"] == 36 and before["calibrations"] == 1
+        d = cat.detail(cat.runs()[0]["id"])  # added later, by hand: what made it is unknown
+        assert d["software_version"] == "unknown" and d["recording"]["added_by"]
 
 
 def test_the_catalog_gives_the_reports_figures(any_url: str, recordings: dict[str, Path]

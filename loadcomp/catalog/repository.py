@@ -66,6 +66,8 @@ class RunFilter:
     cell: str | None = None
     test_object: str | None = None
     failed: bool = False
+    rate_cpm: float | None = None  # a step at this rate (±0.5 cpm)
+    depth_mm: float | None = None  # a step at this depth (±0.5 mm)
 
 
 def iso(ns: int | None) -> str | None:
@@ -155,6 +157,12 @@ class Catalog:
             q = q.where(sa.func.lower(Run.test_object) == f.test_object.lower())
         if f.failed:
             q = q.where(Run.passed.is_(False))
+        if f.rate_cpm is not None:
+            q = q.where(sa.exists().where(Step.run_pk == Run.id,
+                                          sa.func.abs(Step.rate_cpm - f.rate_cpm) <= 0.5))
+        if f.depth_mm is not None:
+            q = q.where(sa.exists().where(Step.run_pk == Run.id,
+                                          sa.func.abs(Step.depth_mm - f.depth_mm) <= 0.5))
         q = q.order_by(Run.start_ns, Run.id)
         with Session(self.engine) as s:
             rows = s.execute(q).all()

@@ -152,6 +152,10 @@ def runs_list(
     cell: Annotated[str | None, typer.Option(help="only this cell")] = None,
     test_object: Annotated[str | None, typer.Option("--object", help="only this test object, "
                                                     "e.g. TA22")] = None,
+    rate: Annotated[float | None, typer.Option(help="only runs with a step at this rate, "
+                                               "cpm")] = None,
+    depth: Annotated[float | None, typer.Option(help="only runs with a step at this depth, "
+                                                "mm")] = None,
     failed: Annotated[bool, typer.Option("--failed", help="only runs that failed")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
     catalog: CatalogOpt = None,
@@ -163,7 +167,8 @@ def runs_list(
         return
     from loadcomp.catalog import RunFilter
 
-    flt = RunFilter(since_ns=_since(since), cell=cell, test_object=test_object, failed=failed)
+    flt = RunFilter(since_ns=_since(since), cell=cell, test_object=test_object, failed=failed,
+                    rate_cpm=rate, depth_mm=depth)
     with opened(None, catalog, config) as cat:
         rows = cat.runs(flt)
     if as_json:
@@ -425,6 +430,43 @@ def catalog_after_run(live: Any, console: Console) -> bool:
     return not live.errors
 
 
+def bench_catalog_command(
+    file: Annotated[Path | None, typer.Option(help="recording to add (default: a simulated "
+                                              "session of the repo pipeline)")] = None,
+    catalog: Annotated[str | None, typer.Option(
+        "--catalog", help="an EMPTY database to fill (default: a temporary SQLite file)")] = None,
+    runs: Annotated[int, typer.Option(help="runs in the full catalog")] = 500,
+    repeat: Annotated[int, typer.Option(help="trials per figure (median)")] = 3,
+    as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
+) -> None:
+    """What the catalog adds to a run, and how fast a full one answers."""
+    from loadcomp.catalog.bench import bench_catalog
+    from loadcomp.catalog.db import catalog_url as url_of
+    from loadcomp.runtime.config import PipelineConfig
+
+    url = None if catalog is None else url_of(PipelineConfig.model_validate({}), catalog)
+    try:
+        r = bench_catalog(file=file, url=url, runs=runs, repeat=repeat)
+    except ValueError as e:
+        err.print(f"[red]{e}[/red]")
+        raise typer.Exit(2) from None
+    if as_json:
+        typer.echo(json.dumps(r, indent=2))
+        return
+    t = Table("figure", "value", title=f"catalog bench ({r['backend']}, {r['runs']} runs)")
+    t.add_row("recording", f"{r['file']} ({r['file_bytes'] / 1e6:.1f} MB)")
+    for k, v in r["per_run"].items():
+        t.add_row(f"per run: {k.removesuffix('_s')}", f"{v * 1e3:.1f} ms")
+    t.add_row("fill", f"{r['fill_s']:.1f} s ({r['fill_per_run_ms']:.1f} ms per run)")
+    for k, v in r["queries"].items():
+        t.add_row(f"query: {k.removesuffix('_s')}", f"{v * 1e3:.1f} ms")
+    t.add_row("rows", ", ".join(f"{k} {v}" for k, v in r["rows"].items()))
+    if r["sqlite_bytes"]:
+        t.add_row("SQLite file", f"{r['sqlite_bytes'] / 1e6:.1f} MB")
+    _out().print(t)
+
+
 def register(app: typer.Typer, bench: typer.Typer) -> None:
     app.add_typer(runs_app, name="runs")
     app.add_typer(catalog_app, name="catalog")
+    bench.command("catalog")(bench_catalog_command)

@@ -14,7 +14,7 @@ from loadcomp.catalog.extract import software_version
 from loadcomp.catalog.live import RunEnds, run_files, session_files
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.mcapio import RecordingWriter
-from tests.helpers import loadcomp, start_run, write_pipeline
+from tests.helpers import loadcomp, start_run, wait_up, write_pipeline
 
 SHORT_SIM = {"idle_before_s": 2.0, "idle_after_s": 1.0,
              "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 10}]}
@@ -101,3 +101,33 @@ def test_with_one_file_per_run_the_run_is_catalogued_when_it_ends(tmp_path: Path
     assert counts["recordings"] == 2 and counts["runs"] == 1  # the session file: no run in it
     # added while the session went on: before the recorder finished the session file
     assert rec.added_ns < out.stat().st_mtime_ns - 1_000_000_000, err
+
+
+def test_a_killed_recorder_leaves_a_damaged_file_catalogued_with_what_recover_said(
+        tmp_path: Path) -> None:
+    import signal
+
+    import psutil
+
+    cfg = write_pipeline(tmp_path, sim=SHORT_SIM)
+    out = tmp_path / "recordings" / "session.mcap"
+    proc = start_run(cfg, out, 14)
+    try:
+        wait_up(proc)
+        time.sleep(4.0)  # into the run
+        (rec,) = [c for c in psutil.Process(proc.pid).children(recursive=True)
+                  if "services.recorder" in " ".join(c.cmdline())]
+        os.kill(rec.pid, signal.SIGKILL)  # the launcher restarts it: session.1.mcap
+        _, err = proc.communicate(timeout=180)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err
+    assert "← session.mcap (damaged: read through recover)" in err, err
+    assert "← session.1.mcap" in err, err
+    with _catalog(tmp_path) as cat:
+        runs = {r["recording"]["name"]: r for r in cat.runs()}
+        killed = cat.detail(runs["session.mcap"]["id"])
+    assert killed["recording"]["damaged"] and not runs["session.1.mcap"]["recording"]["damaged"]
+    lines = killed["recording"]["recover"]["lines"]
+    assert any(line.startswith("lost:") for line in lines), lines
+    assert not killed["ended"]  # the run's end went to the continuation

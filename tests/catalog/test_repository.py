@@ -66,6 +66,10 @@ def test_filters(any_url: str, recordings: dict[str, Path]) -> None:
         assert pick(cell="cellB") == {"cellB.mcap"}
         assert pick(test_object="ta22") == {"ta22.mcap", "two_steps.mcap", "failing.mcap"}
         assert pick(failed=True) == {"failing.mcap"}
+        assert pick(rate_cpm=120) == {"two_steps.mcap"}  # its second step
+        assert pick(rate_cpm=100, depth_mm=60) == {"two_steps.mcap"}
+        assert len(pick(rate_cpm=100.2)) == len(recordings)
+        assert pick(test_object="TA22", rate_cpm=100, failed=True) == {"failing.mcap"}
         starts = sorted((r["start_ns"], r["recording"]["name"]) for r in cat.runs())
         assert pick(since_ns=starts[-1][0]) == {starts[-1][1]}
         assert pick(since_ns=starts[-1][0] + 1) == set()

@@ -86,6 +86,12 @@ class Catalog:
 
     @classmethod
     def open(cls, url: URL, *, create: bool = True) -> Catalog:
+        """The catalog at ``url``; ``create=False``: one that is not there is an error (a
+        command that only reads leaves no empty file behind)."""
+        if (not create and url.get_backend_name() == "sqlite" and url.database
+                and url.database != ":memory:" and not Path(url.database).exists()):
+            raise CatalogError(f"no catalog at {url.database} yet: runs enter it when "
+                               "`loadcomp run` ends, or with `loadcomp catalog add FILE`")
         return cls(make_engine(url), create=create)
 
     def close(self) -> None:

@@ -93,7 +93,7 @@ def procedure_text(steps: list[dict[str, Any]]) -> str:
 
 
 # --------------------------------------------------------------------------- opening
-def _open_from(catalog: str | None, config: Path | None) -> Any:
+def _open_from(catalog: str | None, config: Path | None, create: bool) -> Any:
     from loadcomp.catalog import Catalog, catalog_url
     from loadcomp.runtime.config import ConfigError, PipelineConfig, load_config
 
@@ -107,21 +107,22 @@ def _open_from(catalog: str | None, config: Path | None) -> Any:
     except ConfigError as e:
         err.print(f"[red]invalid pipeline file[/red]\n{e}")
         raise typer.Exit(2) from None
-    return Catalog.open(catalog_url(cfg, catalog))
+    return Catalog.open(catalog_url(cfg, catalog), create=create)
 
 
 @contextmanager
-def opened(ctx: typer.Context | None, catalog: str | None, config: Path | None
-           ) -> Iterator[Any]:
+def opened(ctx: typer.Context | None, catalog: str | None, config: Path | None, *,
+           create: bool = False) -> Iterator[Any]:
     """The catalog (options of the subcommand, else of ``runs`` itself); a clear error and
-    exit 1 when it cannot be opened or needs migrating."""
+    exit 1 when it cannot be opened or needs migrating. ``create``: make a new one if there
+    is none (the commands that add)."""
     from loadcomp.catalog import CatalogError
 
     parent = (ctx.obj or {}) if ctx is not None else {}
     catalog = catalog or parent.get("catalog")
     config = config or parent.get("config")
     try:
-        cat = _open_from(catalog, config)
+        cat = _open_from(catalog, config, create)
     except CatalogError as e:
         err.print(f"[red]{e}[/red]")
         raise typer.Exit(1) from None
@@ -311,7 +312,7 @@ def catalog_add(
 ) -> None:
     """Catalogue recordings (adding one twice changes nothing)."""
     bad = 0
-    with opened(None, catalog, config) as cat:
+    with opened(None, catalog, config, create=True) as cat:
         for f in files:
             try:
                 print_added([cat.add_file(f)], err)
@@ -348,7 +349,7 @@ def catalog_rebuild(
     from loadcomp.catalog.extract import file_digest
 
     added = known = moved = bad = 0
-    with opened(None, catalog, config) as cat:
+    with opened(None, catalog, config, create=True) as cat:
         for f in recordings_in(directory):
             try:
                 rec = cat.known(file_digest(f)[0])

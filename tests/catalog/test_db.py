@@ -58,11 +58,20 @@ def test_a_postgresql_catalog_from_the_pipeline_never_prints_its_password(
     cfg = tmp_path / "pipeline.yaml"
     cfg.write_text(yaml.safe_dump(data))
     env = {**os.environ, "LOADCOMP_CAT_PW": "pw-that-must-not-show"}
-    proc = subprocess.run([sys.executable, "-m", "loadcomp.commands.cli", "catalog", "info",
-                           "--config", str(cfg)], capture_output=True, text=True, cwd=ROOT,
-                          env=env, timeout=120)
+
+    def cli(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "loadcomp.commands.cli", "catalog", *args,
+                               "--config", str(cfg)], capture_output=True, text=True, cwd=ROOT,
+                              env=env, timeout=120)
+
+    none = cli("info")  # nothing there yet: reading commands do not create it
+    assert none.returncode == 1 and "no catalog there yet" in none.stderr
+    made = cli("migrate")
+    assert made.returncode == 0 and "(new) → 0002" in made.stderr, made.stderr
+    proc = cli("info")
     assert proc.returncode == 0, proc.stderr
-    assert "pw-that-must-not-show" not in proc.stdout + proc.stderr
+    for p in (none, made, proc):
+        assert "pw-that-must-not-show" not in p.stdout + p.stderr
     assert f"/{url.database}" in proc.stdout and "***" in proc.stdout
     assert '"runs": 0' in proc.stdout
 

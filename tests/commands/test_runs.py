@@ -133,7 +133,7 @@ def test_runs_report_html_is_self_contained(catalog: str, files: dict[str, Path]
     assert all(r.startswith("#") for r in p.refs), [r for r in p.refs if not r.startswith("#")]
     assert "url(" not in text.split("</style>")[0]  # no fetched CSS resources
     for fact in (tight["run_id"], tight["recording"]["sha256"], "tight.mcap", "FAIL",
-                 "pipeline compensator", "±0.001 kgf", "settling"):
+                 "pipeline compensator", "≤ 0.001 kgf", "settling"):
         assert fact in text, fact
 
 
@@ -168,6 +168,12 @@ def test_catalog_rebuild_of_a_folder(files: dict[str, Path], tmp_path: Path) -> 
     assert "0 added, 2 already catalogued (1 moved)" in again.stderr
     paths = {r["recording"]["path"] for r in _runs(cat)}
     assert str((d / "a-moved.mcap").resolve()) in paths
+
+
+def test_reading_commands_leave_no_empty_catalog_behind(tmp_path: Path) -> None:
+    where = tmp_path / "none.sqlite"
+    proc = loadcomp("runs", "--catalog", str(where), check=False)
+    assert proc.returncode == 1 and "no catalog at" in proc.stderr and not where.exists()
 
 
 def test_parse_when() -> None:

@@ -24,6 +24,14 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 LOCALHOST = "127.0.0.1"
 
 
+def read_secret(file: Path | None, env: str | None) -> str | None:
+    """A secret from a file (stripped) or else an environment variable; None if neither is
+    given. OSError when the file cannot be read."""
+    if file is not None:
+        return file.read_text().strip()
+    return os.environ.get(env) if env else None
+
+
 class Strict(BaseModel):
     """Base of every config section: unknown keys are errors."""
 
@@ -65,11 +73,7 @@ class ZenohSettings(Strict):
     tls_private_key: Path | None = Field(None, description="router only: its TLS private key")
 
     def password(self) -> str | None:
-        if self.password_file is not None:
-            return self.password_file.read_text().strip()
-        if self.password_env:
-            return os.environ.get(self.password_env)
-        return None
+        return read_secret(self.password_file, self.password_env)
 
     extra: dict[str, Any] = Field(
         default_factory=dict, description="raw Zenoh config keys (json5 paths) passed through"
@@ -344,11 +348,7 @@ class CatalogSettings(Strict):
 
     def password(self) -> str | None:
         """The database password from the file or the environment (None: none given)."""
-        if self.password_file is not None:
-            return self.password_file.read_text().strip()
-        if self.password_env:
-            return os.environ.get(self.password_env)
-        return None
+        return read_secret(self.password_file, self.password_env)
 
 
 class ServiceSettings(Strict):

@@ -38,12 +38,12 @@ def _median_s(fn: Callable[[], Any], repeat: int) -> float:
 def sample_recording(directory: Path) -> Path:
     """A simulated session of the repo pipeline's procedure (TA22, 60 compressions)."""
     from loadcomp.analysis.simulate import simulate
-    from loadcomp.commands.pipeline import load_pipeline
     from loadcomp.processing.node import NodeSettings
+    from loadcomp.runtime.config import load_config
     from loadcomp.runtime.testbed import REPO_PIPELINE
     from loadcomp.sim import cell_params
 
-    cfg = load_pipeline(REPO_PIPELINE)
+    cfg = load_config(REPO_PIPELINE)
     out = directory / "sample.mcap"
     simulate(cell_params(cfg), cfg, NodeSettings.from_config(cfg), output=out, case="sample")
     return out

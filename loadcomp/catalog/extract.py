@@ -197,7 +197,7 @@ def read_recording(path: str | Path, *, digest: tuple[str, int] | None = None,
 
 def _entry(readable: Path, original: Path, sha: str, size: int, *, damaged: bool,
            recover_info: dict[str, Any] | None, live: bool) -> RecordingEntry:
-    from loadcomp.recording.replay import read_metadata
+    from loadcomp.recording.reading import read_metadata
 
     meta = read_metadata(readable)
     cfg_json = meta.get("pipeline", {}).get("config_json")
@@ -259,11 +259,9 @@ def _library(path: Path) -> str:
 
 
 def _channels(path: Path) -> list[str]:
-    from mcap.reader import make_reader
+    from loadcomp.recording.reading import topics_of
 
-    with open(path, "rb") as f:
-        summary = make_reader(f).get_summary()
-    return [] if summary is None else [c.topic for c in summary.channels.values()]
+    return topics_of(path)
 
 
 def _cell_of(path: Path) -> str:
@@ -272,12 +270,12 @@ def _cell_of(path: Path) -> str:
 
 
 def _test_states(path: Path) -> list[pb.TestState]:
-    from loadcomp.recording.replay import decode_channel, read_columns
+    from loadcomp.recording.reading import decode, iter_recorded
 
     topics = [t for t in _channels(path) if relative(t) == TEST_STATE]
     if not topics:
         return []
-    out = [m for ch in read_columns(path, topics).values() for m in decode_channel(ch)]
+    out = decode(iter_recorded(path, topics))
     return sorted((m for m in out if isinstance(m, pb.TestState)),
                   key=lambda m: m.recv_time_ns)
 

@@ -34,6 +34,9 @@ def test_run_ends() -> None:
     assert e.seen == ["a", "b", "c"]
 
 
+_OPEN: list[RecordingWriter] = []  # writers still writing (a dropped writer finishes its file)
+
+
 def _file(path: Path, role: str, run_id: str, *, finish: bool = True) -> Path:
     w = RecordingWriter(path)
     w.metadata("recording", {"role": role, "run_id": run_id})
@@ -42,6 +45,7 @@ def _file(path: Path, role: str, run_id: str, *, finish: bool = True) -> Path:
         w.finish()
     else:
         w.checkpoint()
+        _OPEN.append(w)
     return path
 
 

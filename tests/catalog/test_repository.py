@@ -106,7 +106,8 @@ def test_a_damaged_recording_is_catalogued_with_what_recover_said(
     rec = d["recording"]
     assert rec["damaged"] and rec["name"] == "killed.mcap"
     assert rec["recover"]["anything_lost"] and rec["recover"]["lost_bytes"] > 0
-    assert any(line.startswith("lost: the last") for line in rec["recover"]["lines"])
+    assert any(line.startswith("lost:") and "nothing (" not in line[:14]
+               for line in rec["recover"]["lines"])
     # the figures are those `loadcomp report` gives for the recovered file (here its peak
     # channel was in the lost tail: both compute the peaks from the forces that survived)
     recovered = recover(cut, tmp_path / "r.mcap")

@@ -65,6 +65,7 @@ def body(svc: Service) -> None:
     while not svc.wait(0.1):
         with inputs.lock:
             publish(live.tick())
+            svc.report_events(node.force)
             for event in svc.report_events(node.tare):
                 if "refused" in event:
                     d.state = "not-compensating"

@@ -56,6 +56,7 @@ def body(svc: Service) -> None:
     while not svc.wait(0.1):
         with inputs.lock:
             publish(live.tick())
+            svc.report_events(node.force)
             svc.report_events(node.tare)
             c = node.counters
             d.extra["late_poses"] = c.late_poses

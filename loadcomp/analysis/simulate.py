@@ -198,7 +198,7 @@ def simulate_session(params: CellParams, cfg: PipelineConfig, *, links: Links | 
     fs = cal.force_scale_n()
     m = len(ft)
     t_ns = epoch_ns + np.rint(ft.t_s * 1e9).astype(np.int64)
-    ft_seq = (ft.t_s * FT_CLOCK_HZ).astype(np.int64)
+    ft_seq = np.rint(ft.t_s * FT_CLOCK_HZ).astype(np.int64)  # the box counts whole ticks
     wrecv = links.netft.receive(t_ns, _rng(seed, "netft"))
     forces = ft.counts[:, :3] * fs
     axis = ("fx", "fy", "fz").index(cfg.netft_ingest.force_axis)

@@ -123,6 +123,9 @@ def simulate_command(
     seed: Annotated[int, typer.Option(help="seed of the simulated cell")] = 1,
     estimator: EstimatorOpt = None,
     config: ConfigOpt = None,
+    rdt_rate: Annotated[float | None, typer.Option(
+        "--rdt-rate", help="the Net F/T's RDT rate, Hz (default: the pipeline's sim section)")]
+    = None,
     calibrate: Annotated[bool, typer.Option(
         help="gain and compliance from the simulated cell's static tests (as the campaign) "
              "instead of the pipeline's compensator settings")] = False,
@@ -135,6 +138,8 @@ def simulate_command(
     cfg = _config(config)
     try:
         params = case_session(case, seed, cfg)
+        if rdt_rate is not None:
+            params = params.model_copy(update={"rdt_rate_hz": rdt_rate})
     except ValueError as e:
         err.print(f"[red]{e}[/red]")
         raise typer.Exit(2) from None

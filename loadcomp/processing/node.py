@@ -26,6 +26,7 @@ counted in ``late_states`` (the switch-over point then depends on arrival order)
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -34,13 +35,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from loadcomp.processing.arrays import Columns
-from loadcomp.processing.loadcell import Defilter
+from loadcomp.processing.loadcell import Defilter, step_ticks
 from loadcomp.processing.pairing import DelayMatcher, compensate, interp
-from loadcomp.processing.peak_stage import LATE, LATE_ESTIMATE, UNTARED, PeakStage
+from loadcomp.processing.peak_stage import CONFIG, LATE, LATE_ESTIMATE, UNTARED, PeakStage
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import EstimateChunk, ForceChunk, PoseChunk, WrenchChunk
 from loadcomp.processing.tare import TareKeeper
-from loadcomp.processing.timeline import StreamTimeline
+from loadcomp.processing.timeline import FT_CLOCK_HZ, StreamTimeline
 from loadcomp.proto import loadcomp_pb2 as pb
 
 IntArray = NDArray[np.int64]
@@ -67,16 +68,48 @@ class NodeCounters:
 
 
 class ForceFront:
-    """Wrench chunks → (t on the common timeline ns, F_cal N): shared by both stages."""
+    """Wrench chunks → (t on the common timeline ns, F_cal N, box ticks since the previous
+    record): shared by both stages. When the configuration names an RDT rate
+    (``compensator.loadcell_rate_hz``) and the box streams at another one, its samples are
+    flagged :data:`~loadcomp.processing.peak_stage.CONFIG` (not compensated) and an event says so.
+    """
 
     def __init__(self, st: NodeSettings) -> None:
         self.ft = StreamTimeline(st.ft_spec)
         self.cal = st.calibration
-        self._def = Defilter(st.calibration.alpha)
+        self._def = Defilter(st.calibration.filter_hz)
+        r = st.calibration.rate_hz
+        self._want = None if r is None else round(FT_CLOCK_HZ / r)
+        self._prev: int | None = None
+        self.events: list[str] = []
+        self._events_taken = 0
+        self.rate_ok = True
 
-    def __call__(self, w: WrenchChunk) -> tuple[IntArray, FloatArray]:
+    def new_events(self) -> list[str]:
+        new = self.events[self._events_taken:]
+        self._events_taken = len(self.events)
+        return new
+
+    def __call__(self, w: WrenchChunk) -> tuple[IntArray, FloatArray, IntArray]:
         t = self.ft.map(w.ft_sequence, w.recv_time_ns)
-        return t, self.cal.calibrate(self._def.run(w.force_n, w.gap_before))
+        ticks = step_ticks(w.ft_sequence, self._prev)
+        self._prev = int(w.ft_sequence[-1])
+        f = self.cal.calibrate(self._def.run(w.force_n, w.ft_sequence))
+        flags = w.flags
+        if self._want is not None:
+            steps = ticks[ticks > 0]
+            if len(steps):
+                ok = int(steps.min()) == self._want
+                if ok != self.rate_ok:
+                    self.rate_ok = ok
+                    self.events.append(
+                        f"the Net F/T streams at {FT_CLOCK_HZ / int(steps.min()):g} Hz, "
+                        f"compensator.loadcell_rate_hz says {FT_CLOCK_HZ / self._want:g} Hz: "
+                        "not compensating (fix the configuration or the box)" if not ok else
+                        "the Net F/T rate agrees with the configuration again: compensating")
+            if not self.rate_ok:
+                flags = flags | CONFIG
+        return t, f, flags
 
 
 def _tare_keeper(st: NodeSettings) -> TareKeeper:
@@ -113,7 +146,7 @@ class EstimationNode:
     def on_wrenches(self, w: WrenchChunk) -> list[EstimateChunk]:
         if len(w) == 0:
             return []
-        t, f = self.force(w)
+        t, f, _ = self.force(w)
         self._w.append({"t": t, "recv": w.recv_time_ns, "f": f})
         self._w_last = int(t[-1])
         self.counters.wrenches += len(w)
@@ -258,12 +291,14 @@ class CompensationNode:
         self.matchers = {n: DelayMatcher(n, d, st.bound_ns, stall=self._causal[n])
                          for n, d in bank.delays_ns().items()}
         self._f = Columns({"seq": np.int64, "src": np.int64, "recv": np.int64, "t": np.int64,
-                           "f": np.float64, "flags": np.int64})
+                           "f": np.float64, "flags": np.int64, "ticks": np.int64})
         self._cursor = dict.fromkeys(self.names, 0)
         self._w_last = NEVER
         self._p_last = NEVER
         self._w_recv = NEVER
-        self._alpha = st.match_alpha
+        self._ft_prev: int | None = None
+        self._match_k = (None if st.match_filter_hz is None
+                         else -2.0 * math.pi * st.match_filter_hz / FT_CLOCK_HZ)
         self._af: dict[str, float | None] = dict.fromkeys(self.names)
         self.peaks = PeakStage(st.peaks, st.compliance, self._causal)
         self.counters = NodeCounters()
@@ -272,13 +307,14 @@ class CompensationNode:
     def on_wrenches(self, w: WrenchChunk) -> list[Output]:
         if len(w) == 0:
             return []
-        t, f = self.force(w)
+        t, f, flags = self.force(w)
         self._w_last = int(t[-1])
         self._w_recv = max(self._w_recv, int(w.recv_time_ns[-1]))
         self.counters.wrenches += len(w)
         self.tare.add_forces(t, f)
         self._f.append({"seq": w.seq, "src": w.source_time_ns, "recv": w.recv_time_ns, "t": t,
-                        "f": f, "flags": w.flags})
+                        "f": f, "flags": flags, "ticks": step_ticks(w.ft_sequence, self._ft_prev)})
+        self._ft_prev = int(w.ft_sequence[-1])
         return self._release(self.names)
 
     def on_estimates(self, e: EstimateChunk) -> list[Output]:
@@ -347,14 +383,16 @@ class CompensationNode:
             return None
         sl = slice(a0, a0 + m)
         self._cursor[name] += m
-        a = self._matched(name, a)
+        a = self._matched(name, a, self._f.col("ticks")[sl])
         tt = t[:m].copy()
         f_cal = self._f.col("f")[sl].copy()
         ok, rest, mass = self.tare.columns(tt)
+        flags_in = self._f.col("flags")[sl]
+        ok &= (flags_in & CONFIG) == 0  # refused: the box differs from the configuration
         f_mes = np.where(ok, f_cal - rest, f_cal)
         mass = np.where(ok, mass, 0.0)
         comp = np.where(ok, compensate(f_mes, a, mass), f_mes)
-        flags = (self._f.col("flags")[sl] | np.where(late, LATE, 0)
+        flags = (flags_in | np.where(late, LATE, 0)
                  | np.where(ok, 0, UNTARED) | np.where(used_late, LATE_ESTIMATE, 0)
                  ).astype(np.int64)
         self.counters.forces += m
@@ -362,19 +400,19 @@ class CompensationNode:
                           self._f.col("recv")[sl].copy(), tt, f_cal, f_mes, comp, a, mass, ok,
                           late), flags
 
-    def _matched(self, name: str, a: FloatArray) -> FloatArray:
-        """The ablation "filter like with like": a_est through the load cell's low-pass."""
-        alpha = self._alpha
-        if alpha is None:
+    def _matched(self, name: str, a: FloatArray, ticks: IntArray) -> FloatArray:
+        """The ablation "filter like with like": a_est through a first-order low-pass like the
+        load cell's (``match_filter_hz``), stepped by the box's ticks."""
+        if self._match_k is None:
             return a
-        from scipy.signal import lfilter
-
-        prev = self._af[name]
-        zi = [(1.0 - alpha) * (a[0] if prev is None else prev)]
-        y, _ = lfilter([alpha], [1.0, alpha - 1.0], a, zi=zi)
-        y = np.asarray(y, dtype=np.float64)
-        self._af[name] = float(y[-1])
-        return y
+        beta = np.exp(self._match_k * ticks).tolist()
+        y = self._af[name]
+        out = []
+        for b, x in zip(beta, a.tolist(), strict=True):
+            y = x if y is None or b == 1.0 else b * y + (1.0 - b) * x
+            out.append(y)
+        self._af[name] = y
+        return np.array(out)
 
 
 # =========================================================================== both

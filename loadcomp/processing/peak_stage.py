@@ -59,10 +59,12 @@ LATE_ESTIMATE = 16
 """The estimate used came from a pose whose compliance force did not arrive in time."""
 POSE_GAP = 32
 """Poses were missing right before this pose, or the EGM stream had gone stale or restarted."""
+CONFIG = 64
+"""The Net F/T runs otherwise than the configuration (or calibration) says: not compensated."""
 
 REASONS = ((LATE, "late pairing"), (UNTARED, "not tared"), (GAP, "force gap"),
            (SATURATED, "saturated reading"), (LATE_ESTIMATE, "late estimate"),
-           (POSE_GAP, "pose gap"))
+           (POSE_GAP, "pose gap"), (CONFIG, "Net F/T settings differ from the configuration"))
 
 
 def describe_flags(mask: int) -> str:

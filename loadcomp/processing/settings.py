@@ -44,14 +44,6 @@ class NodeSettings:
             raise ValueError(f"tare_mode {self.tare_mode!r}: expected one of {TARE_MODES}")
 
     @property
-    def match_alpha(self) -> float | None:
-        """α of the acceleration's matched low-pass (None: off)."""
-        if self.match_filter_hz is None:
-            return None
-        return LoadCellCalibration(filter_hz=self.match_filter_hz,
-                                   rate_hz=self.calibration.rate_hz).alpha
-
-    @property
     def egm_spec(self) -> TimelineSpec:
         return TimelineSpec.egm(self.ts_s, align=self.align_clocks, block_s=self.clock_block_s,
                                 window_blocks=self.clock_window_blocks)

@@ -243,7 +243,9 @@ class CompensatorSettings(Strict):
     loadcell_filter_hz: float | None = Field(
         8.0, gt=0, description="Net F/T low-pass cutoff to invert (index 7 = 8 Hz); null: none"
     )
-    loadcell_rate_hz: float = Field(1000.0, gt=0, description="RDT output rate, Hz")
+    loadcell_rate_hz: float | None = Field(
+        None, gt=0, description="the RDT rate the box must stream at, Hz (null: whatever it "
+        "streams; a box at another rate is not compensated and the diag says so)")
     compliance_mm_per_kgf: float = Field(
         0.0, ge=0, description="arm compliance: true z = encoder z + C·F (0: no correction)"
     )

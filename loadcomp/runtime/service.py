@@ -122,7 +122,7 @@ class Service:
         events = source.new_events()
         for event in events:
             log.info("%s", event)
-            if "refused" in event or "later" in event:
+            if "refused" in event or "later" in event or "not compensating" in event:
                 self.diag.error(event)
         return events
 

@@ -12,7 +12,7 @@ robot:                              # the IRC5 (here: services.robot_sim)
   host: 127.0.0.1
   rws_port: 8080
   rws_user: Default User
-  rws_password_env: LOADCOMP_RWS_PASSWORD   # unset: ABB's default password
+  rws_password_env: LOADCOMP_RWS_PASSWORD   # unset: ABB's default (simulated cell only)
 
 netft:                              # the Net F/T box (here: services.netft_sim)
   host: 127.0.0.1

@@ -11,7 +11,12 @@ Files
     What happens between runs goes to the session file when ``idle_files: true`` (every
     TestState goes there too) and is not recorded otherwise.
   - An existing non-empty file is never overwritten: a restarted recorder (or a retry after a
-    write error) continues in ``<stem>.1.mcap``, ``<stem>.2.mcap``, …
+    write error) continues in ``<stem>.1.mcap``, ``<stem>.2.mcap``, …; ``--manifest FILE`` (what
+    ``loadcomp run`` passes) gets one line per file opened, so the launcher can name them all.
+  - Every file is self-contained: it starts with the pipeline (secrets redacted), the calibration
+    status, and the last message of each latched topic (:data:`loadcomp.runtime.topics.LATCHED`:
+    the test state, the simulators' epoch) at its original times. A restarted recorder asks their
+    publishers for them (:func:`loadcomp.runtime.service.request_latest`).
 
 Times: ``log_time`` = the message's own ``recv_time_ns`` (``foxglove.Log``: its timestamp),
 ``publish_time`` = when the recorder got it (wall clock, ns).
@@ -46,13 +51,23 @@ from loadcomp.protocols.supervision import run_id_for
 from loadcomp.recording.mcapio import RecordingWriter, log_time_of
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.diag import DiagCounters
-from loadcomp.runtime.service import Service, run_service, service_argparser, wall_ns
-from loadcomp.runtime.topics import TEST_STATE, message_class
+from loadcomp.runtime.preflight import calibration_gap, real_devices
+from loadcomp.runtime.redaction import recorded_config_json
+from loadcomp.runtime.service import (
+    Service,
+    request_latest,
+    run_service,
+    service_argparser,
+    wall_ns,
+)
+from loadcomp.runtime.topics import LATCHED, TEST_STATE, message_class
 
 log = logging.getLogger("loadcomp")
 
 STOP_DRAIN_S = 3.0  # after SIGTERM, keep writing what is queued for at most this long
 DRAIN_BATCH = 256  # messages handled between two bookkeeping passes (tick, diag)
+LATCH_QUERY_S = (0.3, 1.0, 2.5)  # after start: ask for the latched topics not seen yet (routes
+# to the publishers take a few ms to exist after the session opens, so ask more than once)
 
 
 def default_output(cfg: PipelineConfig, now_ns: int) -> Path:
@@ -69,6 +84,19 @@ def run_file_name(run_id: str, start_ns: int) -> str:
     stamp = f"{datetime.fromtimestamp(start_ns / 1e9, UTC):%Y%m%dT%H%M%SZ}"
     name = safe_name(run_id)
     return f"{name}.mcap" if stamp in name else f"{name}-{stamp}.mcap"
+
+
+def calibration_metadata(cfg: PipelineConfig, *, run_uncalibrated: bool = False
+                         ) -> dict[str, str]:
+    """The ``calibration`` metadata record: whether the compensator was calibrated, the devices
+    it ran on for real, and what allowed an uncalibrated real cell to run (``run_uncalibrated``:
+    ``loadcomp run --uncalibrated``)."""
+    gap = calibration_gap(cfg.compensator)
+    allowed = [name for name, on in (("compensator.allow_uncalibrated",
+                                      cfg.compensator.allow_uncalibrated),
+                                     ("--uncalibrated", run_uncalibrated)) if on]
+    return {"status": "uncalibrated" if gap else "calibrated", "gap": gap or "",
+            "real_devices": ",".join(real_devices(cfg)), "allowed_by": ",".join(allowed)}
 
 
 def continuation(path: Path, k: int) -> Path:
@@ -92,7 +120,8 @@ class Target:
 
     def __init__(
         self, path: Path, *, cfg: PipelineConfig, role: str, run_id: str, diag: DiagCounters,
-        mono: Callable[[], float],
+        mono: Callable[[], float], latched: Callable[[], list[Item]] = list,
+        on_file: Callable[[Path], None] | None = None, run_uncalibrated: bool = False,
     ) -> None:
         self.path = path
         self.cfg = cfg
@@ -100,6 +129,9 @@ class Target:
         self.run_id = run_id
         self.diag = diag
         self.mono = mono
+        self.latched = latched  # written first into every file this target opens
+        self.on_file = on_file
+        self.run_uncalibrated = run_uncalibrated
         self.writer: RecordingWriter | None = None
         self.current: Path | None = None
         self.files: list[Path] = []
@@ -130,12 +162,18 @@ class Target:
             p.parent.mkdir(parents=True, exist_ok=True)
             w = RecordingWriter(p, compression=rec.compression, chunk_size=rec.chunk_size)
             w.metadata("pipeline", {
-                "config_json": self.cfg.model_dump_json(), "recorder_output": str(p),
+                "config_json": recorded_config_json(self.cfg), "recorder_output": str(p),
             })
+            w.metadata("calibration", calibration_metadata(
+                self.cfg, run_uncalibrated=self.run_uncalibrated))
             w.metadata("recording", {
                 "role": self.role, "run_id": self.run_id, "part": str(len(self.files)),
                 "previous_file": str(self.files[-1]) if self.files else "",
             })
+            latched = self.latched()
+            for item in latched:
+                w.write_raw(item.topic, item.cls.DESCRIPTOR, item.payload, item.log_time,
+                            item.publish_time)
             w.checkpoint(fsync=rec.fsync)  # fail now (not later) if the folder or disk is unusable
         except OSError as err:
             self._fail(p, err)
@@ -149,6 +187,9 @@ class Target:
             return False
         self.writer, self.current = w, p
         self.files.append(p)
+        self.written += len(latched)
+        if self.on_file is not None:
+            self.on_file(p)
         if self.broken:
             log.warning("recording again, to %s", p)
         else:
@@ -228,11 +269,16 @@ class Recorder:
     def __init__(
         self, cfg: PipelineConfig, session_path: Path, diag: DiagCounters, *,
         wall: Callable[[], int] = wall_ns, mono: Callable[[], float] = time.monotonic,
+        on_file: Callable[[Path], None] | None = None, run_uncalibrated: bool = False,
     ) -> None:
         self.cfg = cfg
         self.diag = diag
         self.wall = wall
         self.mono = mono
+        self.on_file = on_file
+        self.run_uncalibrated = run_uncalibrated
+        self.latch_keys = tuple(cfg.key(t) for t in LATCHED)
+        self.latch: dict[str, Item] = {}  # the last message of each latched topic
         rec = cfg.recorder
         self.split = rec.split_runs
         self.session: Target | None = None
@@ -247,7 +293,17 @@ class Recorder:
         self.not_recorded_idle = 0
 
     def _target(self, path: Path, *, role: str, run_id: str) -> Target:
-        return Target(path, cfg=self.cfg, role=role, run_id=run_id, diag=self.diag, mono=self.mono)
+        return Target(path, cfg=self.cfg, role=role, run_id=run_id, diag=self.diag, mono=self.mono,
+                      latched=self.latched, on_file=self.on_file,
+                      run_uncalibrated=self.run_uncalibrated)
+
+    def latched(self) -> list[Item]:
+        """The last message of each latched topic, oldest first."""
+        return sorted(self.latch.values(), key=lambda i: i.log_time)
+
+    def missing_latched(self) -> list[str]:
+        """Latched topics (full keys) with no message yet."""
+        return [k for k in self.latch_keys if k not in self.latch]
 
     @property
     def targets(self) -> list[Target]:
@@ -266,14 +322,21 @@ class Recorder:
             self.diag.malformed += 1
             self.diag.error(f"{key}: undecodable {cls.DESCRIPTOR.full_name}: {err}")
             return
+        latched = key in self.latch_keys
+        if latched and key in self.latch and self.latch[key].payload == payload:
+            # the same message live and as the answer to our query: record it once
+            self.diag.duplicates += 1
+            return
         now = self.wall()
         item = Item(key, cls, payload, log_time_of(msg, now), now)
         self.diag.received += 1
         if self.split and key == self.test_state_key:
             assert isinstance(msg, pb.TestState)
             self._on_test_state(item, msg)
-            return
-        self._route(item)
+        else:
+            self._route(item)
+        if latched:  # after routing: a file this message opens starts with the previous one
+            self.latch[key] = item
 
     def _route(self, item: Item) -> None:
         if self.split:
@@ -295,8 +358,8 @@ class Recorder:
             path = self.run_dir / run_file_name(msg.run_id or self.cfg.cell, item.log_time)
             self.run = self._target(path, role="run", run_id=msg.run_id)
             horizon = item.log_time - int(self.cfg.recorder.preroll_s * 1e9)
-            for old in self.preroll:
-                if old.log_time >= horizon:
+            for old in self.preroll:  # latched topics: their last message opens the file
+                if old.log_time >= horizon and old.topic not in self.latch_keys:
                     self.run.write(old)
             self.run.write(item)
         elif self.run is not None:
@@ -340,19 +403,51 @@ class Recorder:
         self.tick()
 
 
+def _manifest_writer(path: str | None) -> Callable[[Path], None] | None:
+    """``--manifest FILE``: append each file opened, one per line (flushed at once)."""
+    if not path:
+        return None
+
+    def add(p: Path) -> None:
+        try:
+            with open(path, "a") as f:
+                f.write(f"{p}\n")
+        except OSError as err:
+            log.warning("cannot append to the file list %s: %s", path, err.strerror or err)
+
+    return add
+
+
 def body(svc: Service) -> None:
     cfg = svc.cfg
     out = Path(svc.args.output) if svc.args.output else default_output(cfg, wall_ns())
-    rec = Recorder(cfg, out, svc.diag)
+    rec = Recorder(cfg, out, svc.diag, on_file=_manifest_writer(svc.args.manifest),
+                   run_uncalibrated=svc.args.uncalibrated)
     inbox = svc.inbox(["**"], maxsize=cfg.recorder.queue_max)
+    answers: deque[tuple[str, bytes]] = deque()  # latched topics, from their publishers
     if rec.session is not None:
         rec.session.open()  # an unusable folder shows on diag at once; the service still comes up
     svc.ready()
-    log.info("recorder up: session file %s%s", out,
+    if rec.session is None:
+        where = "no session file (recorder.idle_files: false)"
+    else:  # the file it really writes: a continuation after a restart, or none yet
+        where = f"session file {rec.session.current or f'{out} (not writable yet)'}"
+    log.info("recorder up: %s%s", where,
              f", one file per run in {rec.run_dir}" if rec.split else "")
+    gap = calibration_gap(cfg.compensator)
+    if gap and real_devices(cfg):
+        log.warning("recording an UNCALIBRATED compensator on a real cell: %s", gap)
+    t0 = time.monotonic()
+    queries = list(LATCH_QUERY_S)
     stop_deadline: float | None = None
     try:
         while True:
+            if queries and time.monotonic() - t0 >= queries[0]:
+                queries.pop(0)
+                for key in rec.missing_latched():
+                    request_latest(svc.session, key, lambda k, b: answers.append((k, b)))
+            while answers:
+                rec.on_message(*answers.popleft())
             r = inbox.get(timeout=0.1)
             n = 0
             while r is not None:  # what queued meanwhile, then the bookkeeping once
@@ -386,6 +481,11 @@ def parser() -> argparse.ArgumentParser:
         help="session MCAP file (default: under recorder.directory); with recorder.split_runs the "
         "run files go beside it",
     )
+    p.add_argument("--manifest", default=None,
+                   help="append the path of every file opened to this text file")
+    p.add_argument("--uncalibrated", action="store_true",
+                   help="the run was allowed uncalibrated (`loadcomp run --uncalibrated`): "
+                   "said in each file's calibration metadata")
     return p
 
 

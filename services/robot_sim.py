@@ -88,7 +88,8 @@ def make_rws(cfg: PipelineConfig, state: ControllerState) -> RwsServer:
             raise SystemExit("robot.rws_version 2 needs robot_sim.rws_tls_cert and rws_tls_key")
         tls = (sim.rws_tls_cert, sim.rws_tls_key)
     server_cfg = RwsServerConfig(
-        user=robot.rws_user, password=robot.rws_password(), max_sessions=sim.rws_max_sessions,
+        user=robot.rws_user, password=robot.rws_password(simulated=True).value,
+        max_sessions=sim.rws_max_sessions,
         version=robot.rws_version, delay_s=sim.rws_delay_s, tls=tls,
     )
     return RwsServer(robot.host, robot.rws_port, state, server_cfg)

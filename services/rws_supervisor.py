@@ -3,9 +3,14 @@
 One authenticated session, reused for every poll (cookies, one keep-alive connection); one request
 per tick at ``poll_hz`` (the schedule is in :mod:`loadcomp.protocols.supervision`). A TestState is
 published
-on every change (flag, parameters, execution/controller state, reachability) with the run id.
+on every change (flag, parameters, execution/controller state, reachability) with the run id,
+latched (a late subscriber's query gets the current one).
 
 Errors:
+- no password configured on a real cell (``services.robot_sim`` disabled): one clear log line and
+  exit code 2 before any request (ABB's factory default is for the simulated cell only). The log
+  says where the password came from (file path, environment variable, or the simulated cell's
+  default), never the password.
 - 401 (wrong user/password, or an unreadable password file): one clear log line (never the
   password), diag state ``auth-failed``, polling stops; every ``auth_retry_s`` the password is
   re-read (environment/file) and one login is tried, so fixing the file resumes polling.
@@ -30,23 +35,20 @@ from loadcomp.protocols.rws_client import (
     RwsUnavailable,
 )
 from loadcomp.protocols.supervision import Backoff, Poller, TestTracker
-from loadcomp.runtime.config import PipelineConfig
+from loadcomp.runtime.config import MissingSecretError, PipelineConfig, Secret
 from loadcomp.runtime.service import Service, mono_ns, run_service, wall_ns
 from loadcomp.runtime.topics import TEST_STATE
 
 log = logging.getLogger("loadcomp")
 
 
-def _password_source(cfg: PipelineConfig) -> str:
-    r = cfg.robot
-    return f"file {r.rws_password_file}" if r.rws_password_file else f"env {r.rws_password_env}"
-
-
-def _read_password(cfg: PipelineConfig) -> str | None:
+def _read_password(cfg: PipelineConfig) -> Secret | None:
+    """The configured password, or None (logged) when its file cannot be read; raises
+    MissingSecretError when a real cell has none configured."""
     try:
-        return cfg.robot.rws_password()
+        return cfg.rws_password()
     except OSError as err:
-        log.error("cannot read the RWS password (%s): %s", _password_source(cfg),
+        log.error("cannot read the RWS password (file %s): %s", cfg.robot.rws_password_file,
                   err.strerror or type(err).__name__)
         return None
 
@@ -72,8 +74,13 @@ def make_client(cfg: PipelineConfig, password: str) -> RwsClient:
 def body(svc: Service) -> None:
     cfg = svc.cfg
     st, robot, names = cfg.rws_supervisor, cfg.robot, cfg.rws_supervisor.rapid
-    password = _read_password(cfg)
-    client = make_client(cfg, password or "")
+    try:
+        secret = _read_password(cfg)
+    except MissingSecretError as err:
+        log.error("%s; not starting", err)
+        raise SystemExit(2) from None
+    source = secret.source if secret else f"file {robot.rws_password_file} (unreadable)"
+    client = make_client(cfg, secret.value if secret else "")
     symbols = {"running": names.running, "depth": names.depth, "rate": names.rate,
                "count": names.count, "step": names.step}
 
@@ -88,15 +95,15 @@ def body(svc: Service) -> None:
     poller = Poller(read, refresh_every=st.refresh_every)
     tracker = TestTracker(cfg.cell)
     backoff = Backoff(base_s=st.backoff_base_s, cap_s=st.backoff_max_s)
-    pub = svc.publisher(TEST_STATE, type_name="loadcomp.TestState")
+    pub = svc.publisher(TEST_STATE, type_name="loadcomp.TestState", latched=True)
     period_ns = int(1e9 / st.poll_hz)
     d = svc.diag
     for k in ("rws_requests", "rws_logins", "backoff_s", "auth_failures"):
         d.extra[k] = 0
-    auth_failed = password is None
+    auth_failed = secret is None
     log.info("polling RWS %d.0 at %s:%d every %.0f ms (user %r, password from %s)",
              robot.rws_version, robot.host, robot.rws_port, period_ns / 1e6, robot.rws_user,
-             _password_source(cfg))
+             source)
     svc.ready()
 
     def publish(msg: pb.TestState | None) -> None:
@@ -108,7 +115,7 @@ def body(svc: Service) -> None:
         while not svc.stopping:
             t0 = mono_ns()
             delay_s = period_ns / 1e9
-            if auth_failed and password is None:
+            if auth_failed and secret is None:
                 d.state = "auth-failed"
                 delay_s = st.auth_retry_s
             else:
@@ -119,7 +126,7 @@ def body(svc: Service) -> None:
                     if not auth_failed:
                         log.error("RWS login refused for user %r: %s; polling stops, retrying "
                                   "every %.0f s with the password re-read from %s", robot.rws_user,
-                                  err, st.auth_retry_s, _password_source(cfg))
+                                  err, st.auth_retry_s, source)
                     auth_failed = True
                     d.state = "auth-failed"
                     d.error(str(err))
@@ -156,10 +163,12 @@ def body(svc: Service) -> None:
             if _sleep(svc, max(0.0, delay_s - (mono_ns() - t0) / 1e9)):
                 break
             if auth_failed:
-                new = _read_password(cfg)
-                if new is not None:
-                    client.set_password(new)
-                password = new
+                secret = _read_password(cfg)
+                if secret is not None:
+                    client.set_password(secret.value)
+                    if secret.source != source:
+                        source = secret.source
+                        log.info("RWS password now from %s", source)
     finally:
         client.close()
 

@@ -22,6 +22,7 @@ from typing import Any
 from loadcomp.processing.estimation import EstimatorConfig
 from loadcomp.processing.estimators import PUBLISHED
 from loadcomp.runtime.config import PipelineConfig
+from loadcomp.runtime.redaction import recorded_config_json
 
 
 def synthesize(path: str | Path, duration_s: float, cfg: PipelineConfig, *, seed: int = 1
@@ -38,7 +39,7 @@ def synthesize(path: str | Path, duration_s: float, cfg: PipelineConfig, *, seed
                                         "procedure": [{"depth_mm": 50, "rate_cpm": 100,
                                                        "count": count}]})
     chans = simulate_channels(params, cfg)
-    meta = {"pipeline": {"config_json": with_sim(cfg, params).model_dump_json(),
+    meta = {"pipeline": {"config_json": recorded_config_json(with_sim(cfg, params)),
                          "recorder_output": str(path)}}
     write_recording(path, chans, Outputs([], {}), metadata=meta)
     return {t.split("/", 1)[-1]: len(c) for t, c in chans.items()}

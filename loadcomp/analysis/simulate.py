@@ -63,6 +63,7 @@ from loadcomp.recording.replay import (
     raw_records,
 )
 from loadcomp.runtime.config import PipelineConfig
+from loadcomp.runtime.redaction import recorded_config_json
 from loadcomp.runtime.topics import (
     ESTIMATE,
     FORCE,
@@ -657,7 +658,7 @@ def simulate(params: CellParams, cfg: PipelineConfig, st: NodeSettings, *,
     if output is not None:
         outs = batch_outputs(res, inp, chans)
         meta = {
-            "pipeline": {"config_json": with_sim(cfg, params).model_dump_json(),
+            "pipeline": {"config_json": recorded_config_json(with_sim(cfg, params)),
                          "recorder_output": str(output)},
             "node": {"json": json.dumps(st.describe(), sort_keys=True)},
             "simulate": {"json": json.dumps({"case": case, "seed": params.seed,

@@ -56,11 +56,14 @@ def _value(text: str) -> float | int | str | bool:
 
 
 def parse_estimators(specs: list[str] | None, *, rate_cpm: float | None = None,
+                     rate_source: str = "",
                      known: dict[str, EstimatorConfig] | None = None
                      ) -> list[EstimatorConfig] | None:
     """``NAME`` or ``NAME:key=value,...``; a name the recording already has keeps its params
-    and delay; harmonic estimators without a rate get ``rate_cpm``."""
-    from loadcomp.processing.estimators import ESTIMATORS
+    and delay. An estimator that needs the compression rate (a ``rate_cpm`` parameter: the
+    harmonic ones) and has none gets ``rate_cpm``, taken from ``rate_source`` (said on stderr);
+    with no rate at all it is refused (exit 2), ``rate_source`` then saying why there is none."""
+    from loadcomp.processing.estimators import ESTIMATORS, estimator_params
 
     if not specs:
         return None
@@ -75,17 +78,50 @@ def parse_estimators(specs: list[str] | None, *, rate_cpm: float | None = None,
         for kv in filter(None, rest.split(",")):
             k, _, v = kv.partition("=")
             params[k.strip()] = _value(v.strip())
-        if known and name in known and not params:
-            out.append(known[name])
-            continue
-        if name in ("harmonic", "harmonic_kf") and "rate_cpm" not in params and rate_cpm:
+        base = known.get(name) if known and not params else None
+        if base is not None:
+            params = dict(base.params)
+        if "rate_cpm" in estimator_params(name) and "rate_cpm" not in params:
+            if rate_cpm is None:
+                err.print(f"[red]estimator {name!r} needs the compression rate[/red]: give "
+                          f"-e {name}:rate_cpm=R (compressions/min); "
+                          f"{rate_source or 'nothing here gives one'}")
+                raise typer.Exit(2)
             params["rate_cpm"] = rate_cpm
-        out.append(EstimatorConfig(name, name, tuple(sorted(params.items()))))
+            err.print(f"{name}: rate_cpm {rate_cpm:g} from {rate_source}")
+        out.append(EstimatorConfig(name, name, tuple(sorted(params.items())),
+                                   base.delay_samples if base is not None else None))
     labels = [e.label for e in out]
     if len(set(labels)) != len(labels):
         err.print(f"[red]duplicate estimators {labels}[/red]")
         raise typer.Exit(2)
     return out
+
+
+def _recorded_rate(file: Path, estimators: list[EstimatorConfig]) -> tuple[float | None, str]:
+    """The compression rate (cpm) a recording gives, and where it comes from: an estimator it
+    ran with a ``rate_cpm``, else its test state when every running state has the same rate;
+    otherwise (None, why not)."""
+    from mcap.reader import make_reader
+
+    from loadcomp.recording.mcapio import iter_messages
+    from loadcomp.runtime.topics import TEST_STATE
+
+    for e in estimators:
+        if "rate_cpm" in dict(e.params):
+            return float(dict(e.params)["rate_cpm"]), f"the recording's {e.label} estimator"
+    with open(file, "rb") as f:
+        summary = make_reader(f).get_summary()
+    topics = [c.topic for c in summary.channels.values()
+              if c.topic.endswith("/" + TEST_STATE)] if summary is not None else []
+    rates = sorted({m.message.rate_cpm for m in iter_messages(file, topics)
+                    if m.message.running and m.message.rate_cpm > 0}) if topics else []
+    if len(rates) == 1:
+        return rates[0], "the recording's test state"
+    if rates:
+        return None, f"the recording ran at several rates ({', '.join(f'{r:g}' for r in rates)} " \
+            "cpm)"
+    return None, "the recording has no estimator with a rate_cpm nor a running test state"
 
 
 def _progress() -> Progress:
@@ -139,7 +175,7 @@ def simulate_command(
         raise typer.Exit(2) from None
     rate = params.procedure[0].rate_cpm
     st = NodeSettings.from_config(cfg)
-    ests = parse_estimators(estimator, rate_cpm=rate)
+    ests = parse_estimators(estimator, rate_cpm=rate, rate_source=f"the case {case}")
     if ests is not None:
         st = st.with_estimators(ests)
     if calibrate:
@@ -184,9 +220,8 @@ def replay_command(
         raise typer.Exit(1)
     st = settings_from_metadata(read_metadata(file))
     known = {e.label: e for e in st.estimators}
-    rate = next((dict(e.params).get("rate_cpm") for e in st.estimators
-                 if "rate_cpm" in dict(e.params)), None)
-    ests = parse_estimators(estimator, rate_cpm=rate, known=known)
+    rate, source = _recorded_rate(file, list(st.estimators)) if estimator else (None, "")
+    ests = parse_estimators(estimator, rate_cpm=rate, rate_source=source, known=known)
     with _progress() as prog:
         res = replay(file, out, estimators=ests, engine=engine, progress=_stage_progress(prog))
     msg = f"{out}: engine {res.engine}, estimators {', '.join(res.estimators)}"
@@ -284,7 +319,9 @@ def identify_delay_command(
 
     src = read_file(file)
     st = settings_from_metadata(src.metadata)
-    ests = parse_estimators(estimator, known={e.label: e for e in st.estimators})
+    rate, source = _recorded_rate(file, list(st.estimators)) if estimator else (None, "")
+    ests = parse_estimators(estimator, rate_cpm=rate, rate_source=source,
+                            known={e.label: e for e in st.estimators})
     if ests is not None:
         st = st.with_estimators(ests)
     inp = input_streams(src.channels)

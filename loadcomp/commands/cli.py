@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import sys
 import time
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Annotated
 
@@ -32,14 +34,56 @@ def _load(path: Path) -> PipelineConfig:
         raise typer.Exit(2) from None
 
 
+def _pipeline_path(config: Path | None, sim: bool, stack: ExitStack) -> Path:
+    """``--config FILE``, or with ``--sim`` the default pipeline shipped with the package (the
+    repo's pipeline.yaml), else ./pipeline.yaml."""
+    from loadcomp.runtime.config import default_pipeline_file
+
+    if sim and config is not None:
+        err_console.print("[red]--sim and --config exclude each other[/red]")
+        raise typer.Exit(2)
+    if sim:
+        return stack.enter_context(default_pipeline_file())
+    path = config if config is not None else Path("pipeline.yaml")
+    if config is None and not path.exists():
+        err_console.print("[red]no pipeline.yaml here[/red]: give --config FILE, or --sim for "
+                          "the simulated cell")
+        raise typer.Exit(2)
+    return path
+
+
+def _report_files(recorded: bool, files: list[Path], log_dir: Path) -> None:
+    """Name every file the run wrote (a restarted recorder continues in a new one)."""
+    from loadcomp.recording.recover import MAGIC
+
+    if not recorded:
+        err_console.print("nothing recorded (no recorder among the services run)", soft_wrap=True)
+        return
+    if not files:
+        err_console.print(f"[red]nothing recorded: the recorder opened no file[/red] (see "
+                          f"{log_dir}/recorder.log)", soft_wrap=True)
+        return
+    for f in files:
+        try:
+            size = f.stat().st_size
+            with open(f, "rb") as fh:
+                fh.seek(max(0, size - len(MAGIC)))
+                finished = fh.read() == MAGIC
+        except OSError:
+            err_console.print(f"recording: {f} [red](missing)[/red]", soft_wrap=True)
+            continue
+        note = "" if finished else f" [yellow](unfinished: `loadcomp recover {f}`)[/yellow]"
+        err_console.print(f"recording: {f}{note}", soft_wrap=True, highlight=False)
+
+
 @app.command()
 def run(
-    config: Annotated[Path, typer.Option("--config", "-c", help="pipeline file")] = Path(
-        "pipeline.yaml"
-    ),
+    config: Annotated[Path | None, typer.Option(
+        "--config", "-c", help="pipeline file (default: ./pipeline.yaml)")] = None,
     sim: Annotated[
         bool,
-        typer.Option("--sim", help="the simulated cell (pipeline.yaml of the repo); the default"),
+        typer.Option("--sim", help="the simulated cell: the default pipeline shipped with "
+                     "loadcomp (the repo's pipeline.yaml)"),
     ] = False,
     duration: Annotated[
         float | None,
@@ -50,14 +94,21 @@ def run(
     ] = None,
     only: Annotated[list[str] | None, typer.Option(help="run only these services")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no live view")] = False,
+    uncalibrated: Annotated[bool, typer.Option(
+        "--uncalibrated", help="start a real cell whose compensator is uncalibrated (e.g. to "
+        "record the static test that calibrates it); warned loudly and recorded")] = False,
 ) -> None:
     """Run the cell: every service of the pipeline file as its own process; writes one recording."""
+    with ExitStack() as stack:
+        _run(_pipeline_path(config, sim, stack), duration, output, only, quiet, uncalibrated)
+
+
+def _run(config: Path, duration: float | None, output: Path | None, only: list[str] | None,
+         quiet: bool, uncalibrated: bool) -> None:
     from loadcomp.protocols.supervision import run_id_for
-    from loadcomp.runtime.launcher import Launcher
+    from loadcomp.runtime.launcher import Launcher, PreflightError
     from loadcomp.sim import CellModel, cell_params
 
-    if sim:
-        config = Path(__file__).resolve().parents[2] / "pipeline.yaml"
     cfg = _load(config)
     unknown = sorted(set(only or []) - set(cfg.services))
     if unknown:
@@ -69,14 +120,18 @@ def run(
         output = cfg.recorder.directory / f"{run_id_for(time.time_ns(), cfg.cell)}.mcap"
     if duration is None and "robot_sim" in cfg.enabled_services(only):
         duration = CellModel(cell_params(cfg)).timeline_s + 1.0
-    launcher = Launcher(cfg, config, output=output, only=only, quiet=quiet)
+    launcher = Launcher(cfg, config, output=output, only=only, quiet=quiet,
+                        allow_uncalibrated=uncalibrated)
     try:
         result = launcher.run(duration)
+    except PreflightError as err:
+        err_console.print(f"[red]{err}[/red]")
+        raise typer.Exit(2) from None
     except RuntimeError as err:
         err_console.print(f"[red]{err}[/red]")
         raise typer.Exit(1) from None
     failed = {n: c for n, c in result.exit_codes.items() if c not in (0, None, -15)}
-    err_console.print(f"recording: {result.output}")
+    _report_files(result.recorded, result.files, launcher.log_dir)
     if failed:
         err_console.print(f"[red]services that failed: {failed}[/red] (logs in {launcher.log_dir})")
         raise typer.Exit(1)
@@ -84,11 +139,23 @@ def run(
 
 @app.command()
 def check(
-    config: Annotated[Path, typer.Argument(help="pipeline file")] = Path("pipeline.yaml"),
+    config: Annotated[Path | None, typer.Argument(help="pipeline file (default: "
+                                                  "./pipeline.yaml)")] = None,
+    sim: Annotated[bool, typer.Option("--sim", help="the default (simulated) pipeline")] = False,
 ) -> None:
-    """Validate a pipeline file without starting anything."""
-    cfg = _load(config)
-    err_console.print(f"{config}: valid; services: {', '.join(cfg.enabled_services())}")
+    """Validate a pipeline file without starting anything; say what `run` would refuse."""
+    from loadcomp.runtime.preflight import preflight
+
+    with ExitStack() as stack:
+        path = _pipeline_path(config, sim, stack)
+        cfg = _load(path)
+        err_console.print(f"{path}: valid; services: {', '.join(cfg.enabled_services())}",
+                          soft_wrap=True, highlight=False)
+        pre = preflight(cfg, cfg.enabled_services())
+        for text in pre.refusals:
+            err_console.print(f"[yellow]`loadcomp run` would refuse: {text}[/yellow]")
+        for text in pre.warnings:
+            err_console.print(f"[yellow]warning: {text}[/yellow]")
 
 
 @app.command()
@@ -120,7 +187,7 @@ def info(
     as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
 ) -> None:
     """Summary of a recording, like `mcap info`: channels, schemas, counts, rates, duration."""
-    from loadcomp.recording.mcapio import file_info
+    from loadcomp.recording.mcapio import RATE_MIN_MESSAGES, RATE_MIN_SPAN_S, file_info
 
     try:
         fi = file_info(file)
@@ -145,6 +212,8 @@ def info(
                     "encoding": c.encoding,
                     "count": c.count,
                     "rate_hz": c.rate_hz,
+                    "span_s": c.span_s,
+                    **({"rate_note": c.rate_note} if c.rate_hz is None else {}),
                 }
                 for c in fi.channels
             ],
@@ -161,23 +230,26 @@ def info(
     out.print(f"chunks:    {fi.chunks} ({comp})")
     t = Table("topic", "schema", "messages", "rate (Hz)", box=None)
     for c in fi.channels:
-        t.add_row(c.topic, f"{c.schema} [{c.encoding}]", str(c.count), f"{c.rate_hz:.2f}")
+        rate = "—" if c.rate_hz is None else f"{c.rate_hz:.2f}"
+        t.add_row(c.topic, f"{c.schema} [{c.encoding}]", str(c.count), rate)
     out.print("channels:")
     out.print(t)
+    if any(c.rate_hz is None for c in fi.channels):
+        out.print(f"  —: no rate for a channel of fewer than {RATE_MIN_MESSAGES} messages or "
+                  f"spanning less than {RATE_MIN_SPAN_S:g} s")
     if fi.metadata:
         out.print(f"metadata:  {', '.join(fi.metadata)}")
 
 
-def _register_commands() -> None:
-    import importlib
+COMMAND_MODULES = ("study", "springrate", "simcheck", "analysis", "recording", "ops")
+"""Modules of loadcomp.commands whose ``register(app, bench)`` adds their commands."""
 
-    for mod in ("study", "springrate", "simcheck", "analysis", "recording", "protocols", "ops"):
-        try:
-            module = importlib.import_module(f"loadcomp.commands.{mod}")
-        except ModuleNotFoundError as err:
-            if err.name == f"loadcomp.commands.{mod}":
-                continue
-            raise
+
+def _register_commands(modules: tuple[str, ...] = COMMAND_MODULES) -> None:
+    """Import each listed module and register its commands; a missing one is an error (a
+    command that vanished must not vanish from the CLI silently)."""
+    for mod in modules:
+        module = importlib.import_module(f"loadcomp.commands.{mod}")
         module.register(app, bench)
 
 

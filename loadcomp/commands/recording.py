@@ -47,8 +47,6 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
             return
         for line in report.lines():
             typer.echo(line)
-        for topic, n in sorted(report.per_topic.items()):
-            typer.echo(f"  {topic}: {n}")
 
     @app.command()
     def play(

@@ -205,20 +205,45 @@ def iter_messages(path: str | Path, topics: list[str] | None = None) -> Iterator
             yield RecordedMessage(channel.topic, message.log_time, message.publish_time, m)
 
 
+RATE_MIN_MESSAGES = 10
+RATE_MIN_SPAN_S = 1.0
+"""A channel's mean rate is given only over at least this many messages and seconds: 3 messages
+of a burst (or one event a minute) have no rate worth printing."""
+
+
 @dataclass
 class ChannelInfo:
     topic: str
     schema: str
     encoding: str
     count: int
-    first_ns: int | None = None
+    first_ns: int | None = None  # log times of its first and last message, ns
     last_ns: int | None = None
 
     @property
-    def rate_hz(self) -> float:
-        if self.first_ns is None or self.last_ns is None or self.last_ns <= self.first_ns:
+    def span_s(self) -> float:
+        """Log time from the first message to the last, s."""
+        if self.first_ns is None or self.last_ns is None:
             return 0.0
-        return (self.count - 1) / ((self.last_ns - self.first_ns) / 1e9)
+        return max(0, self.last_ns - self.first_ns) / 1e9
+
+    @property
+    def rate_hz(self) -> float | None:
+        """Mean message rate over the channel's span, Hz; None when it would mean nothing
+        (:data:`RATE_MIN_MESSAGES`, :data:`RATE_MIN_SPAN_S`; :attr:`rate_note` says why)."""
+        if self.count < RATE_MIN_MESSAGES or self.span_s < RATE_MIN_SPAN_S:
+            return None
+        return (self.count - 1) / self.span_s
+
+    @property
+    def rate_note(self) -> str:
+        """Why there is no rate ("" when there is one)."""
+        if self.rate_hz is not None:
+            return ""
+        span = self.span_s
+        took = f"{span * 1e3:.3g} ms" if span < 1 else f"{span:.3g} s"
+        return (f"{self.count} message{'s' * (self.count != 1)} in {took}: no rate under "
+                f"{RATE_MIN_MESSAGES} messages or {RATE_MIN_SPAN_S:g} s")
 
 
 @dataclass

@@ -106,10 +106,12 @@ class RecoverReport:
                     or not self.data_end)
 
     def lines(self) -> list[str]:
+        """The report: what was kept (per topic, right under "kept"), then what was lost."""
         out = [
             f"{self.source} → {self.output}",
             f"kept: {self.messages} messages in {len(self.per_topic)} topics "
             f"({self.chunks} chunks), {self.metadata} metadata, {self.attachments} attachments",
+            *(f"  kept {topic}: {n}" for topic, n in sorted(self.per_topic.items())),
         ]
         if self.first_ns is not None and self.last_ns is not None:
             out.append(

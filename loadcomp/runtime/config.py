@@ -8,13 +8,18 @@ layers above — estimator names and parameters
 (:func:`loadcomp.sim.cell_params`) — is checked by ``loadcomp check``/``run``
 (:func:`loadcomp.commands.pipeline.load_pipeline`).
 Addresses default to 127.0.0.1; credentials never live in the file (an environment variable or a
-file path names where they are).
+file path names where they are). The default pipeline (the simulated cell) is the repo's
+``pipeline.yaml``, shipped as package data (:func:`default_pipeline_text`).
 """
 
 from __future__ import annotations
 
+import ipaddress
 import os
 from collections.abc import Iterable
+from contextlib import AbstractContextManager
+from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
@@ -22,6 +27,35 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 LOCALHOST = "127.0.0.1"
+ABB_DEFAULT_RWS_PASSWORD = "robotics"
+"""ABB's factory password of the IRC5 "Default User": only the simulated cell falls back to it."""
+DEFAULT_PIPELINE = "pipeline.yaml"  # package data of loadcomp.runtime: the repo's pipeline.yaml
+
+
+def default_pipeline_text() -> str:
+    """The default pipeline file (the simulated cell), as shipped with the package."""
+    return resources.files(__package__).joinpath(DEFAULT_PIPELINE).read_text()
+
+
+def default_pipeline_file() -> AbstractContextManager[Path]:
+    """``with default_pipeline_file() as path:`` a file system path of the default pipeline (the
+    child processes read it by path), valid inside the block."""
+    return resources.as_file(resources.files(__package__).joinpath(DEFAULT_PIPELINE))
+
+
+@dataclass(frozen=True, repr=False)
+class Secret:
+    """A credential and where it came from (``source``: what the log may say; never the value)."""
+
+    value: str
+    source: str
+
+    def __repr__(self) -> str:
+        return f"Secret(source={self.source!r})"
+
+
+class MissingSecretError(Exception):
+    """A credential the pipeline needs is configured nowhere (message: where to put it)."""
 
 
 class Strict(BaseModel):
@@ -94,11 +128,24 @@ class RobotEndpoint(Strict):
         None, description="RWS 2.0: CA bundle (e.g. the controller's self-signed certificate)"
     )
 
-    def rws_password(self) -> str:
-        """Read the password from the file or the environment; default ABB's ``robotics``."""
+    def rws_password(self, *, simulated: bool) -> Secret:
+        """The RWS password: from ``rws_password_file`` (OSError if unreadable), else the
+        environment variable ``rws_password_env`` (unset or empty: not given), else, for the
+        ``simulated`` cell only, ABB's factory default; a real cell without one raises
+        :class:`MissingSecretError`."""
         if self.rws_password_file is not None:
-            return self.rws_password_file.read_text().strip()
-        return os.environ.get(self.rws_password_env, "robotics")
+            return Secret(self.rws_password_file.read_text().strip(),
+                          f"file {self.rws_password_file}")
+        value = os.environ.get(self.rws_password_env, "")
+        if value:
+            return Secret(value, f"environment variable {self.rws_password_env}")
+        if simulated:
+            return Secret(ABB_DEFAULT_RWS_PASSWORD, "the simulated cell's default (robot_sim)")
+        raise MissingSecretError(
+            f"no RWS password for {self.rws_user!r} on {self.host}: ${self.rws_password_env} is "
+            "not set and robot.rws_password_file is not given (ABB's factory default is used "
+            "only with the simulated cell, services.robot_sim)"
+        )
 
 
 class NetFtEndpoint(Strict):
@@ -250,6 +297,10 @@ class CompensatorSettings(Strict):
     clock_block_s: float = Field(1.0, gt=0, description="minimum-delay block length, s")
     clock_window_blocks: int = Field(30, ge=1, description="blocks in the clock fit window")
     delay_matching: bool = Field(True, description="pair force t with the estimate for t")
+    allow_uncalibrated: bool = Field(
+        False, description="let `loadcomp run` start a real cell whose compensator is "
+        "uncalibrated (loadcomp.runtime.preflight.calibration_gap), with a loud warning"
+    )
 
 
 class PeakSettings(Strict):
@@ -385,6 +436,7 @@ class PipelineConfig(Strict):
         for name in SERVICE_NAMES:
             self.services.setdefault(name, _service_default(name))
         self._check_ports()
+        self._check_bind_hosts()
         return self
 
     def _check_ports(self) -> None:
@@ -416,6 +468,29 @@ class PipelineConfig(Strict):
                             f"{host}; give each a different port"
                         )
                 seen[(host, port)] = fld
+
+    def _check_bind_hosts(self) -> None:
+        """An ingest socket listens on one interface: an IP address, never the wildcard (every
+        interface: the office network too) nor a name or a placeholder left unset."""
+        for fld, host in (("egm_ingest.bind_host", self.egm_ingest.bind_host),
+                          ("netft_ingest.bind_host", self.netft_ingest.bind_host)):
+            try:
+                addr = ipaddress.ip_address(host)
+            except ValueError:
+                raise ValueError(
+                    f"{fld}: {host!r} is not an IP address; set it to this PC's address on the "
+                    "cell network (`ip -4 addr` lists them), or 127.0.0.1 for the simulated cell"
+                ) from None
+            if addr.is_unspecified:
+                raise ValueError(
+                    f"{fld}: {host} listens on every interface (the office network too); give "
+                    "this PC's address on the cell network"
+                )
+
+    def rws_password(self) -> Secret:
+        """The RWS password (see :meth:`RobotEndpoint.rws_password`); the factory default only
+        when ``services.robot_sim`` is enabled."""
+        return self.robot.rws_password(simulated=self.services["robot_sim"].enabled)
 
     def key(self, *parts: str) -> str:
         """Zenoh key expression / MCAP topic under the cell prefix, e.g. ``cell1/robot/pose``."""

@@ -1,12 +1,16 @@
 """``loadcomp run``: start every service of ``pipeline.yaml`` as its own OS process, watch, stop.
 
+Before anything starts, :func:`loadcomp.runtime.preflight.preflight` may refuse (a real cell
+without calibration or RWS password); its warnings (an uncalibrated real cell allowed to run) go to
+the console, the live view and the launcher's diag (``state: uncalibrated``).
+
 Start order (each group waits for the liveliness tokens ``<cell>/alive/<service>`` of the previous
 one): router → recorder → ingest, supervision, estimation → simulators. Stop order is the reverse of
 the data flow (simulators first, recorder and router last) so the recording holds everything the
-other
-services published. Children run in their own process group: Ctrl-C reaches only the launcher, which
-then stops them in order with SIGTERM. A child that dies is restarted with backoff when its policy
-says ``on-failure``.
+other services published. Children run in their own process group: Ctrl-C reaches only the
+launcher, which then stops them in order with SIGTERM. A child that dies is restarted with backoff
+when its policy says ``on-failure``; the recorder lists every file it opens in
+``<logs>/recorder.files``, so a run that restarted it reports all of them (:attr:`RunResult.files`).
 """
 
 from __future__ import annotations
@@ -30,6 +34,9 @@ from rich.table import Table
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.runtime.bus import Inbox, Publisher, open_session
 from loadcomp.runtime.config import PipelineConfig
+from loadcomp.runtime.liveview import ServiceView, render, row_for
+from loadcomp.runtime.preflight import Preflight, preflight
+from loadcomp.runtime.service import LatchedPublisher
 from loadcomp.runtime.topics import SIM_EPOCH
 
 START_GROUPS: tuple[tuple[str, ...], ...] = (
@@ -110,15 +117,8 @@ class Child:
             return False
 
 
-@dataclass
-class ServiceView:
-    """What the live view knows about one service, from its diag messages."""
-
-    last: pb.Diag | None = None
-    prev_published: int = 0
-    prev_t: int = 0
-    rate: float = 0.0
-    alive: bool = False
+class PreflightError(RuntimeError):
+    """The pipeline may not start as configured (the message says why and what to do)."""
 
 
 @dataclass
@@ -126,6 +126,8 @@ class RunResult:
     output: Path
     exit_codes: dict[str, int | None] = field(default_factory=dict)
     interrupted: bool = False
+    recorded: bool = False  # a recorder was among the services
+    files: list[Path] = field(default_factory=list)  # every file the recorder(s) opened
 
 
 def _wait_port(host: str, port: int, timeout_s: float) -> bool:
@@ -149,13 +151,17 @@ class Launcher:
         only: list[str] | None = None,
         console: Console | None = None,
         quiet: bool = False,
+        allow_uncalibrated: bool = False,
     ) -> None:
         self.cfg = cfg
         self.config_path = config_path
         self.output = output
         self.services = cfg.enabled_services(only)
-        self.console = console or Console(stderr=True)
+        self.console = console or Console(stderr=True, log_path=False)
         self.quiet = quiet
+        self.allow_uncalibrated = allow_uncalibrated
+        self.preflight = Preflight()
+        self.up_ns: int | None = None  # monotonic ns when every service was up
         self.log_dir = output.with_suffix(".logs")
         self.children: dict[str, Child] = {}
         self.views: dict[str, ServiceView] = {n: ServiceView() for n in self.services}
@@ -166,6 +172,7 @@ class Launcher:
         self._inbox: Inbox | None = None
         self._alive: set[str] = set()
         self._diag_pub: Publisher | None = None
+        self._epoch_pub: LatchedPublisher | None = None
         self._diag_seq = 0
         self._next_diag = 0.0
         self.restarts: dict[str, int] = {}
@@ -178,8 +185,23 @@ class Launcher:
         if name in SIM_SERVICES:
             argv += ["--epoch-ns", "-1"]  # wait for the epoch published once both are up
         if name == "recorder":
-            argv += ["--output", str(self.output)]
+            argv += ["--output", str(self.output), "--manifest", str(self.manifest)]
+            if self.allow_uncalibrated:
+                argv.append("--uncalibrated")
         return argv
+
+    @property
+    def manifest(self) -> Path:
+        """The recorder's list of the files it opened, one per line (``--manifest``)."""
+        return self.log_dir / "recorder.files"
+
+    def recorded_files(self) -> list[Path]:
+        """Every file the recorder (each of its restarts) opened, in order."""
+        try:
+            lines = self.manifest.read_text().splitlines()
+        except OSError:
+            return []
+        return [Path(x) for x in dict.fromkeys(line for line in lines if line)]
 
     def _spawn(self, name: str) -> None:
         child = self.children.get(name) or Child(
@@ -208,7 +230,19 @@ class Launcher:
             time.sleep(0.05)
         return [n for n in names if n not in self._alive]
 
+    def check(self) -> Preflight:
+        """Run the preflight checks; raise :class:`PreflightError` if the pipeline may not start,
+        log its warnings loudly."""
+        self.preflight = preflight(self.cfg, self.services,
+                                   allow_uncalibrated=self.allow_uncalibrated)
+        if self.preflight.refusals:
+            raise PreflightError("refusing to start:\n  " + "\n  ".join(self.preflight.refusals))
+        for w in self.preflight.warnings:
+            self.console.log(f"[bold red]WARNING: {w}[/bold red]")
+        return self.preflight
+
     def start(self) -> None:
+        self.check()
         try:
             self.log_dir.mkdir(parents=True, exist_ok=True)
         except OSError as err:  # e.g. an unwritable recordings folder: the recorder reports it
@@ -221,6 +255,10 @@ class Launcher:
             self.log_dir = fallback
             for child in self.children.values():
                 child.log_path = fallback / child.log_path.name
+        try:
+            self.manifest.unlink(missing_ok=True)  # this run's files only
+        except OSError:
+            pass
         self.epoch_ns = time.time_ns()
         for group in START_GROUPS:
             names = tuple(n for n in group if n in self.services)
@@ -239,12 +277,15 @@ class Launcher:
                 )
             if names[0] in SIM_SERVICES:
                 self._send_epoch()
+        self.up_ns = time.monotonic_ns()
 
     def _send_epoch(self) -> None:
-        """Both simulators are up and waiting: give them one time zero, a little ahead."""
+        """Both simulators are up and waiting: give them one time zero, a little ahead (latched:
+        a restarted recorder gets it for its new file)."""
         assert self._session is not None
         self.epoch_ns = time.time_ns() + 200_000_000
-        pub = Publisher(self._session, self.cfg.key(SIM_EPOCH), "loadcomp.SimClock")
+        self._epoch_pub = pub = LatchedPublisher(self._session, self.cfg.key(SIM_EPOCH),
+                                                 "loadcomp.SimClock")
         pub.put(
             pb.SimClock(
                 seq=1,
@@ -303,13 +344,8 @@ class Launcher:
                 continue
             d = pb.Diag.FromString(r.payload)
             v = self.views.get(d.service)
-            if v is None:
-                continue
-            if v.last is not None and d.source_time_ns > v.prev_t:
-                dt = (d.source_time_ns - v.prev_t) / 1e9
-                v.rate = (d.published - v.prev_published) / dt if dt > 0 else 0.0
-            v.prev_published, v.prev_t = d.published, d.source_time_ns
-            v.last = d
+            if v is not None:
+                v.update(d, time.monotonic_ns())
 
     def _event(self, text: str) -> None:
         self.last_event = text
@@ -329,9 +365,11 @@ class Launcher:
             seq=self._diag_seq,
             source_time_ns=t,
             recv_time_ns=t,
-            state="ok",
+            state="uncalibrated" if self.preflight.uncalibrated else "ok",
             last_error=self.last_event,
         )
+        if self.preflight.uncalibrated:
+            d.extra["uncalibrated"] = 1.0
         for name, n in self.restarts.items():
             d.extra[f"restarts.{name}"] = n
         for name in self.services:
@@ -368,47 +406,23 @@ class Launcher:
                 child.start()
                 self._event(f"{name} restarted (restart {child.restarts})")
 
-    def table(self) -> Table:
-        t = Table(title=f"loadcomp run → {self.output}", expand=False)
-        for col in (
-            "service",
-            "state",
-            "msg/s",
-            "received",
-            "published",
-            "bad",
-            "gaps",
-            "drops",
-            "restarts",
-            "last error",
-        ):
-            t.add_column(col)
-        for name in self.services:
-            v, child = self.views[name], self.children.get(name)
-            state = "starting"
-            if child is not None and child.poll() is not None:
-                state = f"exited {child.exit_code}"
-            elif child is not None and child.next_restart > 0:
-                state = "restarting"
-            elif name in self._alive:
-                state = v.last.state if v.last else "up"
-            elif v.last is not None:
-                state = "no liveliness"
-            d = v.last
-            bad = (d.malformed + d.rejected) if d else 0
-            t.add_row(
-                name,
-                state,
-                f"{v.rate:.0f}",
-                str(d.received if d else 0),
-                str(d.published if d else 0),
-                str(bad),
-                str(d.gaps if d else 0),
-                str(d.dropped if d else 0),
-                str(self.restarts.get(name, 0)),
-                (d.last_error[:40] if d else ""),
-            )
+    def _state(self, name: str) -> str:
+        v, child = self.views[name], self.children.get(name)
+        if child is not None and child.poll() is not None:
+            return f"exited {child.exit_code}"
+        if child is not None and child.next_restart > 0:
+            return "restarting"
+        if name in self._alive:
+            return v.last.state if v.last else "up"
+        return "no liveliness" if v.last is not None else "starting"
+
+    def table(self, width: int | None = None) -> Table:
+        """The live view, fitted to ``width`` characters (default: the console's)."""
+        rows = [row_for(n, self._state(n), self.views[n], self.restarts.get(n, 0), self.up_ns)
+                for n in self.services]
         lines = []
+        if self.preflight.uncalibrated:
+            lines.append(f"[bold red]UNCALIBRATED: {self.preflight.uncalibrated}[/bold red]")
         ts = self.test_state
         if ts is not None:
             lines.append(
@@ -427,8 +441,9 @@ class Launcher:
             lines.append(line)
         if self.last_event:
             lines.append(f"last event: {self.last_event}")
-        t.caption = "\n".join(lines) or None
-        return t
+        target = str(self.output) if "recorder" in self.services else "nothing recorded"
+        return render(rows, width or self.console.width, f"loadcomp run → {target}",
+                      "\n".join(lines) or None)
 
     def run(self, duration_s: float | None) -> RunResult:
         result = RunResult(self.output)
@@ -441,8 +456,11 @@ class Launcher:
         old_term = signal.signal(signal.SIGTERM, _on_signal)
         try:
             self.start()
+            result.recorded = "recorder" in self.services
             self.console.log(
-                f"all services up: {', '.join(self.services)}; recording to {self.output}"
+                f"all services up: {', '.join(self.services)}; "
+                + (f"recording to {self.output}" if result.recorded
+                   else "nothing is recorded (no recorder among them)")
             )
             deadline = None if duration_s is None else time.monotonic() + duration_s
             live = (
@@ -468,4 +486,5 @@ class Launcher:
             signal.signal(signal.SIGINT, old_int)
             signal.signal(signal.SIGTERM, old_term)
         result.exit_codes = {n: c.exit_code for n, c in self.children.items()}
+        result.files = self.recorded_files()
         return result

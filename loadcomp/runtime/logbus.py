@@ -8,25 +8,27 @@ of ours drains the queue into a Zenoh publisher, so a log call made from inside 
 from the live path) never calls Zenoh and never waits. The recorder writes these messages with the
 well-known ``foxglove.Log`` schema, so Foxglove's Log panel shows them.
 
-Credentials are never published: the values of the configured secrets (RWS password, Zenoh password)
-and anything shaped like ``password=...``, ``token: ...`` or an ``Authorization:`` header are
-replaced by ``***`` before a record leaves the process.
+Credentials are never published: the process's :class:`~loadcomp.runtime.redaction.Redactor` (the
+same one that redacts its stdout/stderr, i.e. the child log file) replaces the configured secrets
+and anything secret-shaped by ``***`` before a record leaves the process.
 """
 
 from __future__ import annotations
 
 import logging
-import os
 import queue
-import re
 import threading
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 
 import zenoh
 from foxglove_schemas_protobuf.Log_pb2 import Log as FoxgloveLog
 
 from loadcomp.runtime.config import PipelineConfig
+from loadcomp.runtime.redaction import Redactor, configured_secrets
 from loadcomp.runtime.topics import LOG
+
+__all__ = ["Redactor", "ZenohLogHandler", "configured_secrets", "foxglove_level",
+           "install_log_handler", "record_to_log"]
 
 LOG_SCHEMA = "foxglove.Log"
 QUEUE_MAX = 1000  # records waiting for the publisher thread
@@ -38,11 +40,6 @@ _LEVELS = (
     (logging.INFO, FoxgloveLog.INFO),
     (logging.DEBUG, FoxgloveLog.DEBUG),
 )
-_SECRET_FIELD = re.compile(
-    r"(?i)\b((?:password|passwd|pwd|secret|token|api[_-]?key|usrpwd)\"?\s*[=:]\s*['\"]?)"
-    r"[^\s'\",;&}]+"
-)
-_AUTH_HEADER = re.compile(r"(?i)\b(authorization\s*[:=]\s*)[^\r\n]+")
 
 
 def foxglove_level(levelno: int) -> int:
@@ -51,33 +48,6 @@ def foxglove_level(levelno: int) -> int:
         if levelno >= py:
             return int(fg)
     return int(FoxgloveLog.UNKNOWN)
-
-
-class Redactor:
-    """Replaces known secret values and secret-looking fields in a text by ``***``."""
-
-    def __init__(self, secrets: Iterable[str] = ()) -> None:
-        # longest first, so a secret containing another is removed whole; very short values are
-        # skipped (they would mangle ordinary words and cannot be meaningful passwords)
-        self._secrets = sorted({s for s in secrets if len(s) >= 3}, key=len, reverse=True)
-
-    def __call__(self, text: str) -> str:
-        for s in self._secrets:
-            text = text.replace(s, "***")
-        text = _AUTH_HEADER.sub(r"\1***", text)
-        return _SECRET_FIELD.sub(r"\1***", text)
-
-
-def configured_secrets(cfg: PipelineConfig) -> list[str]:
-    """The secret values this pipeline uses (read only to keep them out of the logs)."""
-    out: list[str] = []
-    try:
-        out.append(cfg.robot.rws_password())
-    except OSError:
-        pass
-    if cfg.zenoh.password_env:
-        out.append(os.environ.get(cfg.zenoh.password_env, ""))
-    return [s for s in out if s]
 
 
 def record_to_log(record: logging.LogRecord, name: str, text: str) -> FoxgloveLog:
@@ -174,11 +144,12 @@ class ZenohLogHandler(logging.Handler):
 
 
 def install_log_handler(name: str, cfg: PipelineConfig,
-                        on_session: Callable[[Callable[[zenoh.Session], None]], None]
-                        ) -> ZenohLogHandler:
+                        on_session: Callable[[Callable[[zenoh.Session], None]], None],
+                        redact: Redactor | None = None) -> ZenohLogHandler:
     """Attach a :class:`ZenohLogHandler` for service ``name`` to the root logger; it publishes
-    once ``on_session`` hands it the service's session."""
-    handler = ZenohLogHandler(name, redact=Redactor(configured_secrets(cfg)))
+    once ``on_session`` hands it the service's session. ``redact``: the process's redactor
+    (default: one built from the pipeline's secrets)."""
+    handler = ZenohLogHandler(name, redact=redact or Redactor(configured_secrets(cfg)))
     logging.getLogger().addHandler(handler)
     on_session(lambda s: handler.attach(s, cfg.key(LOG, name)))
     return handler

@@ -2,6 +2,12 @@
 
 A service module is thin: ``main()`` calls :func:`run_service` with a body ``body(svc)`` that loops
 ``while not svc.stopping``. SIGTERM and SIGINT set the stop flag; the session is always closed.
+The process's stdout and stderr (the launcher's ``<recording>.logs/<service>.log``) pass through
+the same :class:`~loadcomp.runtime.redaction.Redactor` as its log records on the bus.
+
+Latched topics (:data:`loadcomp.runtime.topics.LATCHED`): Zenoh keeps no last value, so their
+publisher is a :class:`LatchedPublisher`, which answers a query on its key with the last message;
+a late subscriber asks with :func:`request_latest`.
 """
 
 from __future__ import annotations
@@ -20,10 +26,11 @@ from typing import Protocol
 import zenoh
 from google.protobuf.message import Message
 
-from loadcomp.runtime.bus import Dispatcher, Inbox, Publisher, Received, open_session
+from loadcomp.runtime.bus import Dispatcher, Inbox, ProtoMessage, Publisher, Received, open_session
 from loadcomp.runtime.config import ConfigError, PipelineConfig, load_config
 from loadcomp.runtime.diag import DiagCounters
 from loadcomp.runtime.logbus import install_log_handler
+from loadcomp.runtime.redaction import RedactingStream, Redactor, configured_secrets
 
 log = logging.getLogger("loadcomp")
 
@@ -35,6 +42,50 @@ def wall_ns() -> int:
 
 def mono_ns() -> int:
     return time.monotonic_ns()
+
+
+class LatchedPublisher(Publisher):
+    """A :class:`Publisher` that also answers a query on its key with the last message it put
+    (a restarted recorder starts its new file with the current state instead of waiting for the
+    next change). The reply is sent from Zenoh's query callback: one small message, no waiting."""
+
+    def __init__(self, session: zenoh.Session, key: str, type_name: str) -> None:
+        super().__init__(session, key, type_name)
+        self._encoding = zenoh.Encoding.APPLICATION_PROTOBUF.with_schema(type_name)
+        self._last: bytes | None = None
+        self.queries = 0
+        self.query_errors = 0
+        self._queryable = session.declare_queryable(key, self._on_query)
+
+    def put(self, msg: ProtoMessage) -> None:
+        self.put_bytes(msg.SerializeToString())
+
+    def put_bytes(self, payload: bytes) -> None:
+        self._last = payload
+        super().put_bytes(payload)
+
+    def _on_query(self, query: zenoh.Query) -> None:
+        self.queries += 1
+        last = self._last
+        if last is None:
+            return
+        try:
+            query.reply(self.key, last, encoding=self._encoding)
+        except Exception:  # noqa: BLE001 - Zenoh swallows callback errors; count them instead
+            self.query_errors += 1
+
+
+def request_latest(session: zenoh.Session, key: str,
+                   on_reply: Callable[[str, bytes], None]) -> None:
+    """Ask the :class:`LatchedPublisher` of ``key`` for its last message; ``on_reply(key,
+    payload)`` runs in Zenoh's thread for each answer (none when nobody publishes it yet)."""
+
+    def _on(reply: zenoh.Reply) -> None:
+        sample = reply.ok
+        if sample is not None:
+            on_reply(str(sample.key_expr), sample.payload.to_bytes())
+
+    session.get(key, _on)
 
 
 class EventSource(Protocol):
@@ -106,8 +157,10 @@ class Service:
                 self._session = None
 
     # -- helpers ----------------------------------------------------------------------------------
-    def publisher(self, *topic: str, type_name: str) -> Publisher:
-        return Publisher(self.session, self.cfg.key(*topic), type_name)
+    def publisher(self, *topic: str, type_name: str, latched: bool = False) -> Publisher:
+        """A publisher on ``<cell>/<topic>``; ``latched``: a :class:`LatchedPublisher`."""
+        cls = LatchedPublisher if latched else Publisher
+        return cls(self.session, self.cfg.key(*topic), type_name)
 
     def inbox(self, topics: Iterable[str], *, maxsize: int = 0) -> Inbox:
         return Inbox(self.session, [self.cfg.key(t) for t in topics], maxsize=maxsize)
@@ -182,6 +235,24 @@ def run_service(
     parser: argparse.ArgumentParser | None = None,
 ) -> int:
     """Parse args, load the config, run ``body`` until SIGTERM/SIGINT (exit code 0 when clean)."""
+    redact = Redactor()  # secret-shaped text at once; the configured values once the file is read
+    streams = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = (RedactingStream(s, redact) for s in streams)
+    try:
+        return _run(name, body, argv, parser, redact)
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        sys.stdout, sys.stderr = streams
+
+
+def _run(
+    name: str,
+    body: Callable[[Service], None],
+    argv: list[str] | None,
+    parser: argparse.ArgumentParser | None,
+    redact: Redactor,
+) -> int:
     logging.basicConfig(
         level=logging.INFO,
         stream=sys.stderr,
@@ -193,10 +264,11 @@ def run_service(
     except ConfigError as err:
         log.error("%s", err)
         return 2
+    redact.learn(configured_secrets(cfg))
     svc = Service(name, cfg, args)
     memory_trace = _MemoryTrace.from_env()
     # log records → <cell>/log/<name> (foxglove.Log)
-    log_handler = install_log_handler(name, cfg, svc.on_session)
+    log_handler = install_log_handler(name, cfg, svc.on_session, redact)
 
     def _on_signal(signum: int, _frame: FrameType | None) -> None:
         svc.stop()

@@ -8,7 +8,7 @@ from typing import Any
 
 import yaml
 
-REPO_PIPELINE = Path(__file__).resolve().parents[2] / "pipeline.yaml"
+from loadcomp.runtime.config import default_pipeline_text
 
 
 def free_ports(n: int, kind: int = socket.SOCK_STREAM) -> list[int]:
@@ -22,8 +22,8 @@ def free_ports(n: int, kind: int = socket.SOCK_STREAM) -> list[int]:
 
 
 def loopback_pipeline(directory: Path, base: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The repo's pipeline (or ``base``) with free ports and recordings under ``directory``."""
-    cfg = base if base is not None else yaml.safe_load(REPO_PIPELINE.read_text())
+    """The default pipeline (or ``base``) with free ports and recordings under ``directory``."""
+    cfg = base if base is not None else yaml.safe_load(default_pipeline_text())
     zport, rws, http = free_ports(3)
     egm, rdt, ft_local = free_ports(3, socket.SOCK_DGRAM)
     cfg["zenoh"]["router_listen"] = [f"tcp/127.0.0.1:{zport}"]

@@ -24,6 +24,11 @@ STREAM = "stream"  # stream/<egm|rdt>: an input stream went stale / came back
 CMD = "cmd"  # cmd/<device>/<command>: commands to services
 CMD_NETFT_BIAS = "cmd/netft/bias"  # netft_ingest sends the RDT software-bias command
 
+LATCHED: tuple[str, ...] = (TEST_STATE, SIM_EPOCH)
+"""Topics whose last message stays valid until the next one (state, not samples): published by a
+:class:`loadcomp.runtime.service.LatchedPublisher`; the recorder starts every file with the last
+message of each, at its original time, so every file is self-contained."""
+
 # first path element(s) → message class
 _TYPES: dict[str, type[Message]] = {
     POSE: pb.Pose,

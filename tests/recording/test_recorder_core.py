@@ -163,3 +163,52 @@ def test_bad_payloads_are_counted_not_fatal(tmp_path: Path) -> None:
     rec.on_message("cell1/no/such/topic", b"")
     rec.close()
     assert diag.malformed == 1 and diag.rejected == 1 and "cell1/robot/pose" in diag.last_error
+
+
+def test_every_new_file_starts_with_the_latched_state(tmp_path: Path) -> None:
+    """A run file starts with the last TestState and epoch at their original times, though both
+    are older than its pre-roll; the same latched message twice (live and as the answer to the
+    recorder's query) is written once; every file opened is reported (the launcher's list)."""
+    cfg, clock, diag = _cfg(split_runs=True, preroll_s=0.3), Clock(), DiagCounters()
+    opened: list[Path] = []
+    rec = Recorder(cfg, tmp_path / "session.mcap", diag, wall=clock.wall, mono=clock.mono,
+                   on_file=opened.append)
+    epoch = pb.SimClock(seq=1, recv_time_ns=T0_NS, epoch_ns=T0_NS)
+    idle = pb.TestState(seq=7, recv_time_ns=T0_NS + 100_000_000, reachable=True)
+    _feed(rec, clock, [("cell1/sim/epoch", epoch, T0_NS),
+                       ("cell1/test/state", idle, T0_NS + 100_000_000)])
+    assert rec.missing_latched() == []
+    rec.on_message("cell1/sim/epoch", epoch.SerializeToString())  # the query's answer, again
+    assert diag.duplicates == 1
+    _feed(rec, clock, synthetic_messages(1.0))
+    rec.close()
+    run_file = tmp_path / "cell1-20270115T080000Z.mcap"
+    assert opened == [tmp_path / "session.mcap", run_file]
+    run = _decoded(run_file)
+    assert [(t, lt) for t, lt, _ in run[:2]] == [("cell1/sim/epoch", T0_NS),
+                                                 ("cell1/test/state", T0_NS + 100_000_000)]
+    assert [d.seq for t, _, d in run if t == "cell1/test/state"] == [7, 1, 2]  # each once
+    assert len([1 for t, _, _ in run if t == "cell1/sim/epoch"]) == 1
+    session = _decoded(tmp_path / "session.mcap")
+    assert len([1 for t, _, _ in session if t == "cell1/sim/epoch"]) == 1
+
+
+def test_a_continuation_file_starts_with_the_latched_state(tmp_path: Path) -> None:
+    """The disk is full when the test state arrives; the retry's ``<stem>.1.mcap`` still starts
+    with it, at its original time."""
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full")
+    out = tmp_path / "run.mcap"
+    out.symlink_to("/dev/full")  # every write: ENOSPC
+    clock, diag = Clock(), DiagCounters()
+    rec = Recorder(_cfg(), out, diag, wall=clock.wall, mono=clock.mono)
+    state = pb.TestState(seq=3, recv_time_ns=T0_NS, running=True, run_id="r")
+    _feed(rec, clock, [("cell1/test/state", state, T0_NS)])
+    assert diag.state == "error" and rec.unwritten() == 1
+    clock.t += 1.0  # the retry, in a new file
+    pose_t = T0_NS + 2 * 10**9
+    _feed(rec, clock, [("cell1/robot/pose", pb.Pose(seq=1, recv_time_ns=pose_t), pose_t)])
+    rec.close()
+    got = _decoded(tmp_path / "run.1.mcap")
+    assert [(t, lt) for t, lt, _ in got] == [("cell1/test/state", T0_NS),
+                                             ("cell1/robot/pose", pose_t)]

@@ -71,10 +71,12 @@ def test_one_file_per_run_plus_the_idle_session_file(split_run: Path) -> None:
     assert len(files) == 2 and "session.mcap" in files, files
     run_file = split_run / next(f for f in files if f != "session.mcap")
     run = third_party_decode(run_file)
-    states = [d for topic, _, _, _, d in run if topic == "cell1/test/state"]
-    assert states[0].running and not states[-1].running
-    assert run_file.name == f"{states[0].run_id}.mcap"  # named from TestState.run_id (UTC start)
-    rise = next(t for topic, _, t, _, d in run if topic == "cell1/test/state" and d.running)
+    states = [(t, d) for topic, _, t, _, d in run if topic == "cell1/test/state"]
+    (t_before, before), (rise, first), *_ = states
+    # latched: the file opens with the state before the run (at its own time), then the rise
+    assert not before.running and first.running and not states[-1][1].running
+    assert t_before < rise and before.seq < first.seq
+    assert run_file.name == f"{first.run_id}.mcap"  # named from TestState.run_id (UTC start)
     poses = [(t, d) for topic, _, t, _, d in run if topic == "cell1/robot/pose"]
     assert poses[0][0] < rise - 1_500_000_000  # the pre-roll holds the tare window
     seqs = [d.seq for _, d in poses]

@@ -125,3 +125,16 @@ def test_cli(finished: Path, tmp_path: Path) -> None:
     assert "kept:" in proc.stdout and "lost:" in proc.stdout and "cell1/robot/pose" in proc.stdout
     bad = loadcomp("recover", str(tmp_path / "nothing.mcap"), check=False)
     assert bad.returncode == 1 and "nothing.mcap" in bad.stderr
+
+
+def test_the_kept_counts_are_under_kept_not_under_lost(finished: Path, tmp_path: Path) -> None:
+    src = tmp_path / "cut.mcap"
+    src.write_bytes(finished.read_bytes()[: finished.stat().st_size // 2])
+    lines = loadcomp("recover", str(src), "--out", str(tmp_path / "ok.mcap")).stdout.splitlines()
+    kept = next(i for i, line in enumerate(lines) if line.startswith("kept:"))
+    lost = next(i for i, line in enumerate(lines) if line.startswith("lost:"))
+    report = recover(src, tmp_path / "again.mcap")
+    per_topic = [f"  kept {t}: {n}" for t, n in sorted(report.per_topic.items())]
+    assert lines[kept + 1: kept + 1 + len(per_topic)] == per_topic  # right under "kept:"
+    assert kept + len(per_topic) < lost
+    assert not any("cell1/" in line for line in lines[lost:])  # nothing kept after "lost"

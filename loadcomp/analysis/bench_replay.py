@@ -20,6 +20,7 @@ from typing import Any
 from loadcomp.processing.estimation import EstimatorConfig
 from loadcomp.processing.estimators import PUBLISHED
 from loadcomp.runtime.config import PipelineConfig
+from loadcomp.runtime.redaction import recorded_config_json
 
 
 def synthesize(path: str | Path, duration_s: float, cfg: PipelineConfig, *, seed: int = 1
@@ -39,7 +40,7 @@ def synthesize(path: str | Path, duration_s: float, cfg: PipelineConfig, *, seed
                                                        "count": count}]})
     sess = simulate_session(params, cfg)
     with RecordingWriter(path) as w:
-        w.metadata("pipeline", {"config_json": with_sim(cfg, params).model_dump_json(),
+        w.metadata("pipeline", {"config_json": recorded_config_json(with_sim(cfg, params)),
                                 "recorder_output": str(path)})
         SessionWriter(w, cfg.cell).write(sess.raw, [])
     counts: dict[str, int] = {}

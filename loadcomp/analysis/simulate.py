@@ -52,6 +52,7 @@ from loadcomp.recording.mcapio import RecordingWriter
 from loadcomp.recording.reading import Recorded
 from loadcomp.recording.replay import SessionWriter
 from loadcomp.runtime.config import PipelineConfig
+from loadcomp.runtime.redaction import recorded_config_json
 from loadcomp.runtime.topics import POSE, SIM_EPOCH, TEST_STATE, TRUTH, WRENCH
 from loadcomp.sim import CellModel, CellParams, TruthArrays, case_params
 from loadcomp.sim.params import with_sim
@@ -307,7 +308,7 @@ def simulate(params: CellParams, cfg: PipelineConfig, st: NodeSettings, *,
                       sess.inputs.pose)
     else:
         meta = {
-            "pipeline": {"config_json": with_sim(cfg, params).model_dump_json(),
+            "pipeline": {"config_json": recorded_config_json(with_sim(cfg, params)),
                          "recorder_output": str(output)},
             "node": {"json": json.dumps(st.describe(), sort_keys=True)},
             "simulate": {"json": json.dumps({"case": case, "seed": params.seed,

@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 import yaml
 
-from loadcomp.runtime.testbed import REPO_PIPELINE
+from loadcomp.runtime.config import default_pipeline_text
 
 SHORT = "TA22-50mm-100cpm-36x"  # 36 compressions: 6 settling, 30 counted
 
@@ -25,7 +25,7 @@ def simulated(path: Path, *, case: str = SHORT, seed: int = 1, cell: str = "cell
     from loadcomp.processing.node import NodeSettings
     from loadcomp.sim.params import ProcedureStep
 
-    data = yaml.safe_load(REPO_PIPELINE.read_text())
+    data = yaml.safe_load(default_pipeline_text())
     data["cell"] = cell
     for k, v in sections.items():
         data[k] = {**data.get(k, {}), **v}

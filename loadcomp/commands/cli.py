@@ -105,8 +105,8 @@ def run(
 
 def _run(config: Path, duration: float | None, output: Path | None, only: list[str] | None,
          quiet: bool, uncalibrated: bool) -> None:
-    from loadcomp.protocols.supervision import run_id_for
     from loadcomp.runtime.launcher import Launcher, PreflightError
+    from loadcomp.runtime.runs import run_id_for
     from loadcomp.sim import CellModel, cell_params
 
     cfg = _load(config)

@@ -127,11 +127,11 @@ def run_recording_bench(seconds: float) -> dict[str, float | int]:
     """Measure now, on this machine (wall clock: a benchmark, not the pipeline)."""
     from loadcomp.proto import loadcomp_pb2 as pb
     from loadcomp.recording.mcapio import RecordingWriter, file_info
+    from loadcomp.recording.recorder import Recorder
     from loadcomp.recording.recover import recover as do_recover
     from loadcomp.runtime.config import parse_config
     from loadcomp.runtime.diag import DiagCounters
     from loadcomp.runtime.topics import message_class
-    from services.recorder import Recorder
 
     t0 = 1_800_000_000_000_000_000
     stream: list[tuple[str, bytes, int]] = []

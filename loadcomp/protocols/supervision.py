@@ -20,7 +20,6 @@ from __future__ import annotations
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from datetime import UTC, datetime
 from typing import Any, ClassVar
 
 from loadcomp.proto import loadcomp_pb2 as pb
@@ -30,15 +29,11 @@ from loadcomp.protocols.rws_client import (
     parse_rapid_int,
     parse_rapid_num,
 )
+from loadcomp.runtime.runs import run_id_for
 
 ITEMS = ("depth", "rate", "count", "step", "exec", "ctrl")
 """What is refreshed round-robin besides the running flag."""
 _STATE_WORD = re.compile(r"^[a-z][a-z0-9_\-]{0,39}$")
-
-
-def run_id_for(start_ns: int, cell: str) -> str:
-    """Identifier of a test run, e.g. ``cell1-20261213T184512Z`` (UTC start time, wall ns)."""
-    return f"{cell}-{datetime.fromtimestamp(start_ns / 1e9, UTC):%Y%m%dT%H%M%SZ}"
 
 
 def parse_state_word(text: str) -> str:

@@ -13,10 +13,10 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from loadcomp.proto import loadcomp_pb2 as pb
+from loadcomp.recording.recorder import Recorder, continuation, run_file_name
 from loadcomp.recording.recover import recover
 from loadcomp.runtime.config import PipelineConfig, parse_config
 from loadcomp.runtime.diag import DiagCounters
-from services.recorder import Recorder, continuation, run_file_name
 from tests.recording.conftest import T0_NS, synthetic_messages
 
 

@@ -9,11 +9,11 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
+from loadcomp.recording.recorder import Recorder
 from loadcomp.runtime.config import PipelineConfig, load_config, parse_config
 from loadcomp.runtime.diag import DiagCounters
 from loadcomp.runtime.launcher import Child
 from loadcomp.runtime.redaction import configured_secrets, recorded_config_json
-from services.recorder import Recorder
 from tests.helpers import write_pipeline
 
 RWS_SECRET = "Rws-s3cret-42"

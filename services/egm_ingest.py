@@ -1,13 +1,15 @@
 """egm_ingest: EgmRobot datagrams (UDP) → ``<cell>/robot/pose``.
 
 Binds ``egm_ingest.bind_host:port`` (the PC is the UDP server of the EGM position stream), drains
-the socket continuously (UDP does not wait for the reader), stamps each datagram with the host
-receive time at once (wall and monotonic ns) and publishes one Pose per accepted datagram.
-Datagrams from an address other than ``egm_ingest.robot_address`` are rejected, garbage is counted
-as malformed, sequence gaps/duplicates/late arrivals/restarts are counted across the 32-bit wrap;
-silence longer than ``stale_ms`` publishes a ``<cell>/stream/egm`` event (and again when data
-returns) and a diag at once. Counters on ``<cell>/diag/egm_ingest`` (see
-:mod:`loadcomp.protocols.ingest`).
+the socket continuously (UDP does not wait for the reader), takes each datagram's kernel arrival
+time (wall and monotonic ns) and publishes one Pose per accepted datagram. Datagrams from an
+address other than ``egm_ingest.robot_address`` are rejected, garbage is counted as malformed,
+samples that parse but are not the robot's (``egm_ingest.limits``: workspace, speed, acceleration,
+seqno and ``tm`` consistency) as implausible by reason; sequence gaps/duplicates/late arrivals/
+restarts of the real stream are counted across the 32-bit wrap; silence longer than ``stale_ms``
+(judged on arrival times and, with the socket drained, on the clock) publishes a
+``<cell>/stream/egm`` event (and again when data returns) and a diag at once. Counters on
+``<cell>/diag/egm_ingest`` (see :mod:`loadcomp.protocols.ingest`).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import logging
 import sys
 
 from loadcomp.protocols.ingest import EgmIngestCore
-from loadcomp.protocols.udp import bind_udp
+from loadcomp.protocols.udp import bind_udp, receive
 from loadcomp.runtime.bus import Publisher
 from loadcomp.runtime.service import Service, mono_ns, run_service, wall_ns
 from loadcomp.runtime.topics import POSE, STREAM
@@ -41,7 +43,7 @@ def _publish_events(core: EgmIngestCore, pub: Publisher, svc: Service) -> None:
 
 def body(svc: Service) -> None:
     st = svc.cfg.egm_ingest
-    core = EgmIngestCore(st.robot_address, int(st.stale_ms * 1e6), st.reorder_window)
+    core = EgmIngestCore(st.robot_address, int(st.stale_ms * 1e6), st.reorder_window, st.limits)
     svc.diag = core.diag
     pub = svc.publisher(POSE, type_name="loadcomp.Pose")
     events = svc.publisher(STREAM, "egm", type_name="loadcomp.StreamState")
@@ -56,19 +58,17 @@ def body(svc: Service) -> None:
     try:
         while not svc.stopping:
             try:
-                data, addr = sock.recvfrom(65535)
-            except TimeoutError:
-                data = None
+                dg = receive(sock)
+            except TimeoutError:  # drained: silence is judged on the clock
+                core.poll(mono_ns(), wall_ns())
             except OSError as err:
-                core.diag.error(f"recvfrom: {err}")
+                core.diag.error(f"recvmsg: {err}")
                 svc.wait(RECV_TIMEOUT_S)
-                data = None
-            if data is not None:
-                pose = core.on_datagram(data, addr[0], wall_ns(), mono_ns())
+            else:
+                pose = core.on_datagram(dg.data, dg.source[0], dg.wall_ns, dg.mono_ns)
                 if pose is not None:
                     pub.put(pose)
                     core.diag.published += 1
-            core.monitor.poll(mono_ns(), wall_ns())
             if core.monitor.events:
                 _publish_events(core, events, svc)
             svc.publish_diag()

@@ -1,15 +1,24 @@
-"""netft_ingest: ATI Net F/T RDT records (UDP) → ``<cell>/ft/wrench``.
+"""netft_ingest: Net F/T RDT records (UDP) → ``<cell>/ft/wrench``, its settings → ``ft/config``.
 
-At start: the calibration (counts per force/torque unit and the units) from the box's
-``/netftapi2.xml`` over HTTP, or from ``netft_ingest.counts_per_force``/``counts_per_torque`` (with
-``force_unit``/``torque_unit``) when the box has no web server; an unreachable page is polled, a
-broken one is counted and retried every second (never a guessed scale). Then real-time streaming
-(command 0x0002, sample count 0 = until stopped), re-sent whenever no record arrived for
-``restart_after_ms`` (at least 5 record periods of the box's ``comrdtrate``): the box forgets its
-client when it restarts, and a second client takes the stream over. Stop (0x0000) on shutdown.
-Software bias (0x0042): at start with ``bias_at_start``, and on every message on
+At start: the calibration (counts per force/torque unit, units, ``comrdtrate``, ``comrdtbsiz``,
+filter, rating) from the box's ``/netftapi2.xml`` over HTTP, or from
+``netft_ingest.counts_per_force``/``counts_per_torque`` (with ``force_unit``/``torque_unit``,
+``rdt_rate_hz``, ``rdt_buffer_size``) when the box has no web server; an unreachable page is
+polled, a broken one is counted and retried every second (never a guessed scale). The page is
+re-read every ``page_poll_s`` (in a thread): a change is taken at once (new scale, limits, rate;
+streaming restarted) and published. ``<cell>/ft/config`` (:class:`NetFtConfig`) carries what the
+box says and what the stream does (its measured rate), at start, on every change and once a second.
+
+The UDP socket is *connected* to the box's RDT address and port, so the kernel drops datagrams from
+anywhere else (the core checks the address too). Streaming: real-time (0x0002, one record per
+datagram) or buffered (0x0003, ``comrdtbsiz`` records) per ``rdt_mode``, sample count 0 (until
+stopped), re-sent whenever the stream has been stale for ``restart_after_ms`` (at least 5 record
+periods of ``comrdtrate``; judged on arrival times, see :mod:`loadcomp.protocols.ingest`): the box
+forgets its client when it restarts, and a second client takes the stream over. Stop (0x0000) on
+shutdown. Software bias (0x0042): at start with ``bias_at_start``, and on every message on
 ``<cell>/cmd/netft/bias``. Silence publishes ``<cell>/stream/rdt`` events. Counters on
-``<cell>/diag/netft_ingest`` (see :mod:`loadcomp.protocols.ingest`; status bits in ``extra``).
+``<cell>/diag/netft_ingest`` (implausible records by reason, status bits, measured rate in
+``extra``).
 """
 
 from __future__ import annotations
@@ -17,10 +26,19 @@ from __future__ import annotations
 import logging
 import socket
 import sys
+import threading
 
 import requests
 
+from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.protocols.ingest import RdtIngestCore, rdt_start_command
+from loadcomp.protocols.netft_config import (
+    PAGE,
+    SETTINGS,
+    ConfigAnnouncer,
+    config_key,
+    config_message,
+)
 from loadcomp.protocols.netft_xml import (
     MAX_PAGE_BYTES,
     NetFtCalibration,
@@ -28,11 +46,11 @@ from loadcomp.protocols.netft_xml import (
     parse_netftapi2,
 )
 from loadcomp.protocols.rdt import CMD_SET_BIAS, CMD_START_BUFFERED, CMD_STOP, pack_request
-from loadcomp.protocols.udp import bind_udp
+from loadcomp.protocols.udp import bind_udp, receive
 from loadcomp.runtime.bus import Publisher
-from loadcomp.runtime.config import PipelineConfig
+from loadcomp.runtime.config import NetFtIngestSettings, PipelineConfig
 from loadcomp.runtime.service import Service, mono_ns, run_service, wall_ns
-from loadcomp.runtime.topics import CMD_NETFT_BIAS, STREAM, WRENCH
+from loadcomp.runtime.topics import CMD_NETFT_BIAS, NETFT_CONFIG, STREAM, WRENCH
 
 log = logging.getLogger("loadcomp")
 
@@ -49,18 +67,27 @@ def fetch_page(url: str, timeout_s: float = 1.0) -> str:
     return body.decode("utf-8", errors="replace")
 
 
-def read_calibration(cfg: PipelineConfig, svc: Service) -> NetFtCalibration:
-    """The box's counts per force/torque: config overrides, else ``GET /netftapi2.xml``."""
+def page_url(cfg: PipelineConfig) -> str | None:
+    """The box's settings page, or None when the settings come from the config."""
     st, box = cfg.netft_ingest, cfg.netft
-    if st.counts_per_force and st.counts_per_torque:
+    if (st.counts_per_force and st.counts_per_torque) or box.http_port == 0:
+        return None
+    return f"http://{box.host}:{box.http_port}/netftapi2.xml"
+
+
+def read_calibration(cfg: PipelineConfig, svc: Service) -> NetFtCalibration:
+    """The box's settings: config overrides, else ``GET /netftapi2.xml`` (polled until usable)."""
+    st, box = cfg.netft_ingest, cfg.netft
+    url = page_url(cfg)
+    if url is None:
+        if not (st.counts_per_force and st.counts_per_torque):
+            raise NetFtConfigError(
+                f"netft.http_port is {box.http_port} (no web server): set "
+                "netft_ingest.counts_per_force and counts_per_torque"
+            )
         return NetFtCalibration(st.counts_per_force, st.counts_per_torque,
-                                force_unit=st.force_unit, torque_unit=st.torque_unit)
-    if box.http_port == 0:
-        raise NetFtConfigError(
-            "netft.http_port is 0 (no web server): set netft_ingest.counts_per_force and "
-            "counts_per_torque"
-        )
-    url = f"http://{box.host}:{box.http_port}/netftapi2.xml"
+                                force_unit=st.force_unit, torque_unit=st.torque_unit,
+                                rdt_rate_hz=st.rdt_rate_hz, buffer_size=st.rdt_buffer_size)
     warned = False
     while not svc.stopping:
         try:
@@ -81,23 +108,43 @@ def read_calibration(cfg: PipelineConfig, svc: Service) -> NetFtCalibration:
     raise SystemExit(0)
 
 
-class RdtLink:
-    """Our UDP socket to the box: requests out (errors counted, never raised)."""
+class PagePoller:
+    """Re-reads the box's page every ``period_s`` in a thread; :attr:`latest` is the newest
+    usable reading (calibration, wall ns), :attr:`errors` the failed reads."""
 
-    def __init__(self, sock: socket.socket, box: tuple[str, int], core: RdtIngestCore,
-                 start_command: int) -> None:
-        self.sock, self.box, self.core = sock, box, core
+    def __init__(self, url: str, period_s: float, first: NetFtCalibration, svc: Service) -> None:
+        self.url, self.period_s, self.svc = url, period_s, svc
+        self.latest: tuple[NetFtCalibration, int] = (first, wall_ns())
+        self.errors = 0
+        self.last_error = ""
+        self._thread = threading.Thread(target=self._run, name="netftapi2-poll", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self.svc.wait(self.period_s):
+            try:
+                self.latest = (parse_netftapi2(fetch_page(self.url)), wall_ns())
+            except (requests.RequestException, NetFtConfigError) as err:
+                self.errors += 1
+                self.last_error = f"GET {self.url}: {err}"
+
+
+class RdtLink:
+    """Our UDP socket, connected to the box: requests out (errors counted, never raised)."""
+
+    def __init__(self, sock: socket.socket, core: RdtIngestCore, start_command: int) -> None:
+        self.sock, self.core = sock, core
         self.start_command = start_command
         for k in ("start_commands", "bias_commands", "send_errors"):
             core.diag.extra.setdefault(k, 0)
 
     def send(self, command: int) -> bool:
         try:
-            self.sock.sendto(pack_request(command, 0), self.box)
+            self.sock.send(pack_request(command, 0))
             return True
         except OSError as err:
             self.core.diag.extra["send_errors"] += 1
-            self.core.diag.error(f"sendto {self.box}: {err}")
+            self.core.diag.error(f"send to the box: {err}")
             return False
 
     def start(self) -> None:
@@ -121,16 +168,37 @@ def _publish_events(core: RdtIngestCore, pub: Publisher, svc: Service) -> None:
         svc.publish_diag(force=True)
 
 
+def restart_ns(st: NetFtIngestSettings, cal: NetFtCalibration) -> int:
+    """Silence before start is re-sent: ``restart_after_ms``, at least 5 record periods."""
+    return max(int(st.restart_after_ms * 1e6), int(5e9 / cal.rdt_rate_hz))
+
+
+def streaming(st: NetFtIngestSettings, cal: NetFtCalibration) -> tuple[int, bool]:
+    """The start command for the box's rate, and whether it is buffered."""
+    start = rdt_start_command(st.rdt_mode, cal.rdt_rate_hz)
+    return start, start == CMD_START_BUFFERED
+
+
+def _describe(cal: NetFtCalibration, buffered: bool) -> str:
+    mode = f"buffered, {cal.buffer_size} records per datagram" if buffered else "real-time"
+    return (f"{cal.counts_per_force:g} counts/{cal.force_unit}, {cal.counts_per_torque:g} "
+            f"counts/{cal.torque_unit}, RDT {cal.rdt_rate_hz} Hz {mode}, filter "
+            f"{cal.filter_index}")
+
+
 def body(svc: Service) -> None:
     cfg = svc.cfg
     st, box = cfg.netft_ingest, cfg.netft
     try:
         sock = bind_udp(st.bind_host, st.local_port, timeout_s=RECV_TIMEOUT_S)
+        sock.connect((box.host, box.rdt_port))  # the kernel drops datagrams from anywhere else
     except OSError as err:
-        log.error("cannot bind udp %s:%d for RDT: %s", st.bind_host, st.local_port, err)
+        log.error("cannot open udp %s:%d for RDT from %s:%d: %s", st.bind_host, st.local_port,
+                  box.host, box.rdt_port, err)
         raise SystemExit(1) from None
     pub = svc.publisher(WRENCH, type_name="loadcomp.Wrench")
     events = svc.publisher(STREAM, "rdt", type_name="loadcomp.StreamState")
+    config_pub = svc.publisher(NETFT_CONFIG, type_name="loadcomp.NetFtConfig")
     commands = svc.inbox([CMD_NETFT_BIAS])
     svc.ready()  # up and bound; the box's calibration page may come later (it is polled)
     try:
@@ -138,20 +206,22 @@ def body(svc: Service) -> None:
     except NetFtConfigError as err:
         log.error("%s", err)
         raise SystemExit(2) from None
-    log.info("calibration: %g counts/%s, %g counts/%s, RDT %d Hz", cal.counts_per_force,
-             cal.force_unit, cal.counts_per_torque, cal.torque_unit, cal.rdt_rate_hz)
-    restart_ns = max(int(st.restart_after_ms * 1e6), int(5e9 / cal.rdt_rate_hz))
-    if restart_ns > st.restart_after_ms * 1e6:  # a slow RDT rate: never restart between records
-        log.info("RDT at %d Hz: re-sending start after %.0f ms of silence", cal.rdt_rate_hz,
-                 restart_ns / 1e6)
-    core = RdtIngestCore(cal, st.force_axis, st.force_sign, restart_ns, box_address=box.host)
+    url = page_url(cfg)
+    source = SETTINGS if url is None else PAGE
+    start, buffered = streaming(st, cal)
+    log.info("box (%s): %s", source, _describe(cal, buffered))
+    core = RdtIngestCore(cal, st.force_axis, st.force_sign, restart_ns(st, cal),
+                         box_address=box.host, buffered=buffered, limits=st.limits,
+                         box_port=box.rdt_port)
     core.diag.malformed += svc.diag.malformed  # calibration pages that were unusable
     core.diag.last_error = svc.diag.last_error
+    core.diag.extra["page_errors"] = 0
     svc.diag = core.diag
-    start = rdt_start_command(st.rdt_mode, cal.rdt_rate_hz)
-    if start == CMD_START_BUFFERED:
-        log.info("buffered streaming: %d records per datagram", cal.buffer_size)
-    link = RdtLink(sock, (box.host, box.rdt_port), core, start)
+    poller = PagePoller(url, st.page_poll_s, cal, svc) if url and st.page_poll_s > 0 else None
+    reading = (cal, wall_ns())
+    announcer = ConfigAnnouncer()
+    link = RdtLink(sock, core, start)
+    stopped = False
     link.start()
     last_start = mono_ns()
     if st.bias_at_start:
@@ -159,33 +229,71 @@ def body(svc: Service) -> None:
     try:
         while not svc.stopping:
             try:
-                data, addr = sock.recvfrom(65535)
-            except TimeoutError:
-                data = None
+                dg = receive(sock)
+            except TimeoutError:  # drained: silence is judged on the clock
+                core.poll(mono_ns(), wall_ns())
             except OSError as err:  # e.g. ICMP port unreachable while the box is down
-                core.diag.error(f"recvfrom: {err}")
+                core.diag.error(f"recvmsg: {err}")
                 svc.wait(RECV_TIMEOUT_S)
-                data = None
-            if data is not None:
-                for w in core.on_datagram(data, addr[0], wall_ns(), mono_ns()):
+            else:
+                for w in core.on_datagram(dg.data, dg.source[0], dg.wall_ns, dg.mono_ns,
+                                          dg.source[1]):
                     pub.put(w)
                     core.diag.published += 1
             now = mono_ns()
-            core.monitor.poll(now, wall_ns())
-            last = core.watch.last_ns if core.watch.last_ns is not None else last_start
-            if now - max(last, last_start) > restart_ns:
+            silent = core.watch.stale or core.watch.last_ns is None  # none accepted yet: also
+            if silent and now - last_start > core.watch.stale_ns:
                 link.start()
                 last_start = now
             while commands.get_nowait() is not None:
                 link.bias()
+            if poller is not None and poller.latest is not reading:
+                reading = poller.latest
+                if reading[0] != core.calibration:
+                    start, buffered = streaming(st, reading[0])
+                    log.warning("the box's settings changed: %s", _describe(reading[0], buffered))
+                    core.reconfigure(reading[0], buffered)
+                    core.watch.stale_ns = restart_ns(st, reading[0])
+                    link.start_command = start
+                    link.start()
+                    last_start = now
+            if poller is not None and poller.errors != core.diag.extra["page_errors"]:
+                core.diag.extra["page_errors"] = poller.errors
+                core.diag.error(poller.last_error)
+            seq = announcer.next(config_key(core), wall_ns())
+            if seq is not None:
+                msg = config_message(core, source=source, read_ns=reading[1])
+                msg.seq, msg.recv_time_ns = seq, wall_ns()
+                config_pub.put(msg)
             if core.monitor.events:
                 _publish_events(core, events, svc)
             svc.publish_diag()
-    finally:
         link.send(CMD_STOP)
         log.info("stop command sent")
+        stopped = True
+        for w in drain(sock, core):  # what the box sent before it saw the stop
+            pub.put(w)
+            core.diag.published += 1
+    finally:
+        if not stopped:
+            link.send(CMD_STOP)
         commands.close()
         sock.close()
+
+
+def drain(sock: socket.socket, core: RdtIngestCore, quiet_s: float = 0.02) -> list[pb.Wrench]:
+    """The records still queued or in flight after the stop command (until ``quiet_s`` of
+    silence, at most 0.5 s)."""
+    out: list[pb.Wrench] = []
+    sock.settimeout(quiet_s)
+    deadline = mono_ns() + 500_000_000
+    while mono_ns() < deadline:
+        try:
+            dg = receive(sock)
+        except OSError:  # TimeoutError (quiet) or an ICMP error: nothing more is coming
+            break
+        out += core.on_datagram(dg.data, dg.source[0], dg.wall_ns, dg.mono_ns, dg.source[1])
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,8 +9,10 @@ port that sent the command and serves one client: a new start command takes the 
 ``rdt_sequence`` starts at 1 for every start. ``ft_sequence`` counts the internal 7 kHz clock from
 the sim epoch. Garbage requests are counted as malformed and ignored.
 
-The force comes from the same :class:`loadcomp.sim.CellModel` as the robot's motion, evaluated
-at ``t = now − epoch``; a restarted simulator with the same ``--epoch-ns`` resumes the timeline.
+Its page says what it streams: ``comrdtrate``, ``comrdtbsiz``, ``setuserfilter`` (the simulated
+filter) and ``cfgmr`` (the simulated full scale as the rating). The force comes from the same
+:class:`loadcomp.sim.CellModel` as the robot's motion, evaluated at ``t = now − epoch``; a
+restarted simulator with the same ``--epoch-ns`` resumes the timeline.
 ``netft_sim.faults``: drop a seeded fraction of records (decided per ft_sequence by
 :func:`loadcomp.protocols.udp.drop_decision`); ``diag.dropped``, ``extra.dropped_tail`` (dropped
 since the
@@ -139,8 +141,9 @@ def body(svc: Service) -> None:
     model = CellModel(p)
     ft = model.ft_stream()
     cal = NetFtCalibration(p.counts_per_force, p.counts_per_torque, rdt_rate_hz=int(p.rdt_rate_hz),
-                           buffer_size=p.rdt_buffer_size, product="Net F/T (loadcomp simulator)",
-                           serial="FT-SIM-0001")
+                           buffer_size=p.rdt_buffer_size, filter_index=p.ft_filter_index,
+                           product="Net F/T (loadcomp simulator)", serial="FT-SIM-0001",
+                           max_rating=(p.ft_full_scale_n,) * 3 + (p.ft_full_scale_torque_nm,) * 3)
     httpd = None
     if cfg.netft.http_port:
         httpd = xml_server(cfg.netft.host, cfg.netft.http_port, render_netftapi2(cal))

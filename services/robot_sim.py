@@ -7,8 +7,11 @@ the RAPID test variables over RWS 1.0 (digest) or 2.0 (``robot.rws_version: 2``:
 :class:`loadcomp.sim.CellModel`, evaluated at the sim time ``t = now − epoch``.
 
 - EGM seqno of cycle k is ``(robot_sim.start_seqno + k) mod 2^32`` (a start near 2^32 crosses the
-  wrap). A restarted simulator with the same ``--epoch-ns`` resumes the timeline at the current
-  cycle, so the cycles it was down for are a seqno gap.
+  wrap); header ``tm`` is the controller's ms clock at that cycle,
+  ``TM_AT_CYCLE_0_MS + k·egm_period`` (:func:`loadcomp.protocols.egm.cycle_tm_ms`), so it steps
+  by the cycle (4 ms), whatever the send jitter. A restarted simulator with the same
+  ``--epoch-ns`` resumes the timeline at the current cycle, so the cycles it was down for are a
+  seqno gap.
 - ``robot_sim.faults``: drop a seeded fraction of datagrams (decided per seqno by
   :func:`loadcomp.protocols.udp.drop_decision`); ``diag.dropped`` counts them,
   ``extra.dropped_head`` /
@@ -27,15 +30,18 @@ import sys
 import time
 
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.protocols.egm import RobotFrame, encode_robot
+from loadcomp.protocols.egm import RobotFrame, cycle_tm_ms, encode_robot
 from loadcomp.protocols.rws_server import ControllerState, RwsServer, RwsServerConfig
 from loadcomp.protocols.udp import DropFilter
 from loadcomp.runtime.config import PipelineConfig
-from loadcomp.runtime.service import Service, mono_ns, run_service, wall_ns
+from loadcomp.runtime.service import Service, run_service, wall_ns
 from loadcomp.runtime.topics import TRUTH
 from loadcomp.sim import CellModel, EgmSample, TestStatus, cell_params
 
 log = logging.getLogger("loadcomp")
+
+TM_AT_CYCLE_0_MS = 12_345
+"""The controller's ms clock (EGM header ``tm``) at cycle 0 of the timeline."""
 
 
 def rapid_literals(cfg: PipelineConfig, st: TestStatus) -> dict[str, str]:
@@ -117,10 +123,10 @@ def body(svc: Service) -> None:
     sock.bind((cfg.robot.host, 0))
     drops = DropFilter(sim.faults.drop_fraction, sim.faults.seed)
     truth_pub = svc.publisher(TRUTH, type_name="loadcomp.Truth")
-    boot_mono = mono_ns()
     egm.next()  # warm up (first block) before the timeline starts
     epoch_ns = svc.sim_epoch_ns()
     period = cell.egm_period_s
+    period_ns = round(period * 1e9)
     egm.k = max(0, math.floor((wall_ns() - epoch_ns) / 1e9 / period))  # resume the timeline
     log.info("EGM to udp %s:%d from cycle %d (seqno %d)", *dest, egm.k,
              (sim.start_seqno + egm.k) % (1 << 32))
@@ -145,7 +151,7 @@ def body(svc: Service) -> None:
             if drops.drops(seqno):
                 d.dropped = drops.dropped
             else:
-                tm_ms = (mono_ns() - boot_mono) // 1_000_000
+                tm_ms = cycle_tm_ms(s.k, period_ns, TM_AT_CYCLE_0_MS)
                 payload = encode_robot(frame(s, seqno, tm_ms, epoch_ns, status.running))
                 try:
                     sock.sendto(payload, dest)

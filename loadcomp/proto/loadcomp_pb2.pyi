@@ -342,3 +342,53 @@ class Command(_message.Message):
     origin: str
     text: str
     def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., origin: _Optional[str] = ..., text: _Optional[str] = ...) -> None: ...
+
+class NetFtConfig(_message.Message):
+    __slots__ = ("seq", "source_time_ns", "recv_time_ns", "source", "rdt_rate_hz", "buffer_size", "filter_index", "filter_cutoff_hz", "counts_per_force", "counts_per_torque", "force_unit", "torque_unit", "force_scale_n", "torque_scale_nm", "rating", "limit", "mode", "records_per_datagram", "measured_rate_hz", "rate_mismatch", "product", "serial", "session")
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_FIELD_NUMBER: _ClassVar[int]
+    RDT_RATE_HZ_FIELD_NUMBER: _ClassVar[int]
+    BUFFER_SIZE_FIELD_NUMBER: _ClassVar[int]
+    FILTER_INDEX_FIELD_NUMBER: _ClassVar[int]
+    FILTER_CUTOFF_HZ_FIELD_NUMBER: _ClassVar[int]
+    COUNTS_PER_FORCE_FIELD_NUMBER: _ClassVar[int]
+    COUNTS_PER_TORQUE_FIELD_NUMBER: _ClassVar[int]
+    FORCE_UNIT_FIELD_NUMBER: _ClassVar[int]
+    TORQUE_UNIT_FIELD_NUMBER: _ClassVar[int]
+    FORCE_SCALE_N_FIELD_NUMBER: _ClassVar[int]
+    TORQUE_SCALE_NM_FIELD_NUMBER: _ClassVar[int]
+    RATING_FIELD_NUMBER: _ClassVar[int]
+    LIMIT_FIELD_NUMBER: _ClassVar[int]
+    MODE_FIELD_NUMBER: _ClassVar[int]
+    RECORDS_PER_DATAGRAM_FIELD_NUMBER: _ClassVar[int]
+    MEASURED_RATE_HZ_FIELD_NUMBER: _ClassVar[int]
+    RATE_MISMATCH_FIELD_NUMBER: _ClassVar[int]
+    PRODUCT_FIELD_NUMBER: _ClassVar[int]
+    SERIAL_FIELD_NUMBER: _ClassVar[int]
+    SESSION_FIELD_NUMBER: _ClassVar[int]
+    seq: int
+    source_time_ns: int
+    recv_time_ns: int
+    source: str
+    rdt_rate_hz: int
+    buffer_size: int
+    filter_index: int
+    filter_cutoff_hz: float
+    counts_per_force: float
+    counts_per_torque: float
+    force_unit: str
+    torque_unit: str
+    force_scale_n: float
+    torque_scale_nm: float
+    rating: _containers.RepeatedScalarFieldContainer[float]
+    limit: _containers.RepeatedScalarFieldContainer[float]
+    mode: str
+    records_per_datagram: int
+    measured_rate_hz: float
+    rate_mismatch: bool
+    product: str
+    serial: str
+    session: int
+    def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., source: _Optional[str] = ..., rdt_rate_hz: _Optional[int] = ..., buffer_size: _Optional[int] = ..., filter_index: _Optional[int] = ..., filter_cutoff_hz: _Optional[float] = ..., counts_per_force: _Optional[float] = ..., counts_per_torque: _Optional[float] = ..., force_unit: _Optional[str] = ..., torque_unit: _Optional[str] = ..., force_scale_n: _Optional[float] = ..., torque_scale_nm: _Optional[float] = ..., rating: _Optional[_Iterable[float]] = ..., limit: _Optional[_Iterable[float]] = ..., mode: _Optional[str] = ..., records_per_datagram: _Optional[int] = ..., measured_rate_hz: _Optional[float] = ..., rate_mismatch: _Optional[bool] = ..., product: _Optional[str] = ..., serial: _Optional[str] = ..., session: _Optional[int] = ...) -> None: ...

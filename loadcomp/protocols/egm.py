@@ -46,6 +46,12 @@ class RobotFrame:
     move_index: int = 0
 
 
+def cycle_tm_ms(k: int, period_ns: int, boot_ms: int) -> int:
+    """Header ``tm`` of EGM cycle ``k``: the controller's ms clock, which read ``boot_ms`` at
+    cycle 0 and advances by the cycle (``period_ns``), floored to whole ms, modulo 2^32."""
+    return (boot_ms + k * period_ns // 1_000_000) % (1 << 32)
+
+
 def _fill_pose(pose: egm_pb2.EgmPose, x: float, y: float, z: float, f: RobotFrame) -> None:
     pose.pos.x, pose.pos.y, pose.pos.z = x, y, z
     w, qx, qy, qz = f.quaternion
@@ -101,10 +107,19 @@ def decode_robot(datagram: bytes, recv_time_ns: int, recv_mono_ns: int) -> loadc
 
     Required (else malformed): a parseable message; ``header.seqno``; ``header.mtype`` absent,
     UNDEFINED or DATA (an ``EgmSensor`` COMMAND/CORRECTION sent to the wrong port parses as an
-    ``EgmRobot`` too); ``feedBack.cartesian.pos`` with x, y, z, all finite. Everything else is
-    taken when present and complete (an incomplete or non-finite optional part is left at 0).
+    ``EgmRobot`` too); ``feedBack.cartesian.pos`` with x, y, z. Everything else is taken when
+    present, complete and finite (else left at 0). Whether the numbers are plausible — the feedback
+    position finite and inside the workspace, for one — is the ingest's judgement
+    (:mod:`loadcomp.protocols.plausibility`), not the decoder's.
     ``recv_time_ns``: host wall clock at receive, ns; ``recv_mono_ns``: host monotonic clock, ns.
     """
+    return decode_robot_tm(datagram, recv_time_ns, recv_mono_ns)[0]
+
+
+def decode_robot_tm(
+    datagram: bytes, recv_time_ns: int, recv_mono_ns: int
+) -> tuple[loadcomp_pb2.Pose, bool]:
+    """:func:`decode_robot`, and whether the header carried ``tm`` (the controller's ms clock)."""
     m = EgmRobot()
     try:
         m.ParseFromString(datagram)
@@ -120,8 +135,6 @@ def decode_robot(datagram: bytes, recv_time_ns: int, recv_mono_ns: int) -> loadc
     pos = fb.cartesian.pos
     if not pos.IsInitialized():
         raise MalformedDatagram("EgmRobot feedBack.cartesian.pos lacks x, y or z")
-    if not _finite(pos.x, pos.y, pos.z):
-        raise MalformedDatagram("EgmRobot feedBack.cartesian.pos is not finite")
     p = loadcomp_pb2.Pose(
         seq=m.header.seqno,
         recv_time_ns=recv_time_ns,
@@ -164,4 +177,4 @@ def decode_robot(datagram: bytes, recv_time_ns: int, recv_mono_ns: int) -> loadc
         p.utilization_pct = m.utilizationRate
     if m.HasField("moveIndex"):
         p.move_index = m.moveIndex
-    return p
+    return p, m.header.HasField("tm")

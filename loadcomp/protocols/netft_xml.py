@@ -3,7 +3,8 @@
 Fields used: ``cfgcpf``/``cfgcpt`` counts per force/torque unit, ``scfgfu``/``scfgtu`` unit strings,
 ``cfgfu``/``cfgtu`` unit codes (force 1 lbf, 2 N, 3 klbf, 4 kN, 5 kgf; torque 1 lbf-in, 2 lbf-ft,
 3 N-m, 4 N-mm, 5 kgf-cm, 6 kN-m), ``comrdtrate`` RDT output rate (Hz), ``comrdtbsiz`` buffered-mode
-records per datagram, ``setuserfilter`` filter index, ``runrate`` internal rate (Hz),
+records per datagram, ``setuserfilter`` filter index, ``cfgmr`` the transducer's rating per axis
+(Fx;Fy;Fz;Tx;Ty;Tz in the force/torque units; 0: not given), ``runrate`` internal rate (Hz),
 ``runstat`` status word (hex), ``prodname``, ``setserial``.
 
 Scaling: force (N) = counts / cfgcpf × (N per force unit); torque (N·m) = counts / cfgcpt × (N·m per
@@ -29,6 +30,11 @@ _TORQUE_ALIASES = {"nm": "N-m", "n-m": "N-m", "nmm": "N-mm", "n-mm": "N-mm", "kn
                    "kn-m": "kN-m", "lbfin": "lbf-in", "lbf-in": "lbf-in", "lbfft": "lbf-ft",
                    "lbf-ft": "lbf-ft", "kgfcm": "kgf-cm", "kgf-cm": "kgf-cm"}
 _FORCE_ALIASES = {k.lower(): k for k in FORCE_UNITS}
+FILTER_CUTOFF_HZ: dict[int, float | None] = {
+    0: None, 1: 838.0, 2: 326.0, 3: 152.0, 4: 73.0, 5: 35.0, 6: 18.0, 7: 8.0,
+}
+"""Low-pass filter index (``setuserfilter``) → cutoff, Hz (None: no filter). Unsure: see
+docs/protocols.md; the manual's table, not confirmed on a box."""
 MAX_PAGE_BYTES = 256 * 1024
 """A real page is a few kB; anything this large is not a Net F/T page."""
 
@@ -61,7 +67,9 @@ class NetFtCalibration:
 
     ``counts_per_force``: counts per ``force_unit``; ``counts_per_torque``: counts per
     ``torque_unit``; ``rdt_rate_hz``: RDT output rate, Hz; ``buffer_size``: records per buffered
-    datagram; ``filter_index``: low-pass filter index (0 none).
+    datagram; ``filter_index``: low-pass filter index (0 none); ``max_rating``: ``cfgmr``, the
+    rating of Fx, Fy, Fz (force unit) and Tx, Ty, Tz (torque unit), 0 where not given (empty: the
+    page has none).
     """
 
     counts_per_force: float
@@ -73,6 +81,7 @@ class NetFtCalibration:
     filter_index: int = 0
     product: str = "Net F/T"
     serial: str = ""
+    max_rating: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("counts_per_force", "counts_per_torque"):
@@ -81,6 +90,9 @@ class NetFtCalibration:
                 raise NetFtConfigError(f"{name} must be a positive number, got {v!r}")
         force_unit(self.force_unit)
         torque_unit(self.torque_unit)
+        if self.max_rating and (len(self.max_rating) != 6 or not all(
+                math.isfinite(v) and v >= 0 for v in self.max_rating)):
+            raise NetFtConfigError(f"max_rating must be 6 numbers >= 0, got {self.max_rating!r}")
 
     def force_scale_n(self) -> float:
         """N per count."""
@@ -89,6 +101,18 @@ class NetFtCalibration:
     def torque_scale_nm(self) -> float:
         """N·m per count."""
         return TORQUE_TO_NM[torque_unit(self.torque_unit)] / self.counts_per_torque
+
+    def rating_n(self) -> tuple[float | None, ...]:
+        """The rating per axis in N (Fx, Fy, Fz) and N·m (Tx, Ty, Tz); None where not given."""
+        if not self.max_rating:
+            return (None,) * 6
+        f, t = FORCE_TO_N[force_unit(self.force_unit)], TORQUE_TO_NM[torque_unit(self.torque_unit)]
+        return tuple((v * (f if i < 3 else t)) if v > 0 else None
+                     for i, v in enumerate(self.max_rating))
+
+    def filter_cutoff_hz(self) -> float | None:
+        """Cutoff of the box's low-pass filter (None: none, or an index the table lacks)."""
+        return FILTER_CUTOFF_HZ.get(self.filter_index)
 
 
 def render_netftapi2(cal: NetFtCalibration, *, status: int = 0) -> str:
@@ -109,6 +133,8 @@ def render_netftapi2(cal: NetFtCalibration, *, status: int = 0) -> str:
         "comrdtbsiz": str(cal.buffer_size),
         "setuserfilter": str(cal.filter_index),
     }
+    if cal.max_rating:
+        fields["cfgmr"] = ";".join(f"{v:g}" for v in cal.max_rating)
     body = "".join(f"<{k}>{_escape(v)}</{k}>" for k, v in fields.items())
     return f'<?xml version="1.0" encoding="utf-8"?>\n<netft>{body}</netft>\n'
 
@@ -157,6 +183,8 @@ def parse_netftapi2(text: str | bytes) -> NetFtCalibration:
         rate = int(get("comrdtrate") or 1000)
         bsiz = int(get("comrdtbsiz") or 40)
         filt = int(get("setuserfilter") or 0)
+        mr = get("cfgmr")
+        rating = tuple(float(v) for v in mr.replace(",", ";").split(";")) if mr else ()
         cal = NetFtCalibration(
             counts_per_force=float(cpf),
             counts_per_torque=float(cpt),
@@ -167,6 +195,7 @@ def parse_netftapi2(text: str | bytes) -> NetFtCalibration:
             filter_index=filt,
             product=get("prodname") or "Net F/T",
             serial=get("setserial") or "",
+            max_rating=rating,
         )
     except NetFtConfigError:
         raise
@@ -174,4 +203,6 @@ def parse_netftapi2(text: str | bytes) -> NetFtCalibration:
         raise NetFtConfigError(f"netftapi2.xml has a non-numeric field: {err}") from None
     if not 1 <= cal.rdt_rate_hz <= 7000:
         raise NetFtConfigError(f"netftapi2.xml comrdtrate {cal.rdt_rate_hz} outside 1..7000 Hz")
+    if not 1 <= cal.buffer_size <= 100:
+        raise NetFtConfigError(f"netftapi2.xml comrdtbsiz {cal.buffer_size} outside 1..100")
     return cal

@@ -57,6 +57,15 @@ class SequenceTracker:
         self._missing.clear()
         self._expect_first = expect_first
 
+    @property
+    def expect_first(self) -> int | None:
+        """The number a new session must start with (None: any), until its first number."""
+        return self._expect_first
+
+    def is_missing(self, seq: int) -> bool:
+        """True if ``seq`` is a number of a recent gap (it may still arrive late)."""
+        return seq % WRAP in self._missing
+
     def observe(self, seq: int) -> tuple[str, int]:
         """Return ``(kind, missing)``, kind in ``first|ok|gap|duplicate|late|restart``.
 

@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import hashlib
 import socket
+import struct
+import time
 from dataclasses import dataclass
+
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
+"""Linux: stamp each received datagram with its arrival time (CLOCK_REALTIME, timespec)."""
+_STAMP = struct.Struct("@qq")
+_MAX_AGE_NS = 10_000_000_000
 
 
 def bind_udp(
@@ -23,7 +30,40 @@ def bind_udp(
         s.close()
         raise
     s.settimeout(timeout_s)
+    try:
+        s.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+    except OSError:  # not Linux: receive() falls back to the time it reads the datagram
+        pass
     return s
+
+
+@dataclass(frozen=True, slots=True)
+class Datagram:
+    """One received datagram: payload, sender, and its arrival (wall and monotonic ns)."""
+
+    data: bytes
+    source: tuple[str, int]
+    wall_ns: int
+    mono_ns: int
+
+
+def receive(sock: socket.socket, bufsize: int = 65535) -> Datagram:
+    """``recvmsg`` one datagram with its kernel arrival stamp (raises like ``recvfrom``).
+
+    The kernel stamps the datagram when it arrives, so the arrival time does not depend on when
+    this process gets to read it (a stall, a backlog): ``wall_ns`` is that stamp,
+    ``mono_ns`` the monotonic clock at the same instant (now minus the datagram's age). Without a
+    stamp (or with one more than 10 s off, a clock step) both are the time of reading.
+    """
+    data, ancdata, _flags, addr = sock.recvmsg(bufsize, 64)
+    wall, mono = time.time_ns(), time.monotonic_ns()
+    for level, kind, payload in ancdata:
+        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(payload) >= _STAMP.size:
+            sec, nsec = _STAMP.unpack_from(payload)
+            age = wall - (sec * 1_000_000_000 + nsec)
+            if 0 <= age < _MAX_AGE_NS:
+                return Datagram(data, addr, wall - age, mono - age)
+    return Datagram(data, addr, wall, mono)
 
 
 def drop_decision(seed: int, key: int, fraction: float) -> bool:

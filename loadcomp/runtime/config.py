@@ -109,6 +109,47 @@ class NetFtEndpoint(Strict):
     http_port: int = Field(8081, ge=0, le=65535, description="netftapi2.xml web server (0: none)")
 
 
+class EgmLimits(Strict):
+    """What an EGM sample may be and still be the robot's (``egm_ingest.limits``).
+
+    Defaults fit an IRB 6620 (2.2 m reach) on an IRC5 streaming every 4 ms; a sample outside them
+    is counted as implausible and dropped (:mod:`loadcomp.protocols.plausibility`).
+    """
+
+    workspace_min_mm: tuple[float, float, float] = Field(
+        (-2600.0, -2600.0, -1000.0), description="feedback x, y, z lower bounds (base frame), mm"
+    )
+    workspace_max_mm: tuple[float, float, float] = Field(
+        (2600.0, 2600.0, 3200.0), description="feedback x, y, z upper bounds (base frame), mm"
+    )
+    max_speed_mm_s: float = Field(5000.0, gt=0, description="largest TCP speed, mm/s")
+    max_accel_mm_s2: float = Field(50_000.0, gt=0, description="largest TCP acceleration, mm/s²")
+    step_margin_mm: float = Field(
+        0.1, ge=0, description="position noise allowed on top of the speed/acceleration bounds, mm"
+    )
+    cycle_ms: float = Field(
+        4.0, gt=0, description="EGM cycle: header tm advances this much per seqno, ms"
+    )
+    tm_tolerance_ms: float = Field(
+        2.0, ge=0, description="tm may differ from seqno × cycle_ms by this (+ 2 %), ms"
+    )
+    max_ahead_ms: float = Field(
+        250.0, gt=0,
+        description="a sample may claim to be at most this much newer than the host clock has "
+        "advanced since the last one, ms",
+    )
+    max_datagram_bytes: int = Field(
+        2048, ge=64, description="larger datagrams are not parsed (an EgmRobot is < 1 kB)"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> EgmLimits:
+        if any(lo >= hi for lo, hi in zip(self.workspace_min_mm, self.workspace_max_mm,
+                                          strict=True)):
+            raise ValueError("workspace_min_mm must be below workspace_max_mm on every axis")
+        return self
+
+
 class EgmIngestSettings(Strict):
     bind_host: str = LOCALHOST
     port: int = Field(6510, ge=1, le=65535, description="UDP port the controller sends EgmRobot to")
@@ -118,6 +159,32 @@ class EgmIngestSettings(Strict):
     stale_ms: float = Field(50.0, gt=0)
     reorder_window: int = Field(
         1024, ge=1, description="a seqno this far back is a late arrival, further a restart"
+    )
+    limits: EgmLimits = Field(default_factory=lambda: EgmLimits.model_validate({}))
+
+
+class RdtLimits(Strict):
+    """What an RDT record may be and still be the box's (``netft_ingest.limits``)."""
+
+    rating_factor: float = Field(
+        2.0, ge=1, description="readings beyond this × the transducer's rating (netftapi2.xml "
+        "cfgmr) are implausible",
+    )
+    max_force_n: float = Field(
+        5000.0, gt=0, description="force limit when the box's page gives no rating, N"
+    )
+    max_torque_nm: float = Field(
+        500.0, gt=0, description="torque limit when the box's page gives no rating, N·m"
+    )
+    rate_tolerance: float = Field(
+        0.005, gt=0, lt=0.5,
+        description="ft_sequence must advance 7000/comrdtrate per record within this fraction "
+        "(+1 tick)",
+    )
+    max_ahead_ms: float = Field(
+        250.0, gt=0,
+        description="a record may claim to be at most this much newer than the host clock has "
+        "advanced since the last one, ms",
     )
 
 
@@ -131,6 +198,12 @@ class NetFtIngestSettings(Strict):
     force_sign: Literal[1, -1] = Field(-1, description="compression = force_sign * axis reading")
     force_unit: str = Field("N", description="unit of counts_per_force (box without web server)")
     torque_unit: str = Field("N-m", description="unit of counts_per_torque (no web server)")
+    rdt_rate_hz: int = Field(
+        1000, ge=1, le=7000, description="the box's comrdtrate when it has no web server, Hz"
+    )
+    rdt_buffer_size: int = Field(
+        40, ge=1, le=100, description="the box's comrdtbsiz when it has no web server"
+    )
     bias_at_start: bool = Field(False, description="send the RDT software-bias command at start")
     rdt_mode: Literal["auto", "realtime", "buffered"] = Field(
         "auto",
@@ -138,6 +211,10 @@ class NetFtIngestSettings(Strict):
         "per datagram (less CPU, up to comrdtbsiz−1 record periods more latency); auto: buffered "
         "above 1000 Hz",
     )
+    page_poll_s: float = Field(
+        1.0, ge=0, description="re-read netftapi2.xml this often, s (0: only at start)"
+    )
+    limits: RdtLimits = Field(default_factory=lambda: RdtLimits.model_validate({}))
 
 
 class RapidVariables(Strict):

@@ -23,6 +23,7 @@ LOG = "log"  # log/<service>: the service's Python log records as foxglove.Log
 STREAM = "stream"  # stream/<egm|rdt>: an input stream went stale / came back
 CMD = "cmd"  # cmd/<device>/<command>: commands to services
 CMD_NETFT_BIAS = "cmd/netft/bias"  # netft_ingest sends the RDT software-bias command
+NETFT_CONFIG = "ft/config"  # what the Net F/T box says about its stream (netft_ingest)
 
 # first path element(s) → message class
 _TYPES: dict[str, type[Message]] = {
@@ -38,6 +39,7 @@ _TYPES: dict[str, type[Message]] = {
     LOG: FoxgloveLog,
     STREAM: pb.StreamState,
     CMD: pb.Command,
+    NETFT_CONFIG: pb.NetFtConfig,
 }
 
 

@@ -8,7 +8,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from loadcomp.proto import egm_pb2
-from loadcomp.protocols.egm import MalformedDatagram, RobotFrame, decode_robot, encode_robot
+from loadcomp.protocols.egm import (
+    MalformedDatagram,
+    RobotFrame,
+    cycle_tm_ms,
+    decode_robot,
+    encode_robot,
+)
 from loadcomp.protocols.ingest import EgmIngestCore
 
 finite = st.floats(-1e6, 1e6, allow_nan=False)
@@ -72,14 +78,19 @@ def _feed(core: EgmIngestCore, datagrams: list[bytes], source: str = "127.0.0.1"
     return published
 
 
+def _sample_implausible(core: EgmIngestCore) -> int:
+    x = core.diag.extra
+    return int(x["implausible"] - x["implausible_size"])
+
+
 @settings(max_examples=300, deadline=None)
 @given(data=st.lists(st.binary(max_size=300), max_size=20))
 def test_random_datagrams_never_escape_and_are_all_counted(data: list[bytes]) -> None:
     core = EgmIngestCore("127.0.0.1")
     published = _feed(core, data)
     d = core.diag
-    assert d.received + d.malformed + d.rejected == len(data)
-    assert published == d.received - d.duplicates
+    assert d.received + d.malformed + d.rejected + d.extra["implausible_size"] == len(data)
+    assert published == d.received - d.duplicates - _sample_implausible(core)
 
 
 @st.composite
@@ -103,14 +114,18 @@ def mutated(draw: st.DrawFn) -> bytes:
 @given(data=st.lists(mutated(), min_size=1, max_size=10))
 def test_mutated_datagrams_decode_or_are_counted_malformed(data: list[bytes]) -> None:
     core = EgmIngestCore("127.0.0.1")
+    parsed = 0
     for i, d in enumerate(data):
         try:
-            p = decode_robot(d, i, i)
+            decode_robot(d, i, i)
+            parsed += 1
         except MalformedDatagram:
             continue
-        assert math.isfinite(p.x_mm + p.y_mm + p.z_mm)
-    _feed(core, data)
-    assert core.diag.received + core.diag.malformed == len(data)
+    out = [core.on_datagram(d, "127.0.0.1", 1000 + i, 2000 + i) for i, d in enumerate(data)]
+    assert core.diag.received == parsed and core.diag.received + core.diag.malformed == len(data)
+    for p in out:  # whatever got through is a finite pose inside the workspace
+        if p is not None:
+            assert all(math.isfinite(v) and abs(v) < 3200 for v in (p.x_mm, p.y_mm, p.z_mm))
 
 
 def test_specific_bad_inputs_are_malformed_with_a_reason() -> None:
@@ -119,14 +134,11 @@ def test_specific_bad_inputs_are_malformed_with_a_reason() -> None:
     no_pos.header.seqno = 1
     sensor = egm_pb2.EgmRobot.FromString(_valid())
     sensor.header.mtype = egm_pb2.EgmHeader.MSGTYPE_CORRECTION  # an EgmSensor sent back at us
-    nan = egm_pb2.EgmRobot.FromString(_valid())
-    nan.feedBack.cartesian.pos.z = float("nan")
     no_seq = egm_pb2.EgmRobot.FromString(_valid())
     no_seq.header.ClearField("seqno")
     cases = {
         "without feedBack": no_pos.SerializeToString(),
         "not DATA": sensor.SerializeToString(),
-        "not finite": nan.SerializeToString(),
         "without header.seqno": no_seq.SerializeToString(),
         "not an EgmRobot": b"\xff\xff\xff",
     }
@@ -135,6 +147,21 @@ def test_specific_bad_inputs_are_malformed_with_a_reason() -> None:
         assert reason in core.diag.last_error, (reason, core.diag.last_error)
     assert core.diag.malformed == len(cases) and core.diag.received == 0
 
+
+def test_parsed_but_not_finite_or_outside_the_workspace_is_implausible() -> None:
+    core = EgmIngestCore("127.0.0.1")
+    nan = egm_pb2.EgmRobot.FromString(_valid())
+    nan.feedBack.cartesian.pos.z = float("nan")
+    far = egm_pb2.EgmRobot.FromString(_valid())
+    far.feedBack.cartesian.pos.z = 1.1e22  # the bogus pose
+    planned = egm_pb2.EgmRobot.FromString(_valid())
+    planned.planned.cartesian.pos.x = -9000.0
+    for m in (nan, far, planned):
+        assert core.on_datagram(m.SerializeToString(), "127.0.0.1", 0, 0) is None
+    x = core.diag.extra
+    assert (x["implausible_value"], x["implausible_range"], x["implausible"]) == (1, 2, 3)
+    assert core.diag.received == 3 and core.diag.malformed == 0
+    assert "implausible (range)" in core.diag.last_error
 
 def test_datagrams_from_another_address_are_rejected() -> None:
     core = EgmIngestCore("127.0.0.1")
@@ -147,13 +174,20 @@ def test_stale_stream_flags_and_events() -> None:
     core = EgmIngestCore("127.0.0.1", stale_ns=50_000_000)
     ms = 1_000_000
     assert core.on_datagram(_valid(1), "127.0.0.1", 0, 0) is not None
-    assert not core.monitor.poll(50 * ms, 50 * ms)  # exactly 50 ms: not yet
-    assert core.monitor.poll(51 * ms, 51 * ms)
+    assert not core.poll(50 * ms, 50 * ms)  # exactly 50 ms: not yet
+    assert core.poll(51 * ms, 51 * ms)
     assert core.diag.state == "stale" and core.diag.stale_periods == 1
-    assert not core.monitor.poll(80 * ms, 80 * ms)  # one period, one event
+    assert not core.poll(80 * ms, 80 * ms)  # one period, one event
     p = core.on_datagram(_valid(5), "127.0.0.1", 200 * ms, 200 * ms)
     assert p is not None and p.stale_before and p.silent_ns_before == 200 * ms
     assert p.gap_before == 3
     ev = core.monitor.take_events()
     assert [(e.stale, e.last_seq, e.next_seq) for e in ev] == [(True, 1, 0), (False, 1, 5)]
     assert ev[1].silent_ns == 200 * ms and core.diag.state == "ok"
+
+
+def test_header_tm_is_the_controllers_cycle_clock() -> None:
+    assert [cycle_tm_ms(k, 4_000_000, 100) for k in range(4)] == [100, 104, 108, 112]
+    steps = {cycle_tm_ms(k + 1, 4_032_000, 0) - cycle_tm_ms(k, 4_032_000, 0) for k in range(500)}
+    assert steps == {4, 5}  # a 4.032 ms cycle on a whole-ms clock
+    assert cycle_tm_ms(1, 4_000_000, 2**32 - 2) == 2  # wraps like the uint32 field

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -42,6 +44,20 @@ def test_a_page_as_the_box_writes_it() -> None:
     assert cal.force_scale_n() == pytest.approx(9.80665e-6)
 
 
+def test_the_rating_filter_and_buffer_of_a_gamma_page() -> None:
+    page = ("<netft><cfgcpf>1000000</cfgcpf><cfgcpt>1000000</cfgcpt><scfgfu>lbf</scfgfu>"
+            "<scfgtu>Nm</scfgtu><cfgmr>330;330;990;30;30;0</cfgmr><comrdtbsiz>7</comrdtbsiz>"
+            "<setuserfilter>7</setuserfilter></netft>")
+    cal = parse_netftapi2(page)
+    assert cal.max_rating == (330, 330, 990, 30, 30, 0) and cal.buffer_size == 7
+    rating = cal.rating_n()
+    assert rating[2] == pytest.approx(990 * 4.4482216152605) and rating[3] == 30
+    assert rating[5] is None  # 0: not given
+    assert cal.filter_cutoff_hz() == 8.0
+    assert parse_netftapi2(render_netftapi2(cal)) == replace(cal, serial="FT00000")
+    assert parse_netftapi2(render_netftapi2(NetFtCalibration(1, 1))).max_rating == ()
+
+
 @pytest.mark.parametrize("page, reason", [
     ("", "not XML"),
     ("<netft><cfgcpf>1</cfgcpf></netft>", "lacks cfgcpf/cfgcpt"),
@@ -51,6 +67,11 @@ def test_a_page_as_the_box_writes_it() -> None:
     ("<netft><cfgcpf>1</cfgcpf><cfgcpt>1</cfgcpt><scfgfu>stone</scfgfu></netft>", "unknown force"),
     ("<netft><cfgcpf>1</cfgcpf><cfgcpt>1</cfgcpt><cfgtu>9</cfgtu></netft>", "unknown torque"),
     ("<netft><cfgcpf>1</cfgcpf><cfgcpt>1</cfgcpt><comrdtrate>0</comrdtrate></netft>", "1..7000"),
+    ("<netft><cfgcpf>1</cfgcpf><cfgcpt>1</cfgcpt><comrdtbsiz>0</comrdtbsiz></netft>", "1..100"),
+    ("<netft><cfgcpf>1</cfgcpf><cfgcpt>1</cfgcpt><cfgmr>1;2;3</cfgmr></netft>", "6 numbers"),
+    ("<netft><cfgcpf>1</cfgcpf><cfgcpt>1</cfgcpt><cfgmr>1;2;3;4;5;-6</cfgmr></netft>",
+     "6 numbers"),
+    ("<netft><cfgcpf>1</cfgcpf><cfgcpt>1</cfgcpt><cfgmr>a;b</cfgmr></netft>", "non-numeric"),
 ])
 def test_bad_pages_say_why(page: str, reason: str) -> None:
     with pytest.raises(NetFtConfigError, match=reason):

@@ -71,16 +71,23 @@ def _core(**kw: object) -> RdtIngestCore:
     return RdtIngestCore(CAL, box_address="127.0.0.1", **kw)  # type: ignore[arg-type]
 
 
+def _sample_implausible(core: RdtIngestCore) -> int:
+    x = core.diag.extra
+    return int(x["implausible"] - x["implausible_count"])
+
+
 @settings(max_examples=300, deadline=None)
 @given(data=st.lists(st.binary(max_size=100), max_size=20))
 def test_random_datagrams_never_escape_and_are_all_counted(data: list[bytes]) -> None:
     core = _core()
     out = [w for d in data for w in core.on_datagram(d, "127.0.0.1", 0, 0)]
     d = core.diag
-    records = sum(len(x) // 36 for x in data if x and len(x) % 36 == 0)
+    records = sum(1 for x in data if len(x) == 36)  # real-time mode: one record per datagram
+    wrong_count = sum(1 for x in data if x and len(x) % 36 == 0 and len(x) != 36)
     malformed = sum(1 for x in data if not x or len(x) % 36)
     assert d.malformed == malformed and d.received == records
-    assert len(out) == d.received - d.duplicates
+    assert d.extra["implausible_count"] == wrong_count
+    assert len(out) == d.received - d.duplicates - _sample_implausible(core)
 
 
 @st.composite
@@ -105,7 +112,7 @@ def test_mutated_records_are_decoded_or_counted(data: list[bytes]) -> None:
     published = sum(len(core.on_datagram(d, "127.0.0.1", 0, 0)) for d in data)
     d = core.diag
     assert d.received + d.malformed == len(data)
-    assert published == d.received - d.duplicates
+    assert published == d.received - d.duplicates - _sample_implausible(core)
     assert d.extra["saturated"] <= d.received and d.extra["status_errors"] <= d.received
 
 
@@ -123,7 +130,7 @@ def test_scaling_axis_sign_and_units() -> None:
 def test_status_bits_are_published_and_counted_never_dropped() -> None:
     core = _core()
     statuses = [0, STATUS_ERROR | STATUS_SATURATION, STATUS_ERROR | STATUS_LATCHED, 0]
-    ws = [core.on_datagram(pack_record(i + 1, i, s, (0,) * 6), "127.0.0.1", 0, 0)[0]
+    ws = [core.on_datagram(pack_record(i + 1, 7 * i, s, (0,) * 6), "127.0.0.1", 0, 0)[0]
           for i, s in enumerate(statuses)]
     assert [(w.saturated, w.error, w.latched) for w in ws] == [
         (False, False, False), (True, True, False), (False, True, True), (False, False, False)]
@@ -143,10 +150,15 @@ def test_gap_at_the_start_of_a_stream_and_after_a_restart() -> None:
 
 
 def test_buffered_datagrams_and_foreign_sources() -> None:
-    core = _core()
-    buf = b"".join(pack_record(i, i, 0, (i,) * 6) for i in range(1, 5))
-    assert [w.seq for w in core.on_datagram(buf, "127.0.0.1", 0, 0)] == [1, 2, 3, 4]
-    assert core.on_datagram(buf, "10.0.0.9", 0, 0) == [] and core.diag.rejected == 1
+    core = RdtIngestCore(NetFtCalibration(1e6, 1e6, buffer_size=4), box_address="127.0.0.1",
+                         box_port=49152, buffered=True)
+    buf = b"".join(pack_record(i, 7 * i, 0, (i,) * 6) for i in range(1, 5))
+    assert [w.seq for w in core.on_datagram(buf, "127.0.0.1", 0, 0, 49152)] == [1, 2, 3, 4]
+    assert core.on_datagram(buf, "10.0.0.9", 0, 0, 49152) == []
+    assert core.on_datagram(buf, "127.0.0.1", 0, 0, 49153) == []  # the box's address, not its port
+    assert core.diag.rejected == 2
+    assert core.on_datagram(buf[:72], "127.0.0.1", 0, 0, 49152) == []  # 2 records, not 4
+    assert core.diag.extra["implausible_count"] == 1 and core.diag.received == 4
 
 
 def test_simulated_box_follows_the_request_semantics() -> None:

@@ -102,6 +102,10 @@ def test_loss_crash_restart_and_garbage_are_counted_and_recorded(tmp_path: Path)
     assert len(missing & set(range(run2[0], run2[-1]))) == (
         sim.dropped - sim.extra["dropped_head"] - sim.extra["dropped_tail"])
     assert ingest.received == ingest.published == len(poses)  # nothing received was lost
+    # header tm is the controller's cycle clock: 4 ms per seqno, across drops and the restart
+    assert all((b.robot_tm_ms - a.robot_tm_ms) % 2**32 == 4 * ((b.seq - a.seq) % 2**32)
+               for a, b in zip(poses, poses[1:], strict=False))
+    assert ingest.extra["implausible"] == 0
     assert (ingest.malformed, ingest.rejected, ingest.duplicates) == (5, 1, 0)
     assert ingest.stale_periods >= 2  # the crash, the final stop (and any CPU hiccup > 50 ms)
 

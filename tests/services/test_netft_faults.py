@@ -53,7 +53,7 @@ def test_loss_bias_crash_restart_and_stop(tmp_path: Path) -> None:
         assert abs(np.mean([m.force_n for m in w.msgs(wkey)[-50:]])) < 1.0
 
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as junk:
-            junk.bind(("127.0.0.2", 0))  # not the box: rejected by the ingest
+            junk.bind(("127.0.0.2", 0))  # not the box: its connected socket never sees it
             junk.sendto(bytes(36), ("127.0.0.1", cell.cfg.netft_ingest.local_port))
             for i in range(3):  # garbage requests: counted by the box, which keeps streaming
                 junk.sendto(b"\x12\x34\x00" + bytes([0x50 + i]),
@@ -88,7 +88,7 @@ def test_loss_bias_crash_restart_and_stop(tmp_path: Path) -> None:
     assert ingest.extra["start_commands"] > starts  # re-sent while the box was gone
     ws = w.msgs(wkey)
     assert ingest.received == ingest.published == len(ws) and ingest.duplicates == 0
-    assert (ingest.rejected, ingest.malformed) == (1, 0)
+    assert (ingest.rejected, ingest.malformed, ingest.extra["implausible"]) == (0, 0, 0)
     assert ingest.gaps == sum(m.gap_before for m in ws)
     for a, b in pairwise(ws):
         if b.session != a.session:

@@ -99,7 +99,8 @@ class StreamMonitor:
     """Sequence gate and tracking, staleness and the :class:`StreamState` events of one stream.
 
     ``rule``: how the stream's source clock advances with its sequence number (the gate's
-    clock check); ``first_window``: see :class:`SequenceGate`.
+    clock check); ``first_window``: see :class:`SequenceGate`; ``forget_ns``: silence after which
+    the anchor is dropped (the source rebooted: its numbers start over).
     """
 
     stream: str
@@ -108,6 +109,7 @@ class StreamMonitor:
     rule: ClockRule
     reorder_window: int = 1024
     first_window: int = 1024
+    forget_ns: int = 1_000_000_000
     events: list[pb.StreamState] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -128,14 +130,16 @@ class StreamMonitor:
         ))
 
     def poll(self, now_mono_ns: int, now_wall_ns: int) -> bool:
-        """Check for silence; True (a stale event queued, the anchor dropped) when the stream just
-        went stale."""
-        if not self.watch.poll(now_mono_ns):
+        """Check for silence; True (a stale event queued) when the stream just went stale. After
+        ``forget_ns`` of silence the anchor is dropped."""
+        w = self.watch
+        if w.stale and w.last_ns is not None and now_mono_ns - w.last_ns > self.forget_ns:
+            self.gate.unanchor()
+        if not w.poll(now_mono_ns):
             return False
-        last = self.watch.last_ns if self.watch.last_ns is not None else now_mono_ns
+        last = w.last_ns if w.last_ns is not None else now_mono_ns
         self._event(now_wall_ns, True, now_mono_ns - last)
         self.diag.error(f"{self.stream} stream stale (no data for {self.stale_ns / 1e6:.0f} ms)")
-        self.gate.unanchor()
         return True
 
     def accept(self, seq: int, clock: int | None, mono_ns: int) -> tuple[str, int]:
@@ -182,7 +186,8 @@ class EgmIngestCore:
         rule = ClockRule(ticks_per_seq=lim.cycle_ms, tick_ns=1e6, rel_tol=0.02,
                          abs_tol_ticks=lim.tm_tolerance_ms,
                          max_ahead_ns=int(lim.max_ahead_ms * 1e6))
-        self.monitor = StreamMonitor("egm", self.stale_ns, self.diag, rule, self.reorder_window)
+        self.monitor = StreamMonitor("egm", self.stale_ns, self.diag, rule, self.reorder_window,
+                                     forget_ns=int(lim.forget_after_ms * 1e6))
         self.motion = MotionCheck(lim)
 
     @property
@@ -191,10 +196,10 @@ class EgmIngestCore:
 
     def poll(self, now_mono_ns: int, now_wall_ns: int) -> bool:
         """Silence check on the clock (call whenever the socket is drained)."""
-        if self.monitor.poll(now_mono_ns, now_wall_ns):
+        went_stale = self.monitor.poll(now_mono_ns, now_wall_ns)
+        if self.monitor.gate.anchor is None:
             self.motion.forget()
-            return True
-        return False
+        return went_stale
 
     def on_datagram(
         self, data: bytes, source: str, recv_time_ns: int, recv_mono_ns: int
@@ -310,7 +315,8 @@ class RdtIngestCore:
         self.session = 0
         self._last_status = 0
         self.rate = RateProbe()
-        self.monitor = StreamMonitor("rdt", self.stale_ns, self.diag, self._rule(self.calibration))
+        self.monitor = StreamMonitor("rdt", self.stale_ns, self.diag, self._rule(self.calibration),
+                                     forget_ns=int(self.limits.forget_after_ms * 1e6))
         self.reconfigure(self.calibration, self.buffered)
         for k in ("saturated", "status_errors", "status_latched", "status_word"):
             self.diag.extra[k] = 0
@@ -344,8 +350,7 @@ class RdtIngestCore:
     def restarted(self) -> None:
         """A start command was (re)sent: rdt_sequence restarts at 1."""
         self.session += 1
-        self.monitor.seq.reset(expect_first=1)
-        self.monitor.gate.unanchor()
+        self.monitor.gate.expect_session(1)  # the anchor stays: the box's clock runs on
         self.rate.reset()
 
     def on_datagram(

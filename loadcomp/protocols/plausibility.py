@@ -20,17 +20,21 @@ Reasons, counted in ``diag.extra['implausible_<reason>']`` (total in ``extra['im
 - ``clock``: the source clock disagrees with the sequence number (EGM header ``tm`` must advance
   ``cycle_ms`` per seqno, RDT ``ft_sequence`` 7000/comrdtrate per record, within the tolerances),
   or the sample claims to be newer than the host clock allows: more than ``max_ahead`` beyond the
-  time elapsed (kernel arrival times) since the newest accepted sample;
+  time elapsed (kernel arrival times) since the newest accepted sample; the first record of a new
+  RDT session must carry the box's clock where the last session left it plus the time elapsed
+  (``ft_sequence`` runs on across sessions), within ``max_ahead``;
 - ``step``: an EGM position change beyond the TCP speed or acceleration limit for the cycles
   elapsed.
 
 Exact copies of the newest accepted sample are ``duplicates`` (not a reason: the stream's own
 counter). The stream's state — the :class:`SequenceTracker` and the *anchor*, the newest accepted
 sample — moves only on accepted samples, so no bogus datagram resets it, opens a gap, or makes a
-real sample look like a duplicate. After a silence (the stream went stale) the anchor is dropped
-and the next sample that passes the stateless checks anchors the stream again; a forged anchor
-holds the real stream off for one stale period at most (the real samples then fail the checks, the
-stream falls silent and re-anchors).
+real sample look like a duplicate. The anchor outlives a silence: a stream that resumes (a stalled
+sender, a restarted simulator on its timeline, records lost) continues it, sequence number and
+clock advanced alike. Only after ``forget_after`` of silence — a controller or box that rebooted,
+whose numbers start over — is it dropped, and the next sample that passes the stateless checks
+anchors the stream again (a forged one could, then: the real samples would fail the checks, the
+stream fall silent again and re-anchor ``forget_after`` later).
 
 What this cannot tell: EGM and RDT carry no authentication. A sender who reproduces the stream —
 the next sequence number, a consistent clock, a plausible value — and beats the real sample to the
@@ -96,6 +100,12 @@ class ClockRule:
             return False
         return clock_delta * self.tick_ns - elapsed_ns <= self.max_ahead_ns
 
+    def continuous(self, clock_delta: int, elapsed_ns: int) -> bool:
+        """Did the source clock advance by about the host time elapsed (within ``max_ahead_ns``
+        and ``rel_tol`` of it)? For a new session of a source whose clock runs on."""
+        return abs(clock_delta * self.tick_ns - elapsed_ns) <= (
+            self.max_ahead_ns + self.rel_tol * elapsed_ns)
+
     def signed_delta(self, clock: int, anchor_clock: int) -> int:
         """``clock - anchor_clock`` across the wrap, in ``[-wrap/2, wrap/2)``."""
         d = (clock - anchor_clock) % self.clock_wrap
@@ -115,8 +125,10 @@ class SequenceGate:
     """Judges each sample's (sequence number, source clock, arrival) against the anchor.
 
     ``tracker`` does the counting (gaps, late arrivals, restarts) of accepted samples only.
-    ``first_window``: with the tracker expecting a session's first number (RDT after a start
-    command), the first sample must lie within this many numbers of it.
+    After :meth:`expect_session` (RDT: we sent a start command) a new session may begin: a sample
+    that does not continue the anchor is its first if its number lies within ``first_window`` of
+    the session's first number and its clock has run on from the anchor's (the previous
+    session's newest) by the host time elapsed; the old session may still go on meanwhile.
     """
 
     def __init__(self, tracker: SequenceTracker, rule: ClockRule, *,
@@ -125,20 +137,37 @@ class SequenceGate:
         self.rule = rule
         self.first_window = first_window
         self.anchor: Anchor | None = None
+        self.session_first: int | None = None
+        self._new: int | None = None
 
     def unanchor(self) -> None:
-        """Forget the anchor (after a silence): the next plausible sample anchors the stream."""
+        """Forget the anchor (after a long silence): the next plausible sample anchors the
+        stream."""
         self.anchor = None
+
+    def expect_session(self, first: int) -> None:
+        """A new session of the source may start, numbered from ``first``."""
+        self.session_first = first
 
     def judge(self, seq: int, clock: int | None, mono_ns: int) -> tuple[str | None, int]:
         """``(verdict, delta)``: verdict None (plausible), :data:`DUPLICATE`, :data:`SEQUENCE` or
         :data:`CLOCK`; ``delta`` the signed step in sequence numbers from the anchor (0: none)."""
-        a, t = self.anchor, self.tracker
-        if a is None:
-            first = t.expect_first
-            if first is not None and (seq - first) % WRAP >= self.first_window:
-                return SEQUENCE, 0
-            return None, 0
+        a, first = self.anchor, self.session_first
+        self._new = None
+        verdict, delta = self._continues(a, seq, clock, mono_ns) if a is not None else (None, 0)
+        if first is None or (a is not None and verdict in (None, DUPLICATE)):
+            return verdict, delta
+        if (seq - first) % WRAP >= self.first_window:
+            return verdict or SEQUENCE, 0
+        if a is not None and clock is not None and a.clock is not None and not (
+                self.rule.continuous(self.rule.signed_delta(clock, a.clock), mono_ns - a.mono_ns)):
+            return CLOCK, 0
+        self._new = seq % WRAP
+        return None, 0
+
+    def _continues(self, a: Anchor, seq: int, clock: int | None,
+                   mono_ns: int) -> tuple[str | None, int]:
+        t = self.tracker
         d = (seq - a.seq) % WRAP
         if d == 0:
             return DUPLICATE, 0
@@ -154,8 +183,13 @@ class SequenceGate:
         return None, delta
 
     def accept(self, seq: int, clock: int | None, mono_ns: int) -> tuple[str, int]:
-        """Take a sample judged plausible: the tracker's ``(kind, missing)``; the anchor moves to
-        it unless it is a late arrival (or, unanchored, a copy of the tracker's newest)."""
+        """Take the sample just judged plausible: the tracker's ``(kind, missing)``; the anchor
+        moves to it unless it is a late arrival (or, unanchored, a copy of the tracker's newest).
+        The first sample of a new session starts the tracker afresh."""
+        if self._new is not None and self._new == seq % WRAP:
+            self.tracker.reset(expect_first=self.session_first)
+            self.session_first = None
+        self._new = None
         kind, missing = self.tracker.observe(seq)
         if kind not in ("late", "duplicate"):
             self.anchor = Anchor(seq % WRAP, clock, mono_ns)

@@ -141,6 +141,10 @@ class EgmLimits(Strict):
     max_datagram_bytes: int = Field(
         2048, ge=64, description="larger datagrams are not parsed (an EgmRobot is < 1 kB)"
     )
+    forget_after_ms: float = Field(
+        1000.0, gt=0, description="after this much silence the stream may start over anywhere "
+        "(a restarted controller), ms",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> EgmLimits:
@@ -185,6 +189,10 @@ class RdtLimits(Strict):
         250.0, gt=0,
         description="a record may claim to be at most this much newer than the host clock has "
         "advanced since the last one, ms",
+    )
+    forget_after_ms: float = Field(
+        1000.0, gt=0, description="after this much silence a new session need not continue the "
+        "box's clock (a rebooted box), ms",
     )
 
 

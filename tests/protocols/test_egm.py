@@ -67,7 +67,8 @@ def test_the_message_is_complete_as_a_controller_sends_it() -> None:
 
 
 def _valid(seqno: int = 7) -> bytes:
-    return encode_robot(RobotFrame(seqno, 0, 10**18, 1, 2, 3, 1, 2, 3, (0.0,) * 6, (0.0,) * 6))
+    tm = 4 * seqno % 2**32  # the controller's cycle clock
+    return encode_robot(RobotFrame(seqno, tm, 10**18, 1, 2, 3, 1, 2, 3, (0.0,) * 6, (0.0,) * 6))
 
 
 def _feed(core: EgmIngestCore, datagrams: list[bytes], source: str = "127.0.0.1") -> int:

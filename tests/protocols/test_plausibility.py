@@ -192,6 +192,32 @@ def test_a_stream_at_another_rate_than_the_page_says_is_refused_and_named() -> N
     assert "the stream runs at 7000.0 Hz, the box's page says 1000 Hz" in core.diag.last_error
 
 
+def test_a_new_rdt_session_must_continue_the_boxs_clock() -> None:
+    core = RdtIngestCore(CAL, box_address="127.0.0.1", stale_ns=100 * MS)
+    core.restarted()
+
+    def feed(seq: int, ft: int, t_ms: float) -> list[int]:
+        t = int(t_ms * MS)
+        raw = pack_record(seq, ft, 0, (0, 0, 4_000_000, 0, 0, 0))
+        return [w.seq for w in core.on_datagram(raw, "127.0.0.1", t, t)]
+
+    for i in range(1, 2001):  # two seconds of a session
+        assert feed(i, 70_000 + 7 * i, i) == [i]
+    core.poll(2150 * MS, 2150 * MS)  # the box stalled: stale, and start is re-sent
+    core.restarted()
+    x = core.diag.extra
+    assert feed(5, 70_035, 2160) == [] and x["implausible_clock"] == 1  # record 5 of the old one
+    assert feed(3000, 70_000 + 7 * 2150, 2160) == [] and x["implausible_clock"] == 2
+    assert feed(2001, 70_000 + 7 * 2001, 2160) == [2001]  # the old session, still going on
+    assert feed(1, 70_000 + 7 * 2155, 2161) == [1]  # the new session, the clock run on
+    assert core.diag.gaps == 0 and x["restarts"] == 0
+    core.poll(2300 * MS, 2300 * MS)
+    core.restarted()
+    assert feed(1, 700, 2500) == []  # a rebooted box, its clock from 0: not yet...
+    core.poll(3200 * MS, 3200 * MS)  # ...but after a second of silence the past is forgotten
+    assert feed(1, 7000, 3200) == [1] and feed(2, 7007, 3201) == [2]
+
+
 def test_rate_probe_runs_and_breaks() -> None:
     p = RateProbe(run=10)
     for i in range(1, 12):
@@ -308,10 +334,13 @@ def test_egm_tm_must_follow_the_seqno_and_silence_reanchors() -> None:
     assert feed(3, 1011, 12)  # the 3/5 ms steps of a jittery ms clock
     assert not feed(4, 1030, 16) and x["implausible_clock"] == 1
     assert feed(4, 1016, 16)
-    # 100 ms of silence: the stream may come back anywhere (here a restarted controller)
-    assert core.poll(100 * MS, 100 * MS)
-    assert feed(0, 50, 120) and x["restarts"] == 1 and feed(1, 54, 124)
-    assert x["implausible"] == 1
+    assert core.poll(100 * MS, 100 * MS)  # stale; a stalled sender may still resume...
+    assert not feed(0, 50, 120) and x["implausible_sequence"] == 1  # ...so a restart is refused
+    assert feed(30, 1120, 125)  # it resumed: 25 cycles later, tm advanced alike
+    # a second of silence: the stream may come back anywhere (here a restarted controller)
+    core.poll(1200 * MS, 1200 * MS)
+    assert feed(0, 50, 1200) and x["restarts"] == 1 and feed(1, 54, 1204)
+    assert x["implausible"] == 2
 
 
 def test_a_datagram_arriving_after_the_silence_makes_the_stream_stale_itself() -> None:
@@ -323,6 +352,19 @@ def test_a_datagram_arriving_after_the_silence_makes_the_stream_stale_itself() -
     assert core.diag.stale_periods == 1 and core.diag.state == "stale"
     assert core.on_datagram(bytes(5000), "127.0.0.1", 81 * MS, 81 * MS) is None
     assert core.diag.extra["implausible_size"] == 1 and core.diag.malformed == 2
+
+
+def test_after_a_stall_the_stream_resumes_and_forged_copies_do_not_take_over() -> None:
+    core = EgmIngestCore("127.0.0.1", stale_ns=50 * MS)
+    for k in range(100):
+        assert core.on_datagram(_egm(k), "127.0.0.1", k * 4 * MS, k * 4 * MS) is not None
+    t = 99 * 4 * MS + 80 * MS  # the sender stalled 80 ms; the attacker did not
+    assert core.on_datagram(_egm(40), "127.0.0.1", t, t) is None  # a stale copy arrives first
+    assert core.diag.state == "stale"
+    assert core.on_datagram(_egm(50, seqno=120), "127.0.0.1", t, t) is None  # a forged seqno
+    resumed = [core.on_datagram(_egm(k), "127.0.0.1", t + k, t + k) for k in range(100, 121)]
+    assert all(p is not None for p in resumed) and resumed[0].stale_before  # the backlog
+    assert core.diag.gaps == 0 and core.diag.extra["implausible"] == 2
 
 
 def test_measured_positions_of_a_restarted_stream_need_no_history() -> None:

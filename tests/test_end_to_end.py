@@ -98,6 +98,7 @@ def test_garbage_datagrams_are_counted_and_nothing_is_lost(tmp_path: Path) -> No
     rec = decode_with_embedded_schemas(out)
     egm_diag = rec["cell1/diag/egm_ingest"][-1][2]
     assert egm_diag.malformed == n
-    assert rec["cell1/diag/netft_ingest"][-1][2].malformed == n
+    netft_diag = rec["cell1/diag/netft_ingest"][-1][2]  # its socket is connected to the box's port:
+    assert (netft_diag.malformed, netft_diag.rejected) == (0, 0)  # the kernel drops the rest
     _assert_contiguous([m.seq for _, _, m in rec["cell1/robot/pose"]], "pose")
     _assert_contiguous([m.seq for _, _, m in rec["cell1/ft/wrench"]], "wrench")

@@ -18,7 +18,7 @@ import logging
 import sys
 
 from loadcomp.protocols.ingest import EgmIngestCore
-from loadcomp.protocols.udp import bind_udp, receive
+from loadcomp.protocols.udp import bind_udp, drained, receive
 from loadcomp.runtime.bus import Publisher
 from loadcomp.runtime.service import Service, mono_ns, run_service, wall_ns
 from loadcomp.runtime.topics import POSE, STREAM
@@ -59,8 +59,10 @@ def body(svc: Service) -> None:
         while not svc.stopping:
             try:
                 dg = receive(sock)
-            except TimeoutError:  # drained: silence is judged on the clock
-                core.poll(mono_ns(), wall_ns())
+            except TimeoutError:  # silence is judged on the clock, if nothing came meanwhile
+                now_mono, now_wall = mono_ns(), wall_ns()
+                if drained(sock):
+                    core.poll(now_mono, now_wall)
             except OSError as err:
                 core.diag.error(f"recvmsg: {err}")
                 svc.wait(RECV_TIMEOUT_S)

@@ -46,7 +46,7 @@ from loadcomp.protocols.netft_xml import (
     parse_netftapi2,
 )
 from loadcomp.protocols.rdt import CMD_SET_BIAS, CMD_START_BUFFERED, CMD_STOP, pack_request
-from loadcomp.protocols.udp import bind_udp, receive
+from loadcomp.protocols.udp import bind_udp, drained, receive
 from loadcomp.runtime.bus import Publisher
 from loadcomp.runtime.config import NetFtIngestSettings, PipelineConfig
 from loadcomp.runtime.service import Service, mono_ns, run_service, wall_ns
@@ -230,8 +230,10 @@ def body(svc: Service) -> None:
         while not svc.stopping:
             try:
                 dg = receive(sock)
-            except TimeoutError:  # drained: silence is judged on the clock
-                core.poll(mono_ns(), wall_ns())
+            except TimeoutError:  # silence is judged on the clock, if nothing came meanwhile
+                now_mono, now_wall = mono_ns(), wall_ns()
+                if drained(sock):
+                    core.poll(now_mono, now_wall)
             except OSError as err:  # e.g. ICMP port unreachable while the box is down
                 core.diag.error(f"recvmsg: {err}")
                 svc.wait(RECV_TIMEOUT_S)

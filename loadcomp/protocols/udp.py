@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import select
 import socket
 import struct
 import time
@@ -35,6 +36,11 @@ def bind_udp(
     except OSError:  # not Linux: receive() falls back to the time it reads the datagram
         pass
     return s
+
+
+def drained(sock: socket.socket) -> bool:
+    """Nothing is waiting on ``sock`` (so a silence measured on the clock just before is real)."""
+    return not select.select([sock], [], [], 0)[0]
 
 
 @dataclass(frozen=True, slots=True)

@@ -134,12 +134,13 @@ class Cell:
         with self._alive_lock:
             return name in self._alive
 
-    def _spawn(self, name: str, args: list[str]) -> None:
+    def _spawn(self, name: str, args: list[str], config: Path | None = None) -> None:
         n = self._runs.get(name, 0) + 1
         self._runs[name] = n
         log = open(self.logs / f"{name}.{n}.log", "wb")  # noqa: SIM115 - handed to the child
         self.procs[name] = subprocess.Popen(
-            [sys.executable, "-m", f"services.{name}", "--config", str(self.path), *args],
+            [sys.executable, "-m", f"services.{name}", "--config", str(config or self.path),
+             *args],
             stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, cwd=ROOT,
             env={**os.environ, "PYTHONUNBUFFERED": "1"},
         )
@@ -150,9 +151,11 @@ class Cell:
         p = self.logs / f"{name}.{n}.log"
         return p.read_text(errors="replace") if p.exists() else ""
 
-    def start(self, name: str, *args: str, wait: bool = True, timeout: float = 30.0) -> None:
-        """Start ``services.<name>`` and (``wait``) block until its liveliness token appears."""
-        self._spawn(name, list(args))
+    def start(self, name: str, *args: str, wait: bool = True, timeout: float = 30.0,
+              config: Path | None = None) -> None:
+        """Start ``services.<name>`` (with another pipeline file: ``config``) and (``wait``) block
+        until its liveliness token appears."""
+        self._spawn(name, list(args), config)
         if wait:
             self.wait_alive(name, timeout)
 

@@ -51,12 +51,11 @@ from loadcomp.protocols.rdt import (
     CMD_START_BUFFERED,
     CMD_START_REALTIME,
     FT_CLOCK_HZ,
+    RECORD,
     RECORD_SIZE,
     STATUS_LATCHED,
-    MalformedRecord,
     describe_status,
     status_flags,
-    unpack_records,
 )
 from loadcomp.protocols.rdt_rate import RateProbe
 from loadcomp.protocols.sequence import SequenceTracker
@@ -372,32 +371,28 @@ class RdtIngestCore:
             count_implausible(d, COUNT, f"RDT datagram of {n // RECORD_SIZE} records, expected "
                               f"{self.records_per_datagram}")
             return []
-        try:
-            records = unpack_records(data)
-        except MalformedRecord as err:
+        if not n or n % RECORD_SIZE:
             d.malformed += 1
-            d.error(str(err))
+            d.error(f"RDT datagram of {n} bytes, not a multiple of {RECORD_SIZE}")
             return []
         out: list[pb.Wrench] = []
-        gate = self.monitor.gate
-        for rec in records:
+        gate, limits = self.monitor.gate, self.count_limits
+        for seq, ft_seq, status, *c in RECORD.iter_unpack(data):
             d.received += 1
-            c = rec.counts
-            if not within(c, self.count_limits):
-                count_implausible(d, RANGE, f"RDT record {rec.rdt_sequence}: counts {c}")
+            if not within(c, limits):
+                count_implausible(d, RANGE, f"RDT record {seq}: counts {c}")
                 continue
-            self.rate.add(rec.rdt_sequence, rec.ft_sequence)
-            verdict, _ = gate.judge(rec.rdt_sequence, rec.ft_sequence, recv_mono_ns)
+            self.rate.add(seq, ft_seq)
+            verdict, _ = gate.judge(seq, ft_seq, recv_mono_ns)
             if verdict is not None and verdict != DUPLICATE:
-                count_implausible(d, verdict, f"RDT record {rec.rdt_sequence} ft_sequence "
-                                  f"{rec.ft_sequence} after {self.monitor.last_seq}"
-                                  f"{self._rate_note()}")
+                count_implausible(d, verdict, f"RDT record {seq} ft_sequence {ft_seq} after "
+                                  f"{self.monitor.last_seq}{self._rate_note()}")
                 continue
-            kind, missing = self.monitor.accept(rec.rdt_sequence, rec.ft_sequence, recv_mono_ns)
+            kind, missing = self.monitor.accept(seq, ft_seq, recv_mono_ns)
             if kind == "duplicate":
                 continue
-            out.append(self._wrench(rec.rdt_sequence, rec.ft_sequence, rec.status, c, missing,
-                                    recv_time_ns, recv_mono_ns))
+            out.append(self._wrench(seq, ft_seq, status, c, missing, recv_time_ns,
+                                    recv_mono_ns))
         return out
 
     def _rate_note(self) -> str:
@@ -406,7 +401,7 @@ class RdtIngestCore:
         return (f" (the stream runs at {self.rate.rate_hz:.1f} Hz, the box's page says "
                 f"{self.calibration.rdt_rate_hz} Hz)")
 
-    def _wrench(self, seq: int, ft_seq: int, status: int, c: tuple[int, ...], missing: int,
+    def _wrench(self, seq: int, ft_seq: int, status: int, c: list[int], missing: int,
                 recv_time_ns: int, recv_mono_ns: int) -> pb.Wrench:
         fs, ts = self._fs, self._ts
         forces = (c[0] * fs, c[1] * fs, c[2] * fs)

@@ -45,6 +45,7 @@ socket (only the box's address and port get through) are what keep such senders 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from loadcomp.protocols.sequence import WRAP, SequenceTracker
@@ -112,7 +113,7 @@ class ClockRule:
         return d - self.clock_wrap if d >= self.clock_wrap // 2 else d
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Anchor:
     """The newest accepted sample: sequence number, source clock (None: none sent), host arrival."""
 
@@ -258,6 +259,9 @@ def finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
-def within(counts: tuple[int, ...], limits: tuple[float, ...]) -> bool:
+def within(counts: Sequence[int], limits: Sequence[float]) -> bool:
     """Every ``|counts[i]| <= limits[i]``."""
-    return all(-lim <= c <= lim for c, lim in zip(counts, limits, strict=True))
+    for c, lim in zip(counts, limits, strict=True):
+        if c > lim or -c > lim:
+            return False
+    return True

@@ -299,8 +299,9 @@ def _check_phase(stream: str, ph: Phase) -> None:
         "unparsed": ph.delta(unparsed),
         "parsed": ph.delta("implausible") - ph.delta(unparsed) + ph.delta("duplicates"),
     }
-    assert got == {k: float(v) for k, v in ph.expect.items()}, (stream, ph.kind, ph.sent)
-    assert ph.delta("received") - ph.delta("published") == ph.expect["parsed"]
+    why = (stream, ph.kind, ph.sent, ph.before, ph.after)
+    assert got == {k: float(v) for k, v in ph.expect.items()}, why
+    assert ph.delta("received") - ph.delta("published") == ph.expect["parsed"], why
     for name in ("gaps", "reordered", "restarts"):
         assert ph.delta(name) == 0, (stream, ph.kind, name)
     exact = {"stale": "implausible_sequence", "ahead": "implausible_clock",

@@ -317,7 +317,8 @@ class RdtIngestCore:
         self.monitor = StreamMonitor("rdt", self.stale_ns, self.diag, self._rule(self.calibration),
                                      forget_ns=int(self.limits.forget_after_ms * 1e6))
         self.reconfigure(self.calibration, self.buffered)
-        for k in ("saturated", "status_errors", "status_latched", "status_word"):
+        for k in ("saturated", "status_errors", "status_latched", "status_word",
+                  "rdt_rate_measured_hz"):
             self.diag.extra[k] = 0
 
     def reconfigure(self, cal: NetFtCalibration, buffered: bool) -> None:
@@ -393,6 +394,7 @@ class RdtIngestCore:
                 continue
             out.append(self._wrench(seq, ft_seq, status, c, missing, recv_time_ns,
                                     recv_mono_ns))
+        d.extra["rdt_rate_measured_hz"] = self.rate.rate_hz
         return out
 
     def _rate_note(self) -> str:

@@ -20,9 +20,11 @@ Reasons, counted in ``diag.extra['implausible_<reason>']`` (total in ``extra['im
 - ``clock``: the source clock disagrees with the sequence number (EGM header ``tm`` must advance
   ``cycle_ms`` per seqno, RDT ``ft_sequence`` 7000/comrdtrate per record, within the tolerances),
   or the sample claims to be newer than the host clock allows: more than ``max_ahead`` beyond the
-  time elapsed (kernel arrival times) since the newest accepted sample; the first record of a new
-  RDT session must carry the box's clock where the last session left it plus the time elapsed
-  (``ft_sequence`` runs on across sessions), within ``max_ahead``;
+  time elapsed (kernel arrival times) since the newest accepted sample (real samples, even in a
+  burst after a stalled sender, each step one period from the one before); the first record of a
+  new RDT session must carry the box's clock where the last session left it plus the time elapsed
+  (``ft_sequence`` runs on across sessions) within 0.5 s (a backlog the box sends after a stall,
+  an anchor that was itself late);
 - ``step``: an EGM position change beyond the TCP speed or acceleration limit for the cycles
   elapsed.
 
@@ -82,7 +84,7 @@ class ClockRule:
     A step of ``d`` sequence numbers must move the clock by ``d·ticks_per_seq`` within
     ``abs_tol_ticks + rel_tol·|d·ticks_per_seq|``, and may claim at most ``max_ahead_ns`` more
     time than the host saw pass (``elapsed_ns``, arrival to arrival). ``clock_wrap``: the clock's
-    modulus.
+    modulus. ``continuity_ns``: see :meth:`continuous`.
     """
 
     ticks_per_seq: float
@@ -91,6 +93,7 @@ class ClockRule:
     abs_tol_ticks: float
     max_ahead_ns: int
     clock_wrap: int = WRAP
+    continuity_ns: int = 500_000_000
 
     def plausible(self, delta_seq: int, clock_delta: int | None, elapsed_ns: int) -> bool:
         """``clock_delta``: signed clock ticks since the anchor (None: the source sent no clock)."""
@@ -102,10 +105,11 @@ class ClockRule:
         return clock_delta * self.tick_ns - elapsed_ns <= self.max_ahead_ns
 
     def continuous(self, clock_delta: int, elapsed_ns: int) -> bool:
-        """Did the source clock advance by about the host time elapsed (within ``max_ahead_ns``
-        and ``rel_tol`` of it)? For a new session of a source whose clock runs on."""
+        """Did the source clock advance by the host time elapsed, within ``continuity_ns`` (a
+        backlog after a stall, an anchor that was late itself) plus ``rel_tol`` of it? For a new
+        session of a source whose clock runs on: a stale copy is further behind."""
         return abs(clock_delta * self.tick_ns - elapsed_ns) <= (
-            self.max_ahead_ns + self.rel_tol * elapsed_ns)
+            self.continuity_ns + self.rel_tol * elapsed_ns)
 
     def signed_delta(self, clock: int, anchor_clock: int) -> int:
         """``clock - anchor_clock`` across the wrap, in ``[-wrap/2, wrap/2)``."""

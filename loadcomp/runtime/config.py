@@ -134,7 +134,7 @@ class EgmLimits(Strict):
         2.0, ge=0, description="tm may differ from seqno × cycle_ms by this (+ 2 %), ms"
     )
     max_ahead_ms: float = Field(
-        250.0, gt=0,
+        50.0, gt=0,
         description="a sample may claim to be at most this much newer than the host clock has "
         "advanced since the last one, ms",
     )
@@ -186,7 +186,7 @@ class RdtLimits(Strict):
         "(+1 tick)",
     )
     max_ahead_ms: float = Field(
-        250.0, gt=0,
+        50.0, gt=0,
         description="a record may claim to be at most this much newer than the host clock has "
         "advanced since the last one, ms",
     )

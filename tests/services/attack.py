@@ -140,7 +140,7 @@ def egm_payload(kind: str, recent: Sequence[tuple[int, Any]], now_ns: int,
         k = rng.choice((-3, -2, -1, 1, 1, 2, 2, 3, 4))
         return egm_datagram(rng.choice(recent[-5:])[1], seqno=(newest.seq + k) % 2**32)
     if kind == "ahead":
-        a = rng.randint(100, 600)  # 0.4–2.4 s ahead, consistent seqno and tm
+        a = rng.randint(500, 1500)  # 2–6 s ahead (whatever our lag), consistent seqno and tm
         return egm_datagram(newest, seqno=(newest.seq + a) % 2**32,
                             tm_ms=(newest.robot_tm_ms + 4 * a) % 2**32)
     raise ValueError(kind)
@@ -170,7 +170,7 @@ def rdt_payload(kind: str, recent: Sequence[tuple[int, Any]], now_ns: int, rng: 
         k = rng.choice((-3, -2, -1, 1, 1, 2, 2, 3, 4))
         return rdt_record(rng.choice(recent[-5:])[1], fs, ts, seq=newest.seq + k)
     if kind == "ahead":
-        a = rng.randint(400, 900)  # 0.4–0.9 s ahead at 1 kHz, consistent counters
+        a = rng.randint(2000, 5000)  # 2–5 s ahead at 1 kHz (whatever our lag), consistent
         return rdt_record(newest, fs, ts, seq=newest.seq + a,
                           ft=(newest.ft_sequence + step * a) % 2**32)
     raise ValueError(kind)

@@ -3,7 +3,10 @@
 Two `loadcomp run`s of the same seeded session (free ports, 24 compressions at 120 cpm): a clean
 one, and one attacked while the test runs, from 127.0.0.1, with every kind of
 :mod:`tests.services.attack` — about 1 000 datagrams/s to egm_ingest's port and as many to
-netft_ingest's (as the box, from its RDT port), one kind per diag second, ≥ 10 000 in all. Then:
+netft_ingest's (as the box, from its RDT port), one kind per diag second, ≥ 10 000 in all. Each
+kind ends with a marker (EGM: a datagram from 127.0.0.9, ``rejected``; RDT: one byte as the box,
+``malformed``): the first diag that counts it has counted the whole kind, however far behind the
+ingest runs on this shared machine, and nothing of the next. Then:
 
 - every pose and wrench of the attacked run is what the simulators sent for that sequence number
   (recomputed from the deterministic cell model), and none is missing: zero implausible samples
@@ -39,7 +42,7 @@ from loadcomp.runtime.bus import open_session
 from loadcomp.runtime.config import PipelineConfig, load_config
 from loadcomp.sim import CellModel, cell_params
 from services.robot_sim import TM_AT_CYCLE_0_MS
-from tests.helpers import start_run, wait_up, write_pipeline
+from tests.helpers import start_run, write_pipeline
 from tests.mcap_check import decode_with_embedded_schemas
 from tests.services.attack import (
     EGM_KINDS,
@@ -55,9 +58,11 @@ pytestmark = [
     pytest.mark.skipif(not raw_socket_available(), reason="sending as the box needs CAP_NET_RAW"),
 ]
 SIM = {"idle_before_s": 2.0, "idle_after_s": 1.0,
-       "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 24}]}
+       "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 28}]}
 PER_KIND = 700
-OVERSIZE = 200  # 13 MB of 1 800-record datagrams (RDT), 0.4–12 MB of junk (EGM)
+OVERSIZE = 60  # 3.9 MB of 1 800-record datagrams (RDT), 0.2–3.6 MB of junk (EGM): within the
+# ingest's 8 MB socket buffer even while it is descheduled (a sustained flood of 64 kB datagrams
+# overflows the kernel's buffer whatever the ingest does: a denial of service, not plausibility)
 PERIOD_S = 0.001  # ~1 000 datagrams/s to each port
 COUNTERS = ("rejected", "malformed", "duplicates", "gaps", "reordered", "stale_periods",
             "received", "published")
@@ -110,6 +115,7 @@ class Phase:
     """One kind sent to one port between two diag messages, and what the ingest must count."""
 
     kind: str
+    marker: str  # the counter the phase's closing marker moves
     sent: int = 0
     expect: dict[str, int] = field(default_factory=lambda: dict.fromkeys(
         ("rejected", "malformed", "unparsed", "parsed"), 0))
@@ -143,18 +149,19 @@ def _classify_rdt(kind: str, payload: bytes) -> str | None:
     return "unparsed" if n != 36 else "parsed"  # implausible_count / a record
 
 
-def _attack_port(feed: Feed, stream: str, kinds: tuple[str, ...], send: Any,
+def _attack_port(feed: Feed, stream: str, kinds: tuple[str, ...], send: Any, mark: Any,
                  phases: list[Phase], errors: list[BaseException], seed: int) -> None:
-    """Send each kind in its own diag second: after a fresh diag, PER_KIND datagrams at 1 kHz."""
+    """Send each kind in its own diag second(s): PER_KIND datagrams at 1 kHz, then the marker;
+    the diag that has counted the marker closes the phase and opens the next."""
     try:
         rng = random.Random(seed)
         diag = f"diag/{'egm_ingest' if stream == 'egm' else 'netft_ingest'}"
         real = "robot/pose" if stream == "egm" else "ft/wrench"
+        marker = "rejected" if stream == "egm" else "malformed"
         config = feed.snapshot("ft/config")[-1][1]
-        start = time.monotonic_ns()
+        before = feed.wait(diag, lambda m: True, 5.0, after_ns=time.monotonic_ns())
         for kind in kinds:
-            ph = Phase(kind)
-            ph.before = feed.wait(diag, lambda m: True, 5.0, after_ns=start)
+            ph = Phase(kind, marker, before=before)
             recent = feed.snapshot(real)
             t_next = time.monotonic()
             for i in range(OVERSIZE if kind == "oversize" else PER_KIND):
@@ -173,12 +180,11 @@ def _attack_port(feed: Feed, stream: str, kinds: tuple[str, ...], send: Any,
                     ph.expect[cls] += 1
                 t_next += PERIOD_S
                 time.sleep(max(0.0, t_next - time.monotonic()))
+            mark()
+            ph.expect[marker] += 1
+            target = getattr(before, marker) + ph.expect[marker]
+            ph.after = before = feed.wait(diag, lambda m, t=target: getattr(m, marker) >= t, 10.0)
             phases.append(ph)
-            start = time.monotonic_ns() + 50_000_000  # the next diag must have seen it all
-        final = feed.wait(diag, lambda m: True, 5.0, after_ns=start)
-        for a, b in zip(phases, phases[1:], strict=False):
-            a.after = b.before
-        phases[-1].after = final
     except BaseException as err:  # noqa: BLE001 - re-raised in the test thread
         errors.append(err)
 
@@ -193,7 +199,16 @@ def _run(tmp: Path, *, attack: bool) -> tuple[dict[str, list[Any]], PipelineConf
     phases: dict[str, list[Phase]] = {"egm": [], "rdt": []}
     logs: list[str] = []
     try:
-        wait_up(proc)
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            logs.append(line)
+            if "all services up" in line:
+                break
+        else:
+            proc.wait(10)
+            raise AssertionError(f"the run never came up ({proc.returncode}):\n{''.join(logs)}\n"
+                                 + "".join(p.read_text()[-3000:] for p in
+                                           sorted((tmp / "run.logs").glob("*.log"))))
         for pipe in (proc.stdout, proc.stderr):  # keep the pipes drained
             assert pipe is not None
             threading.Thread(target=lambda f=pipe: logs.append(f.read()), daemon=True).start()
@@ -214,12 +229,20 @@ def _attack(cfg: PipelineConfig, phases: dict[str, list[Phase]]) -> None:
     egm_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     foreign = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     foreign.bind(("127.0.0.2", 0))
+    marker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    marker.bind(("127.0.0.9", 0))
     egm_dst = ("127.0.0.1", cfg.egm_ingest.port)
     rdt_dst = ("127.0.0.1", cfg.netft_ingest.local_port)
     box = (cfg.netft.host, cfg.netft.rdt_port)
 
     def send_egm(kind: str, payload: bytes, i: int) -> None:
         (foreign if kind == "foreign" else egm_sock).sendto(payload, egm_dst)
+
+    def mark_egm() -> None:
+        marker.sendto(b"end of kind", egm_dst)
+
+    def mark_rdt() -> None:
+        spoof.send(b"\xff", box, rdt_dst)
 
     def send_rdt(kind: str, payload: bytes, i: int) -> None:
         if kind == "wrongport":  # the box's address from another port, or its port elsewhere
@@ -234,9 +257,9 @@ def _attack(cfg: PipelineConfig, phases: dict[str, list[Phase]]) -> None:
         errors: list[BaseException] = []
         threads = [
             threading.Thread(target=_attack_port, args=(feed, "egm", EGM_KINDS, send_egm,
-                                                        phases["egm"], errors, 1)),
+                                                        mark_egm, phases["egm"], errors, 1)),
             threading.Thread(target=_attack_port, args=(feed, "rdt", RDT_KINDS, send_rdt,
-                                                        phases["rdt"], errors, 2)),
+                                                        mark_rdt, phases["rdt"], errors, 2)),
         ]
         for t in threads:
             t.start()
@@ -251,6 +274,7 @@ def _attack(cfg: PipelineConfig, phases: dict[str, list[Phase]]) -> None:
         spoof.close()
         egm_sock.close()
         foreign.close()
+        marker.close()
         session.close()
 
 
@@ -307,9 +331,10 @@ def _check_phase(stream: str, ph: Phase) -> None:
     exact = {"stale": "implausible_sequence", "ahead": "implausible_clock",
              "oversize": unparsed, "foreign": "rejected"}
     if ph.kind in exact:
-        assert ph.delta(exact[ph.kind]) == ph.sent, (stream, ph.kind, exact[ph.kind])
-    if ph.kind == "wrongport":
-        assert sum(ph.expect.values()) == 0 and got == dict.fromkeys(got, 0.0)
+        counter = exact[ph.kind]
+        assert ph.delta(counter) == ph.sent + (counter == ph.marker), (stream, ph.kind, counter)
+    if ph.kind == "wrongport":  # only the marker got through
+        assert got == {"rejected": 0.0, "malformed": 1.0, "unparsed": 0.0, "parsed": 0.0}
 
 
 def _peaks(rec: dict[str, list[Any]]) -> dict[int, Any]:

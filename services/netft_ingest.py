@@ -129,6 +129,52 @@ class PagePoller:
                 self.last_error = f"GET {self.url}: {err}"
 
 
+class BoxSettings:
+    """The box's settings as the ingest follows them: the page re-read (``page_poll_s``), a change
+    taken at once (new scale, limits, rate and mode; streaming restarted), ``ft/config``
+    published at start, on change and once a second."""
+
+    def __init__(self, svc: Service, cal: NetFtCalibration, core: RdtIngestCore) -> None:
+        st = svc.cfg.netft_ingest
+        self.st, self.core = st, core
+        url = page_url(svc.cfg)
+        self.source = SETTINGS if url is None else PAGE
+        self.poller = PagePoller(url, st.page_poll_s, cal, svc) if url and st.page_poll_s else None
+        self.reading = (cal, wall_ns())
+        self.announcer = ConfigAnnouncer()
+        self.pub = svc.publisher(NETFT_CONFIG, type_name="loadcomp.NetFtConfig")
+        core.diag.extra["page_errors"] = 0
+
+    def follow(self, link: RdtLink) -> bool:
+        """Take a new reading of the page; True if the settings changed (streaming restarted)."""
+        p, core = self.poller, self.core
+        if p is None:
+            return False
+        if p.errors != core.diag.extra["page_errors"]:
+            core.diag.extra["page_errors"] = p.errors
+            core.diag.error(p.last_error)
+        if p.latest is self.reading:
+            return False
+        self.reading = p.latest
+        cal = self.reading[0]
+        if cal == core.calibration:
+            return False
+        start, buffered = streaming(self.st, cal)
+        log.warning("the box's settings changed: %s", describe(cal, buffered))
+        core.reconfigure(cal, buffered)
+        core.watch.stale_ns = restart_ns(self.st, cal)
+        link.start_command = start
+        link.start()
+        return True
+
+    def announce(self) -> None:
+        seq = self.announcer.next(config_key(self.core), wall_ns())
+        if seq is not None:
+            msg = config_message(self.core, source=self.source, read_ns=self.reading[1])
+            msg.seq, msg.recv_time_ns = seq, wall_ns()
+            self.pub.put(msg)
+
+
 class RdtLink:
     """Our UDP socket, connected to the box: requests out (errors counted, never raised)."""
 
@@ -179,7 +225,7 @@ def streaming(st: NetFtIngestSettings, cal: NetFtCalibration) -> tuple[int, bool
     return start, start == CMD_START_BUFFERED
 
 
-def _describe(cal: NetFtCalibration, buffered: bool) -> str:
+def describe(cal: NetFtCalibration, buffered: bool) -> str:
     mode = f"buffered, {cal.buffer_size} records per datagram" if buffered else "real-time"
     return (f"{cal.counts_per_force:g} counts/{cal.force_unit}, {cal.counts_per_torque:g} "
             f"counts/{cal.torque_unit}, RDT {cal.rdt_rate_hz} Hz {mode}, filter "
@@ -198,7 +244,6 @@ def body(svc: Service) -> None:
         raise SystemExit(1) from None
     pub = svc.publisher(WRENCH, type_name="loadcomp.Wrench")
     events = svc.publisher(STREAM, "rdt", type_name="loadcomp.StreamState")
-    config_pub = svc.publisher(NETFT_CONFIG, type_name="loadcomp.NetFtConfig")
     commands = svc.inbox([CMD_NETFT_BIAS])
     svc.ready()  # up and bound; the box's calibration page may come later (it is polled)
     try:
@@ -206,20 +251,15 @@ def body(svc: Service) -> None:
     except NetFtConfigError as err:
         log.error("%s", err)
         raise SystemExit(2) from None
-    url = page_url(cfg)
-    source = SETTINGS if url is None else PAGE
     start, buffered = streaming(st, cal)
-    log.info("box (%s): %s", source, _describe(cal, buffered))
     core = RdtIngestCore(cal, st.force_axis, st.force_sign, restart_ns(st, cal),
                          box_address=box.host, buffered=buffered, limits=st.limits,
                          box_port=box.rdt_port)
     core.diag.malformed += svc.diag.malformed  # calibration pages that were unusable
     core.diag.last_error = svc.diag.last_error
-    core.diag.extra["page_errors"] = 0
     svc.diag = core.diag
-    poller = PagePoller(url, st.page_poll_s, cal, svc) if url and st.page_poll_s > 0 else None
-    reading = (cal, wall_ns())
-    announcer = ConfigAnnouncer()
+    settings = BoxSettings(svc, cal, core)
+    log.info("box (%s): %s", settings.source, describe(cal, buffered))
     link = RdtLink(sock, core, start)
     stopped = False
     link.start()
@@ -249,24 +289,9 @@ def body(svc: Service) -> None:
                 last_start = now
             while commands.get_nowait() is not None:
                 link.bias()
-            if poller is not None and poller.latest is not reading:
-                reading = poller.latest
-                if reading[0] != core.calibration:
-                    start, buffered = streaming(st, reading[0])
-                    log.warning("the box's settings changed: %s", _describe(reading[0], buffered))
-                    core.reconfigure(reading[0], buffered)
-                    core.watch.stale_ns = restart_ns(st, reading[0])
-                    link.start_command = start
-                    link.start()
-                    last_start = now
-            if poller is not None and poller.errors != core.diag.extra["page_errors"]:
-                core.diag.extra["page_errors"] = poller.errors
-                core.diag.error(poller.last_error)
-            seq = announcer.next(config_key(core), wall_ns())
-            if seq is not None:
-                msg = config_message(core, source=source, read_ns=reading[1])
-                msg.seq, msg.recv_time_ns = seq, wall_ns()
-                config_pub.put(msg)
+            if settings.follow(link):
+                last_start = now
+            settings.announce()
             if core.monitor.events:
                 _publish_events(core, events, svc)
             svc.publish_diag()

@@ -16,7 +16,7 @@ from loadcomp.processing.node import CompensationNode, EstimationNode, Output
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import EstimateChunk, PoseChunk, WrenchBuffer
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.runtime.topics import ESTIMATE, POSE, TEST_STATE, TRUTH, WRENCH
+from loadcomp.runtime.topics import ESTIMATE, NETFT_CONFIG, POSE, TEST_STATE, TRUTH, WRENCH
 
 
 class UnknownTopic(ValueError):
@@ -26,7 +26,7 @@ class UnknownTopic(ValueError):
 class LiveEstimator:
     """Poses, wrenches, test states → estimates (``services/estimator.py``)."""
 
-    topics = (POSE, WRENCH, TEST_STATE)
+    topics = (POSE, WRENCH, TEST_STATE, NETFT_CONFIG)
 
     def __init__(self, st: NodeSettings) -> None:
         self.node = EstimationNode(st, live=True)
@@ -48,6 +48,10 @@ class LiveEstimator:
             out = self._wrenches()
             self.node.on_test_state(pb.TestState.FromString(payload))
             return out
+        if topic == NETFT_CONFIG:
+            out = self._wrenches()
+            self.node.on_box(pb.NetFtConfig.FromString(payload))
+            return out
         raise UnknownTopic(topic)
 
     def tick(self) -> list[EstimateChunk]:
@@ -58,7 +62,7 @@ class LiveCompensator:
     """Wrenches, estimates, poses, test states, truth → forces and peaks
     (``services/compensator.py``)."""
 
-    topics = (WRENCH, f"{ESTIMATE}/*", POSE, TEST_STATE, TRUTH)
+    topics = (WRENCH, f"{ESTIMATE}/*", POSE, TEST_STATE, TRUTH, NETFT_CONFIG)
 
     def __init__(self, st: NodeSettings) -> None:
         self.node = CompensationNode(st, live=True)
@@ -82,6 +86,10 @@ class LiveCompensator:
         if topic == TEST_STATE:
             out = self._wrenches()
             self.node.on_test_state(pb.TestState.FromString(payload))
+            return out
+        if topic == NETFT_CONFIG:
+            out = self._wrenches()
+            self.node.on_box(pb.NetFtConfig.FromString(payload))
             return out
         if topic == TRUTH:
             m = pb.Truth.FromString(payload)

@@ -68,10 +68,13 @@ class NodeCounters:
 
 
 class ForceFront:
-    """Wrench chunks → (t on the common timeline ns, F_cal N, box ticks since the previous
-    record): shared by both stages. When the configuration names an RDT rate
-    (``compensator.loadcell_rate_hz``) and the box streams at another one, its samples are
-    flagged :data:`~loadcomp.processing.peak_stage.CONFIG` (not compensated) and an event says so.
+    """Wrench chunks → (t on the common timeline ns, F_cal N, flags): shared by both stages.
+
+    The box must run as the configuration says; else its samples are flagged
+    :data:`~loadcomp.processing.peak_stage.CONFIG` (not compensated) and an event says why:
+    a named RDT rate (``compensator.loadcell_rate_hz``) against the rate its own clock shows, and
+    what the box announces on ``ft/config`` (:meth:`on_box`: its low-pass against the one
+    inverted here, a rate that differs from its page) from that message's receive time on.
     """
 
     def __init__(self, st: NodeSettings) -> None:
@@ -84,11 +87,42 @@ class ForceFront:
         self.events: list[str] = []
         self._events_taken = 0
         self.rate_ok = True
+        self._box: list[tuple[int, str]] = []  # (receive time, "" or why the box is refused)
 
     def new_events(self) -> list[str]:
         new = self.events[self._events_taken:]
         self._events_taken = len(self.events)
         return new
+
+    def on_box(self, m: pb.NetFtConfig) -> None:
+        """What the box announces (``ft/config``), checked against the configuration."""
+        why = ""
+        cut = m.filter_cutoff_hz if m.filter_index else 0.0
+        mine = self.cal.filter_hz or 0.0
+        if abs(cut - mine) > 1e-6 * max(cut, mine, 1.0):
+            why = (f"the box filters at {cut:g} Hz (setuserfilter {m.filter_index}), "
+                   f"compensator.loadcell_filter_hz inverts {mine:g} Hz")
+        elif m.rate_mismatch:
+            why = (f"the box streams at {m.measured_rate_hz:g} Hz although its page says "
+                   f"{m.rdt_rate_hz} Hz")
+        elif self._want is not None and m.rdt_rate_hz and \
+                round(FT_CLOCK_HZ / m.rdt_rate_hz) != self._want:
+            why = (f"the box is set to {m.rdt_rate_hz} Hz, compensator.loadcell_rate_hz says "
+                   f"{FT_CLOCK_HZ / self._want:g} Hz")
+        last = self._box[-1][1] if self._box else ""
+        if why != last or not self._box:
+            self._box.append((m.recv_time_ns, why))
+            if why:
+                self.events.append(f"{why}: not compensating (fix the configuration or the box)")
+            elif last:
+                self.events.append("the Net F/T agrees with the configuration again: compensating")
+
+    def _box_refused(self, recv: IntArray) -> NDArray[np.bool_]:
+        if not self._box:
+            return np.zeros(len(recv), dtype=bool)
+        t = np.array([b[0] for b in self._box], dtype=np.int64)
+        bad = np.array([bool(b[1]) for b in self._box] + [False])
+        return bad[np.searchsorted(t, recv, side="right") - 1]
 
     def __call__(self, w: WrenchChunk) -> tuple[IntArray, FloatArray, IntArray]:
         t = self.ft.map(w.ft_sequence, w.recv_time_ns)
@@ -109,6 +143,8 @@ class ForceFront:
                         "the Net F/T rate agrees with the configuration again: compensating")
             if not self.rate_ok:
                 flags = flags | CONFIG
+        if self._box:
+            flags = flags | np.where(self._box_refused(w.recv_time_ns), CONFIG, 0)
         return t, f, flags
 
 
@@ -170,6 +206,9 @@ class EstimationNode:
     def on_test_state(self, s: pb.TestState) -> None:
         self.tare.on_running(s.recv_time_ns, s.running, max(self._w_last, self._p_last))
         self.counters.late_states = self.tare.late_states
+
+    def on_box(self, m: pb.NetFtConfig) -> None:
+        self.force.on_box(m)
 
     def finish(self) -> list[EstimateChunk]:
         """End of a recording: the non-causal smoothers' estimates (replay only)."""
@@ -342,6 +381,9 @@ class CompensationNode:
         self.counters.late_states = self.tare.late_states
         self.peaks.add_state(s)
 
+    def on_box(self, m: pb.NetFtConfig) -> None:
+        self.force.on_box(m)
+
     def on_reference(self, t: IntArray, f_n: FloatArray) -> list[Output]:
         """Reference force samples (the simulator's truth), host ns and N."""
         out: list[Output] = list(self.peaks.add_reference(t, f_n))
@@ -445,6 +487,11 @@ class ProcessingNode:
     def on_test_state(self, s: pb.TestState) -> list[Output]:
         self.est.on_test_state(s)
         self.comp.on_test_state(s)
+        return []
+
+    def on_box(self, m: pb.NetFtConfig) -> list[Output]:
+        self.est.on_box(m)
+        self.comp.on_box(m)
         return []
 
     def on_reference(self, t: IntArray, f_n: FloatArray) -> list[Output]:

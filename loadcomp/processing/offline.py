@@ -3,10 +3,10 @@
 Replay, ``simulate`` and the campaign feed the same
 :class:`~loadcomp.processing.node.ProcessingNode` the live services run. The streams (in log order,
 i.e. by host receive time) are cut into windows of ``window_ns`` of receive time; each window's
-test states, reference samples, wrenches and poses are fed in that order. Since the node's outputs
-depend on timestamps only (its docstring), the window length changes nothing as long as it stays
-below the wait bound (the stall rules compare receive times across 2·bound): :func:`window_ns`
-picks half the bound, at most 0.5 s.
+test states, reference samples, wrenches and poses are fed in that order (the Net F/T's
+announcements right after the test states). Since the node's outputs depend on timestamps only (its
+docstring), the window length changes nothing as long as it stays below the wait bound (the stall
+rules compare receive times across 2·bound): :func:`window_ns` picks half the bound, at most 0.5 s.
 """
 
 from __future__ import annotations
@@ -63,6 +63,7 @@ class InputWindow:
     wrench: WrenchChunk | None
     pose: PoseChunk | None
     end_ns: int = 0
+    boxes: list[pb.NetFtConfig] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -73,11 +74,13 @@ class NodeInputs:
     wrench: WrenchChunk
     states: list[pb.TestState]
     reference: Reference | None = None
+    boxes: list[pb.NetFtConfig] = field(default_factory=list)
 
     def windows(self, width_ns: int) -> Iterator[InputWindow]:
         """The inputs cut into windows of receive time (module docstring)."""
         pr, wr = self.pose.recv_time_ns, self.wrench.recv_time_ns
         sr = np.array([s.recv_time_ns for s in self.states], dtype=np.int64)
+        br = np.array([b.recv_time_ns for b in self.boxes], dtype=np.int64)
         rr = self.reference.t_ns if self.reference is not None else np.zeros(0, np.int64)
         firsts = [int(a[0]) for a in (pr, wr, sr, rr) if len(a)]
         lasts = [int(a[-1]) for a in (pr, wr, sr, rr) if len(a)]
@@ -85,18 +88,19 @@ class NodeInputs:
             return
         t = min(firsts)
         end = max(lasts)
-        pos = {"p": 0, "w": 0, "s": 0, "r": 0}
+        pos = {"p": 0, "w": 0, "s": 0, "r": 0, "b": 0}
         while t <= end:
             hi = t + width_ns
             cut = {k: int(np.searchsorted(a, hi, side="left"))
-                   for k, a in (("p", pr), ("w", wr), ("s", sr), ("r", rr))}
+                   for k, a in (("p", pr), ("w", wr), ("s", sr), ("r", rr), ("b", br))}
             ref = None
             if self.reference is not None and cut["r"] > pos["r"]:
                 sl = slice(pos["r"], cut["r"])
                 ref = Reference(self.reference.t_ns[sl], self.reference.force_n[sl])
             wch = slice_rows(self.wrench, pos["w"], cut["w"]) if cut["w"] > pos["w"] else None
             pch = slice_rows(self.pose, pos["p"], cut["p"]) if cut["p"] > pos["p"] else None
-            yield InputWindow(self.states[pos["s"]:cut["s"]], ref, wch, pch, hi)
+            yield InputWindow(self.states[pos["s"]:cut["s"]], ref, wch, pch, hi,
+                              self.boxes[pos["b"]:cut["b"]])
             pos = cut
             t = hi
 
@@ -106,6 +110,8 @@ def feed(node: ProcessingNode, w: InputWindow) -> list[Output]:
     out: list[Output] = []
     for s in w.states:
         out.extend(node.on_test_state(s))
+    for b in w.boxes:
+        out.extend(node.on_box(b))
     if w.reference is not None:
         out.extend(node.on_reference(w.reference.t_ns, w.reference.force_n))
     if w.wrench is not None:

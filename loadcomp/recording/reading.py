@@ -34,6 +34,7 @@ from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.topics import (
     ESTIMATE,
     FORCE,
+    NETFT_CONFIG,
     PEAK,
     POSE,
     TEST_STATE,
@@ -44,7 +45,7 @@ from loadcomp.runtime.topics import (
 )
 
 DERIVED = (ESTIMATE + "/", FORCE + "/", PEAK + "/")
-NODE_INPUTS = (POSE, WRENCH, TEST_STATE, TRUTH)
+NODE_INPUTS = (POSE, WRENCH, TEST_STATE, TRUTH, NETFT_CONFIG)
 
 
 def is_derived(topic: str) -> bool:
@@ -167,6 +168,7 @@ def input_window(items: Sequence[Recorded]) -> InputWindow:
     wrenches: list[pb.Wrench] = []
     states: list[pb.TestState] = []
     truth: list[pb.Truth] = []
+    boxes: list[pb.NetFtConfig] = []
     for r in items:
         rel = relative(r.topic)
         if rel == WRENCH:
@@ -177,12 +179,14 @@ def input_window(items: Sequence[Recorded]) -> InputWindow:
             states.append(pb.TestState.FromString(r.data))
         elif rel == TRUTH:
             truth.append(pb.Truth.FromString(r.data))
+        elif rel == NETFT_CONFIG:
+            boxes.append(pb.NetFtConfig.FromString(r.data))
     ref = None
     if truth:
         ref = Reference(np.array([m.recv_time_ns for m in truth], dtype=np.int64),
                         np.array([m.contact_force_n for m in truth]))
     return InputWindow(states, ref, WrenchChunk.from_messages(wrenches) if wrenches else None,
-                       PoseChunk.from_messages(poses) if poses else None)
+                       PoseChunk.from_messages(poses) if poses else None, boxes=boxes)
 
 
 def node_inputs(path: str | Path) -> NodeInputs:
@@ -192,7 +196,8 @@ def node_inputs(path: str | Path) -> NodeInputs:
     empty_p = concat(PoseChunk, [])
     empty_w = concat(WrenchChunk, [])
     return NodeInputs(w.pose if w.pose is not None else empty_p,
-                      w.wrench if w.wrench is not None else empty_w, w.states, w.reference)
+                      w.wrench if w.wrench is not None else empty_w, w.states, w.reference,
+                      w.boxes)
 
 
 def settings_from_metadata(meta: dict[str, dict[str, str]]) -> NodeSettings:

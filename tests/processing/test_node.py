@@ -201,3 +201,40 @@ def test_collect_and_counters() -> None:
     assert res.counters.wrenches == len(sess.inputs.wrench)
     assert res.counters.peaks == sum(len(v) for v in res.peaks.values()) > 0
     assert res.late_forces == {"diff": 0, "rts": 0}
+
+
+def _box(t_ns: int, index: int, cutoff: float, **kw: object) -> pb.NetFtConfig:
+    return pb.NetFtConfig(recv_time_ns=t_ns, rdt_rate_hz=1000, filter_index=index,
+                          filter_cutoff_hz=cutoff, **kw)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("box", "why"), [
+    ((5, 35.0), "the box filters at 35 Hz"),
+    ((7, 8.0), ""),
+])
+def test_a_box_that_filters_otherwise_than_configured_is_not_compensated(
+        box: tuple[int, float], why: str) -> None:
+    inp = session("TA22-50mm-120cpm-8x").inputs
+    st = calibrated().with_estimators(estimators("diff"))
+    assert st.calibration.filter_hz == 8.0
+    t0 = int(inp.wrench.recv_time_ns[0])
+    res = run_node(replace(inp, boxes=[_box(t0, *box)]), st)
+    pk = [p for p in res.peaks["diff"] if p.step >= 0]
+    if why:
+        assert not res.forces["diff"].tared.any()
+        assert pk and not any(p.counted for p in pk)
+        assert all("Net F/T settings differ" in p.incomplete_reason for p in pk)
+    else:
+        assert sum(p.counted for p in pk) > 0
+
+
+def test_a_box_whose_stream_runs_otherwise_than_its_page_is_not_compensated() -> None:
+    inp = session("TA22-50mm-120cpm-8x").inputs
+    st = calibrated().with_estimators(estimators("diff"))
+    t0 = int(inp.wrench.recv_time_ns[0])
+    node = ProcessingNode(st)
+    node.on_box(_box(t0, 7, 8.0, rate_mismatch=True, measured_rate_hz=500.0))
+    assert any("although its page says 1000 Hz" in e for e in node.comp.force.events)
+    res = run_node(replace(inp, boxes=[_box(t0, 7, 8.0, rate_mismatch=True,
+                                            measured_rate_hz=500.0)]), st)
+    assert not res.forces["diff"].tared.any()

@@ -43,12 +43,13 @@ compensator:
   tare_window_s: 1.0
   bound_ms: 1000                    # longest wait for the matching estimate (only a stall reaches it)
   # Static calibration of this (simulated) cell: the lab's static test (`loadcomp spring-rate`),
-  # here run on the simulator as `loadcomp campaign` does. A real cell takes its own figures.
-  gain: 1.0056                      # load-cell reading / reference scale
-  compliance_table: [[78, 0.045], [151, 0.097], [224, 0.149], [297, 0.204], [370, 0.265],
-                     [443, 0.340], [516, 0.455], [589, 0.601], [662, 0.754], [735, 0.881],
-                     [808, 0.966], [881, 1.039], [954, 1.084], [1027, 1.139], [1100, 1.182],
-                     [1173, 1.232], [1246, 1.278]]   # (force N, arm deflection mm)
+  # here run on the simulator as `loadcomp campaign` does (analysis.campaign.static_calibration;
+  # tests/sim/test_blindness.py regenerates and compares it). A real cell takes its own figures.
+  gain: 1.00560                     # load-cell reading / reference scale
+  compliance_table: [[78, 0.0580], [151, 0.1173], [224, 0.1793], [297, 0.2403], [370, 0.2983],
+                     [443, 0.3597], [516, 0.4317], [589, 0.6413], [662, 0.7803], [735, 0.8543],
+                     [808, 0.9157], [881, 0.9787], [954, 1.0303], [1027, 1.0927],
+                     [1100, 1.1450], [1173, 1.2053], [1246, 1.2610]]   # (force N, arm deflection mm)
 
 recorder:
   directory: recordings
@@ -56,7 +57,6 @@ recorder:
 
 sim:
   test_object: TA22
-  tool_mass_kg: 4.5
   seed: 1
   procedure:
     - {depth_mm: 50, rate_cpm: 100, count: 60}

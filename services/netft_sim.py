@@ -6,8 +6,10 @@ real-time streaming (0x0002, one 36-byte record per datagram), buffered streamin
 forms (0x8002 + IPv4 + port) stream to that address; sample count 0 = until stopped; stop
 (0x0000); reset threshold latch (0x0041); software bias (0x0042). The box answers the address and
 port that sent the command and serves one client: a new start command takes the stream over, and
-``rdt_sequence`` starts at 1 for every start. ``ft_sequence`` counts the internal 7 kHz clock from
-the sim epoch. Garbage requests are counted as malformed and ignored.
+``rdt_sequence`` starts at 1 for every start. ``ft_sequence`` counts the box's internal 7 kHz
+samples from the sim epoch on its own oscillator (``sim.ft_clock_error``), and a record leaves
+the box ``sim.ft_latency_s`` after its sample. Garbage requests are counted as malformed and
+ignored.
 
 The force comes from the same :class:`loadcomp.sim.CellModel` as the robot's motion, evaluated
 at ``t = now − epoch``; a restarted simulator with the same ``--epoch-ns`` resumes the timeline.
@@ -20,7 +22,6 @@ last record sent in the current stream).
 from __future__ import annotations
 
 import logging
-import math
 import socket
 import sys
 import threading
@@ -35,7 +36,6 @@ from loadcomp.protocols.rdt import (
     CMD_SET_BIAS,
     CMD_START_BUFFERED,
     CMD_STOP,
-    FT_CLOCK_HZ,
     RECORD_SIZE,
     STREAMING,
     MalformedRecord,
@@ -126,13 +126,6 @@ class RdtSession:
         return self.remaining is not None and self.remaining <= 0
 
 
-def ft_sequence_of(j: int, rate_hz: float) -> int:
-    """ft_sequence of record j: the box's 7 kHz clock at t = j / rate (integer when it can be)."""
-    if float(rate_hz).is_integer():
-        return j * FT_CLOCK_HZ // int(rate_hz)
-    return int(j * FT_CLOCK_HZ / rate_hz)
-
-
 def body(svc: Service) -> None:
     cfg = svc.cfg
     p = cell_params(cfg)
@@ -152,14 +145,19 @@ def body(svc: Service) -> None:
     drops = DropFilter(faults.drop_fraction, faults.seed)
     d = svc.diag
     epoch_ns = svc.sim_epoch_ns()
-    ft.j = max(0, math.floor((wall_ns() - epoch_ns) / 1e9 * p.rdt_rate_hz))  # resume the timeline
+    ft.j = 0  # resume the timeline: the first record not sent yet
+    now_s = (wall_ns() - epoch_ns) / 1e9
+    while ft.record_time_s(ft.j + 4096) + p.ft_latency_s < now_s:
+        ft.j += 4096
+    while ft.record_time_s(ft.j) + p.ft_latency_s < now_s:
+        ft.j += 1
     log.info("RDT on udp %s:%d at %g Hz from record %d", cfg.netft.host, cfg.netft.rdt_port,
              p.rdt_rate_hz, ft.j)
     svc.ready()
     try:
         while not svc.stopping:
             f = ft.next()
-            delay = (epoch_ns + f.t_s * 1e9 - wall_ns()) / 1e9
+            delay = (epoch_ns + f.t_sent_s * 1e9 - wall_ns()) / 1e9
             if delay > 0:
                 time.sleep(delay)
             while True:
@@ -184,7 +182,7 @@ def body(svc: Service) -> None:
             svc.publish_diag()
             if session.client is None:
                 continue
-            ft_seq = ft_sequence_of(f.j, p.rdt_rate_hz)
+            ft_seq = f.ft_sequence % (1 << 32)
             if drops.drops(ft_seq):
                 session.rdt_sequence += 1  # the record exists, it just never arrives
                 if session.remaining is not None:

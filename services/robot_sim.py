@@ -2,9 +2,12 @@
 
 Streams ``EgmRobot`` every EGM cycle to ``egm_ingest.bind_host:port`` (from ``robot.host``), serves
 the RAPID test variables over RWS 1.0 (digest) or 2.0 (``robot.rws_version: 2``: HTTPS with
-``robot_sim.rws_tls_cert``/``rws_tls_key``, basic auth), and publishes the ground truth on
-``<cell>/sim/truth``. The physics (and so every number) comes from
-:class:`loadcomp.sim.CellModel`, evaluated at the sim time ``t = now − epoch``.
+``robot_sim.rws_tls_cert``/``rws_tls_key``, basic auth), publishes the ground truth on
+``<cell>/sim/truth`` and the lab's reference instruments on the tool — the interferometer on
+``<cell>/ref/depth`` and the accelerometer on ``<cell>/ref/accel`` (stamped with the
+instruments' own clocks; received now). The physics (and so every number) comes from
+:class:`loadcomp.sim.CellModel` on the sim's true time ``t = now − epoch``; the EGM header times
+count the controller's own clock.
 
 - EGM seqno of cycle k is ``(robot_sim.start_seqno + k) mod 2^32`` (a start near 2^32 crosses the
   wrap). A restarted simulator with the same ``--epoch-ns`` resumes the timeline at the current
@@ -25,15 +28,20 @@ import math
 import socket
 import sys
 import time
+from typing import Any
 
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.protocols.egm import RobotFrame, encode_robot
 from loadcomp.protocols.rws_server import ControllerState, RwsServer, RwsServerConfig
 from loadcomp.protocols.udp import DropFilter
 from loadcomp.runtime.config import PipelineConfig
-from loadcomp.runtime.service import Service, mono_ns, run_service, wall_ns
-from loadcomp.runtime.topics import TRUTH
+from loadcomp.runtime.service import Service, run_service, wall_ns
+from loadcomp.runtime.topics import REF_ACCEL, REF_DEPTH, TRUTH
 from loadcomp.sim import CellModel, EgmSample, TestStatus, cell_params
+from loadcomp.sim.model import RefStream
+
+ROBOT_BOOT_MS = 12_345_000
+"""The controller's ``tm`` counts ms since its boot, this long before the sim epoch."""
 
 log = logging.getLogger("loadcomp")
 
@@ -51,10 +59,11 @@ def rapid_literals(cfg: PipelineConfig, st: TestStatus) -> dict[str, str]:
 
 
 def frame(s: EgmSample, seqno: int, tm_ms: int, epoch_ns: int, running: bool) -> RobotFrame:
+    """The EgmRobot message of cycle ``s``: times on the controller's clock."""
     return RobotFrame(
         seqno=seqno,
         tm_ms=tm_ms,
-        time_ns=epoch_ns + round(s.t_s * 1e9),
+        time_ns=epoch_ns + round(s.t_ctrl_s * 1e9),
         x_mm=s.x_mm,
         y_mm=s.y_mm,
         z_mm=s.z_mm,
@@ -77,6 +86,25 @@ def truth_message(s: EgmSample, epoch_ns: int) -> pb.Truth:
         v_true_mm_s=t.v_true_mm_s, a_true_mm_s2=t.a_true_mm_s2, z_encoder_mm=t.z_encoder_mm,
         contact_force_n=t.contact_force_n, depth_true_mm=t.depth_true_mm,
     )
+
+
+def publish_references(streams: tuple[RefStream, RefStream], until_s: float, epoch_ns: int,
+                       pubs: tuple[Any, Any]) -> int:
+    """Publish every instrument sample taken up to true time ``until_s``; returns how many."""
+    n = 0
+    for st, pub in zip(streams, pubs, strict=True):
+        while st.peek_t_s() <= until_s:
+            i, t_dev, v = st.next()
+            now = wall_ns()
+            src = epoch_ns + round(t_dev * 1e9)
+            if st.kind == "depth":
+                pub.put(pb.RefDepth(seq=i, source_time_ns=src, recv_time_ns=now,
+                                    displacement_mm=v[0], head_a_mm=v[1], head_b_mm=v[2]))
+            else:
+                pub.put(pb.RefAccel(seq=i, source_time_ns=src, recv_time_ns=now,
+                                    timestamp_ms=t_dev * 1000.0, ax_g=v[0], ay_g=v[1], az_g=v[2]))
+            n += 1
+    return n
 
 
 def make_rws(cfg: PipelineConfig, state: ControllerState) -> RwsServer:
@@ -117,11 +145,16 @@ def body(svc: Service) -> None:
     sock.bind((cfg.robot.host, 0))
     drops = DropFilter(sim.faults.drop_fraction, sim.faults.seed)
     truth_pub = svc.publisher(TRUTH, type_name="loadcomp.Truth")
-    boot_mono = mono_ns()
+    ref_pubs = (svc.publisher(REF_DEPTH, type_name="loadcomp.RefDepth"),
+                svc.publisher(REF_ACCEL, type_name="loadcomp.RefAccel"))
+    refs = (model.ref_stream("depth"), model.ref_stream("accel"))
     egm.next()  # warm up (first block) before the timeline starts
     epoch_ns = svc.sim_epoch_ns()
-    period = cell.egm_period_s
-    egm.k = max(0, math.floor((wall_ns() - epoch_ns) / 1e9 / period))  # resume the timeline
+    now_s = (wall_ns() - epoch_ns) / 1e9  # resume the timeline: the cycle due now
+    egm.k = max(0, math.floor(model.ctrl.clock.device_scalar(now_s) / cell.egm_period_s))
+    for st in refs:  # the instruments resume too (their earlier samples are never sent)
+        while st.peek_t_s() < now_s:
+            st.next()
     log.info("EGM to udp %s:%d from cycle %d (seqno %d)", *dest, egm.k,
              (sim.start_seqno + egm.k) % (1 << 32))
     d = svc.diag
@@ -145,7 +178,7 @@ def body(svc: Service) -> None:
             if drops.drops(seqno):
                 d.dropped = drops.dropped
             else:
-                tm_ms = (mono_ns() - boot_mono) // 1_000_000
+                tm_ms = (ROBOT_BOOT_MS + round(s.t_ctrl_s * 1000.0)) % (1 << 32)
                 payload = encode_robot(frame(s, seqno, tm_ms, epoch_ns, status.running))
                 try:
                     sock.sendto(payload, dest)
@@ -153,6 +186,8 @@ def body(svc: Service) -> None:
                 except OSError as err:
                     d.error(f"sendto {dest}: {err}")
             truth_pub.put(truth_message(s, epoch_ns))
+            d.extra["ref_samples"] = d.extra.get("ref_samples", 0) + publish_references(
+                refs, s.truth.t_s, epoch_ns, ref_pubs)
             _rws_counters(svc, rws, drops)
             svc.publish_diag()
     finally:

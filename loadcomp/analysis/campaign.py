@@ -22,7 +22,9 @@ Steps (all deterministic; seeds fixed per case):
 
 Cases run in parallel over ``jobs`` processes (default 2). Rows: ``case``, ``estimator``
 (``none``: uncompensated), ``causal``, ``correction`` (None: all on), ``n``, ``mean_dev_n``,
-``mean_dev_kgf``, ``mean_dev_pct`` (null in free air), ``u95_kgf``, ``pass``.
+``mean_dev_kgf``, ``mean_dev_pct`` (null in free air), ``u95_kgf``, ``pass``, ``method``
+(``loadcomp``; ``thesis`` for :func:`run_thesis_campaign`, the study's method:
+:mod:`loadcomp.analysis.thesis`).
 """
 
 from __future__ import annotations
@@ -79,13 +81,20 @@ class StaticCalibration:
         return Compliance.from_table(self.table)
 
 
-def _static_rows(model: CellModel, true_depth_mm: float, reps: int, rng: np.random.Generator
+def _static_rows(model: CellModel, true_depth_mm: float, reps: int, rng: np.random.Generator,
+                 tare_at_zero: bool = False
                  ) -> tuple[list[float], list[float], list[float], list[float]]:
+    """``tare_at_zero``: scale and load cell zeroed at the contact zero point (preload on), as
+    the lab does for the spring rate (rate × depth excludes the preload)."""
     enc = true_depth_mm
     for _ in range(6):  # jog until the interferometer reads the target depth
         st = model.static_state(enc)
         enc += true_depth_mm - st.true_depth_mm
     st = model.static_state(enc)
+    if tare_at_zero:
+        z = model.static_state(0.0)
+        st = replace(st, contact_force_n=st.contact_force_n - z.contact_force_n,
+                     reading_tared_n=st.reading_tared_n - z.reading_tared_n)
     g = 9.81  # the lab's convention (loadcomp.processing.static_test)
     rob, itf, scl, lcl = [], [], [], []
     for _ in range(reps):
@@ -194,7 +203,8 @@ def _row(case: str, est: str, causal: bool | None, correction: str | None, s: An
     return {"case": case, "estimator": est, "causal": causal, "correction": correction,
             "free_air": free, "n": s.n, "mean_dev_n": s.mean_dev_n,
             "mean_dev_kgf": s.mean_dev_kgf, "mean_dev_pct": s.mean_dev_pct,
-            "u95_kgf": s.u95_kgf, "max_abs_dev_kgf": s.max_abs_dev_kgf, "pass": s.passed}
+            "u95_kgf": s.u95_kgf, "max_abs_dev_kgf": s.max_abs_dev_kgf, "pass": s.passed,
+            "method": "loadcomp"}
 
 
 @dataclass(frozen=True)
@@ -311,6 +321,15 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
     return CampaignResult(rows, cal, delays, best, cases, list(estimators), list(abl_names))
 
 
+def run_thesis_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None, seed: int = 1,
+                        jobs: int = 2, progress: Callable[[str, int, int], None] | None = None
+                        ) -> list[dict[str, Any]]:
+    """The cases run the study's way (:mod:`loadcomp.analysis.thesis`): its rows."""
+    from loadcomp.analysis.thesis import run_thesis_cases, thesis_rows
+
+    return thesis_rows(run_thesis_cases(cfg, cases, seed=seed, jobs=jobs, progress=progress))
+
+
 # --------------------------------------------------------------------------- output
 def _cell(r: dict[str, Any] | None, tol: float) -> str:
     if r is None or r["mean_dev_kgf"] is None:
@@ -415,6 +434,6 @@ def plot_campaign(res: CampaignResult, out_dir: str, tol: float) -> list[str]:
 
 __all__ = ["CORRECTIONS", "CampaignResult", "StaticCalibration", "best_causal",
            "estimator_configs", "fit_delays", "identify_delays", "plot_campaign",
-           "print_campaign", "run_campaign", "static_calibration"]
+           "print_campaign", "run_campaign", "run_thesis_campaign", "static_calibration"]
 
 _ = KGF_N

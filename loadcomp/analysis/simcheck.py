@@ -2,34 +2,22 @@
 
 ``run_simcheck()`` simulates the validation cases (TA22 at 50 and 80 mm, TA48 at 50 mm, free air
 at 50 and 80 mm; each at 80, 100 and 120 cpm; 60 compressions, the last 30 counted) and the static
-tests, and returns every figure beside its target.
+tests, and returns every figure beside its target. It looks at the cell itself (the tared
+reading against the simulator's true contact force); ``loadcomp thesis-check``
+(:mod:`loadcomp.analysis.thesis`) runs the study's method against the lab's reference.
 
-What drives the uncompensated peak-force error (3–8 % on the real cell)
------------------------------------------------------------------------
-The tared reading (reading minus the free-air rest reading −m·g) is F_contact − m·a. At the
-bottom of a compression the contact force peaks and the tool's upward acceleration peaks too,
-a = 4π²f²·d for the planned profile x = −(d/4)(1 − cos 2πft)². Relative to the peak force k·d the
-inertial term is m·4π²f²/k, independent of depth: 4.5 kg on TA22 (14.60 N/mm = 14 600 N/m) gives
-2.2 % at 80 cpm, 3.4 % at 100 cpm, 4.9 % at 120 cpm (35.5 N of 735 N at 50 mm/120 cpm); on the
-softer TA48 (8.98 N/mm) 3.5 %, 5.5 %, 7.9 %. So the error grows with f² and with 1/k. Three
-smaller effects shape it:
-
-- the load cell's +0.56 % static gain error offsets it by −0.56 % (the reading is high);
-- the Net F/T low-pass (default filter 7, 8 Hz, first order) rounds the force peak, about
-  ½(f/fc)² of it independently of k, partly offset because it rounds the inertial dip too:
-  net ≈ +1.2 % at 80 cpm, +2.0 % at 120 cpm;
-- the servo rounding (the robot falls short of deep fast targets and the regulator commands more
-  depth) lowers the bottom acceleration per depth by (1 − 2.5·T²ω²)/(1 − T²ω²): −9 % of the
-  inertial term at 80 cpm, −22 % at 120 cpm; the arm compliance lowers it by another 1–2 %.
-
-Pure inertia alone gives 2.1/3.3/4.8 % (TA22) and 3.4/5.4/7.8 % (TA48) at 80/100/120 cpm. Without
-the filter TA22 at 80 cpm would show only ≈ 1.4 %, below the 3 % the real cell showed; with the
-defaults TA22 shows ≈ 2.5/3.9/5.2 % and TA48 ≈ 3.7/5.6/7.5 %: largest at 120 cpm and on the
-softer spring, as measured.
+What drives the uncompensated peak-force error (3–8 % on the real cell, §6.1.1): the tared
+reading is F_contact − m·a, and at the bottom of a compression the contact force peaks while the
+tool's upward acceleration peaks too (4π²f²·d for eq. 4.1), so the error is ≈ m·a/(k·d): it grows
+with f² and with 1/k (TA48 above TA22), less the load cell's +0.56 % gain and plus the box
+filter's rounding of the peak. The controller's path planner limits the bottom's upward
+acceleration of fast deep strokes (:mod:`loadcomp.sim.controller`), so the rise with rate is
+mostly from 80 to 100 cpm and TA22 at 80 mm is lower at 120 than at 100 cpm (§5.5, §6.1.8):
+these two figures replace the earlier "largest at 120 cpm" target.
 
 The static figures come from :meth:`CellModel.static_state` (robot holding still at 50 mm
-encoder depth): the encoder-vs-true depth deviation (arm compliance and backlash) and the tared
-reading above the true force (the scale), i.e. the gain error.
+encoder depth): the encoder-vs-true depth deviation (the arm's deflection and backlash,
+Tables 5.1/5.2) and the tared reading above the true force (the scale), i.e. the gain error.
 """
 
 from __future__ import annotations
@@ -130,8 +118,8 @@ def evaluate_case(params: CellParams, name: str = "", counted: int = COUNTED) ->
     comps = [c for c in model.compressions() if c.complete][-counted:]
     errs, peaks, reads, dips, inert = [], [], [], [], []
     for c in comps:
-        lo, hi = np.searchsorted(fa.t_s, [c.t_start_s + params.servo_delay_s,
-                                          c.t_end_s + params.servo_delay_s])
+        lo, hi = np.searchsorted(fa.t_s, [model.plan_to_true_s(c.t_start_s) + params.servo_delay_s,
+                                          model.plan_to_true_s(c.t_end_s) + params.servo_delay_s])
         tp = float(truth[lo:hi].max())
         rp = float(tared[lo:hi].max())
         peaks.append(tp)
@@ -184,11 +172,18 @@ def run_simcheck(base: CellParams | None = None) -> SimCheckReport:
                     f"{name}: tared reading at the bottom (inertia)", r.dip_n, "N",
                     f"info: −m·a_true {-r.inertial_true_n:.1f}, −m·4π²f²d "
                     f"{-r.inertial_nominal_n:.1f}", None, None, None))
-    mono = all(-results[(o, d, 120.0)].error_pct_or0() > -results[(o, d, 100.0)].error_pct_or0()
-               > -results[(o, d, 80.0)].error_pct_or0()
-               for o, d in setups if o != "free")
-    rep.figures.append(_fig("error grows with rate (largest at 120 cpm)", float(mono), "bool",
-                            1, 1, "yes"))
+    shares = []
+    for o, d in setups:
+        if o == "free":
+            continue
+        e = [-results[(o, d, r)].error_pct_or0() for r in VALIDATION_RATES_CPM]
+        shares.append(1.0 if e[2] <= e[0] else min(1.0, (e[1] - e[0]) / (e[2] - e[0])))
+    rep.figures.append(_fig("share of the 80→120 cpm rise that is 80→100 (mean over the spring "
+                            "setups)", float(np.mean(shares)), "", 0.5, 1.0, "> 0.5 (mostly)"))
+    drop = (-results[("TA22", 80.0, 120.0)].error_pct_or0()
+            + results[("TA22", 80.0, 100.0)].error_pct_or0())
+    rep.figures.append(_fig("TA22 80 mm: error at 120 − at 100 cpm", drop, "%", -100.0, 0.0,
+                            "< 0 (a decrease)"))
     softer = all(-results[("TA48", 50.0, r)].error_pct_or0()
                  > -results[("TA22", 50.0, r)].error_pct_or0() for r in VALIDATION_RATES_CPM)
     rep.figures.append(_fig("softer spring (TA48) larger than TA22 at 50 mm", float(softer),

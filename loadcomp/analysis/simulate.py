@@ -4,13 +4,17 @@ Same physics and seeds as ``loadcomp run`` (:class:`loadcomp.sim.CellModel`, its
 ``egm_arrays``/``ft_arrays``), the same message contents as the ingest services produce, and
 simulated host timestamps instead of the wall clock:
 
-- EGM: sample k (``seq = k + 1``) is taken at k·T on the robot, sent at its feedback time
-  (k·T + the controller's send jitter, µs resolution as on the wire) and received at
-  ``send + latency``; Net F/T: record j at j/f_s, ``ft_sequence = ⌊t·7000⌋``, received at
-  ``t + latency``; both links FIFO. The latency model (:class:`LinkModel`, one seeded generator
-  per stream) is a floor plus an exponential jitter plus rare spikes (a scheduler hiccup): what
-  the host clock sees of UDP on a busy PC. (The physics package has no host-side timing; it is
-  modelled here.)
+- EGM: sample k (``seq = k + 1``) is taken at the controller's cycle k·T (its clock), stamped
+  with its feedback time on that clock (µs resolution as on the wire), sent after the
+  controller's send jitter and received at ``send + latency``; Net F/T: record j carries the
+  box's ``ft_sequence`` (its own 7 kHz clock), leaves the box 288 µs after its sample and is
+  received at ``send + latency``; both links FIFO. The latency model (:class:`LinkModel`, one
+  seeded generator per stream) is a floor plus an exponential jitter plus rare spikes (a
+  scheduler hiccup): what the host sees of UDP on a busy PC. Every receive time is on the
+  host's own clock (``Links.host_ppm`` against true time). (The physics package has no
+  host-side timing; it is modelled here.)
+- ``ref/depth`` (interferometer) and ``ref/accel`` (accelerometer): each sample stamped on the
+  instrument's clock, received over its own link.
 - RWS: the supervisor's poller (:class:`loadcomp.protocols.supervision.Poller` / ``TestTracker``,
 the live
   code) at ``poll_hz`` with a random phase, each request taking ``rws_request_s`` + jitter; a
@@ -68,6 +72,8 @@ from loadcomp.runtime.topics import (
     FORCE,
     PEAK,
     POSE,
+    REF_ACCEL,
+    REF_DEPTH,
     SIM_EPOCH,
     TEST_STATE,
     TRUTH,
@@ -86,7 +92,7 @@ MONO_OFFSET_NS = 1_767_000_000_000_000_000
 ROBOT_BOOT_NS = 12_345_000_000
 """The controller's ``tm`` counts ms since its boot, this long before the epoch."""
 FT_CLOCK_HZ = 7000
-_LINK_KEYS = {"egm": 101, "netft": 102, "rws": 103}
+_LINK_KEYS = {"egm": 101, "netft": 102, "rws": 103, "itf": 104, "acc": 105}
 
 
 @dataclass(frozen=True)
@@ -112,15 +118,30 @@ class LinkModel:
 
 @dataclass(frozen=True)
 class Links:
-    """Host-side timing of the three links (defaults: a loopback PC under some load)."""
+    """Host-side timing of the links (defaults: a loopback PC under some load) and the host's
+    clock: ``host_ppm`` its rate error against true time (host ns = epoch + (1 + ε)·(true ns −
+    epoch)); the instruments' links: the interferometer's software over TCP, the
+    accelerometer's VINT hub over USB (assumed)."""
 
     egm: LinkModel = LinkModel(0.0003, 0.0002, 0.003, 0.006)
     netft: LinkModel = LinkModel(0.0002, 0.0001, 0.002, 0.003)
     rws_request_s: float = 0.0015
     rws_jitter_s: float = 0.0005
+    itf: LinkModel = LinkModel(0.0005, 0.0003, 0.002, 0.005)
+    acc: LinkModel = LinkModel(0.001, 0.001, 0.005, 0.008)
+    host_ppm: float = -22.0
 
     def describe(self) -> dict[str, Any]:
         return asdict(self)
+
+    def host(self, true_ns: IntArray, epoch_ns: int) -> IntArray:
+        """Host clock readings (ns) of true times (ns since the Unix epoch)."""
+        d = (true_ns - epoch_ns).astype(np.float64)
+        return epoch_ns + np.rint(d * (1.0 + self.host_ppm * 1e-6)).astype(np.int64)
+
+    def true_of_host(self, host_ns: int, epoch_ns: int) -> float:
+        """True time (s since the sim epoch) of a host clock reading (ns)."""
+        return (host_ns - epoch_ns) / 1e9 / (1.0 + self.host_ppm * 1e-6)
 
 
 def _rng(seed: int, key: str) -> np.random.Generator:
@@ -140,9 +161,9 @@ def _rapid_snapshot_reader(model: CellModel, clock: list[int], epoch_ns: int,
     """What RWS answers for each item at the current simulated time (advances the clock)."""
 
     def read(item: str) -> str:
-        t = clock[0]
+        t = clock[0]  # the host's clock
         clock[0] = t + round((links.rws_request_s + rng.exponential(links.rws_jitter_s)) * 1e9)
-        st = model.test_status((t - epoch_ns) / 1e9)
+        st = model.test_status(links.true_of_host(t, epoch_ns))
         return {"running": "TRUE" if st.running else "FALSE", "depth": f"{st.depth_mm:g}",
                 "rate": f"{st.rate_cpm:g}", "count": str(st.count), "step": str(st.step),
                 "exec": "running", "ctrl": "motoron"}[item]
@@ -186,9 +207,10 @@ def simulate_channels(params: CellParams, cfg: PipelineConfig, *, links: Links |
     key = cfg.key
     n = len(egm)
     # --- EGM → Pose (what EgmIngestCore makes of robot_sim's frames)
-    fb_ns = epoch_ns + np.rint(egm.t_s * 1e9).astype(np.int64)
-    src = (fb_ns // 1000) * 1000  # (sec, usec) on the wire
-    recv = links.egm.receive(fb_ns, _rng(seed, "egm"))
+    send_ns = epoch_ns + np.rint(egm.t_s * 1e9).astype(np.int64)  # true time
+    fb_ns = epoch_ns + np.rint(model.ctrl.clock.device(egm.t_s) * 1e9).astype(np.int64)
+    src = (fb_ns // 1000) * 1000  # (sec, usec) on the wire: the controller's clock
+    recv = links.host(links.egm.receive(send_ns, _rng(seed, "egm")), epoch_ns)
     tm = ((fb_ns - epoch_ns + ROBOT_BOOT_NS) // 1_000_000) % (1 << 32)
     joints = np.ascontiguousarray(egm.joints_deg, dtype=np.float64)
     pose_cols: dict[str, Any] = {
@@ -206,9 +228,9 @@ def simulate_channels(params: CellParams, cfg: PipelineConfig, *, links: Links |
     cal = NetFtCalibration(params.counts_per_force, params.counts_per_torque)
     fs, tsc = cal.force_scale_n(), cal.torque_scale_nm()
     m = len(ft)
-    t_ns = epoch_ns + np.rint(ft.t_s * 1e9).astype(np.int64)
-    ft_seq = (ft.t_s * FT_CLOCK_HZ).astype(np.int64)
-    wrecv = links.netft.receive(t_ns, _rng(seed, "netft"))
+    t_ns = epoch_ns + np.rint(ft.t_sent_s * 1e9).astype(np.int64)
+    ft_seq = ft.ft_sequence
+    wrecv = links.host(links.netft.receive(t_ns, _rng(seed, "netft")), epoch_ns)
     c = ft.counts
     forces = c[:, :3] * fs
     axis = ("fx", "fy", "fz").index(cfg.netft_ingest.force_axis)
@@ -230,12 +252,13 @@ def simulate_channels(params: CellParams, cfg: PipelineConfig, *, links: Links |
                                             s_lt)
     # --- truth (robot_sim publishes it at every EGM cycle, stamped with the sample time)
     tr = egm.truth
-    tt = epoch_ns + np.rint(tr.t_s * 1e9).astype(np.int64)
+    tt = links.host(epoch_ns + np.rint(tr.t_s * 1e9).astype(np.int64), epoch_ns)
     t_cols = {"seq": egm.k, "source_time_ns": tt, "recv_time_ns": tt,
               "z_true_mm": tr.z_true_mm, "v_true_mm_s": tr.v_true_mm_s,
               "a_true_mm_s2": tr.a_true_mm_s2, "z_encoder_mm": tr.z_encoder_mm,
               "contact_force_n": tr.contact_force_n, "depth_true_mm": tr.depth_true_mm}
     chans[key(TRUTH)] = _channel(key(TRUTH), pb.Truth.DESCRIPTOR, n, t_cols, tt)
+    chans.update(_reference_channels(model, dur, epoch_ns, seed, links, key))
     ep = pb.SimClock(seq=1, source_time_ns=epoch_ns, recv_time_ns=epoch_ns, epoch_ns=epoch_ns)
     chans[key(SIM_EPOCH)] = _bytes_channel(key(SIM_EPOCH), pb.SimClock.DESCRIPTOR,
                                            [ep.SerializeToString()],
@@ -248,6 +271,29 @@ def simulate_channels(params: CellParams, cfg: PipelineConfig, *, links: Links |
         ch.file_pos[order_row[sel]] = pos[sel]
         ch.channel_id = i + 1
     return chans
+
+
+def _reference_channels(model: CellModel, dur: float, epoch_ns: int, seed: int, links: Links,
+                        key: Callable[..., str]) -> dict[str, ChannelColumns]:
+    """``ref/depth`` and ``ref/accel``: the instruments' samples on their clocks, received on the
+    host's."""
+    out: dict[str, ChannelColumns] = {}
+    d = model.ref_depth_arrays(dur)
+    r = links.host(links.itf.receive(epoch_ns + np.rint(d.t_s * 1e9).astype(np.int64),
+                                     _rng(seed, "itf")), epoch_ns)
+    cols: dict[str, Any] = {"seq": d.i, "source_time_ns": epoch_ns + np.rint(
+        d.t_dev_s * 1e9).astype(np.int64), "recv_time_ns": r,
+        "displacement_mm": d.displacement_mm, "head_a_mm": d.head_a_mm,
+        "head_b_mm": d.head_b_mm}
+    out[key(REF_DEPTH)] = _channel(key(REF_DEPTH), pb.RefDepth.DESCRIPTOR, len(d), cols, r)
+    a = model.ref_accel_arrays(dur)
+    r = links.host(links.acc.receive(epoch_ns + np.rint(a.t_s * 1e9).astype(np.int64),
+                                     _rng(seed, "acc")), epoch_ns)
+    cols = {"seq": a.i, "source_time_ns": epoch_ns + np.rint(a.timestamp_ms * 1e6).astype(
+        np.int64), "recv_time_ns": r, "timestamp_ms": a.timestamp_ms, "ax_g": a.accel_g[:, 0],
+        "ay_g": a.accel_g[:, 1], "az_g": a.accel_g[:, 2]}
+    out[key(REF_ACCEL)] = _channel(key(REF_ACCEL), pb.RefAccel.DESCRIPTOR, len(a), cols, r)
+    return out
 
 
 def _bytes_channel(topic: str, descriptor: Descriptor, payloads: Sequence[bytes],

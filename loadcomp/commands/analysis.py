@@ -233,6 +233,10 @@ def campaign_command(
     jobs: Annotated[int, typer.Option(help="worker processes")] = 2,
     seed: Annotated[int, typer.Option(help="seed of the first case (+1 per case)")] = 1,
     config: ConfigOpt = None,
+    method: Annotated[str, typer.Option(
+        help="loadcomp (ours: every estimator, ablations) | thesis (the study's method: "
+             "published estimators, tare at contact, no filter inversion, lab reference)")]
+    = "loadcomp",
 ) -> None:
     """The lab's validation cases on the simulated cell, every estimator, and the ablations."""
     from loadcomp.analysis.campaign import (
@@ -243,6 +247,14 @@ def campaign_command(
     )
 
     cfg = _config(config)
+    if method == "thesis":
+        from loadcomp.commands.thesis import thesis_campaign
+
+        thesis_campaign(cfg, case, seed, jobs, as_json)
+        return
+    if method != "loadcomp":
+        err.print(f"[red]unknown method {method!r}[/red]: loadcomp or thesis")
+        raise typer.Exit(2)
     names = tuple(estimator) if estimator else DEFAULT_ESTIMATORS
     with _progress() as prog:
         task = prog.add_task("campaign", total=1)

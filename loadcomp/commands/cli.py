@@ -171,7 +171,8 @@ def info(
 def _register_commands() -> None:
     import importlib
 
-    for mod in ("study", "springrate", "simcheck", "analysis", "recording", "protocols", "ops"):
+    for mod in ("study", "springrate", "simcheck", "thesis", "analysis", "recording", "protocols",
+                "ops"):
         try:
             module = importlib.import_module(f"loadcomp.commands.{mod}")
         except ModuleNotFoundError as err:

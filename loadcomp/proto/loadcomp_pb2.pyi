@@ -342,3 +342,37 @@ class Command(_message.Message):
     origin: str
     text: str
     def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., origin: _Optional[str] = ..., text: _Optional[str] = ...) -> None: ...
+
+class RefDepth(_message.Message):
+    __slots__ = ("seq", "source_time_ns", "recv_time_ns", "displacement_mm", "head_a_mm", "head_b_mm")
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    DISPLACEMENT_MM_FIELD_NUMBER: _ClassVar[int]
+    HEAD_A_MM_FIELD_NUMBER: _ClassVar[int]
+    HEAD_B_MM_FIELD_NUMBER: _ClassVar[int]
+    seq: int
+    source_time_ns: int
+    recv_time_ns: int
+    displacement_mm: float
+    head_a_mm: float
+    head_b_mm: float
+    def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., displacement_mm: _Optional[float] = ..., head_a_mm: _Optional[float] = ..., head_b_mm: _Optional[float] = ...) -> None: ...
+
+class RefAccel(_message.Message):
+    __slots__ = ("seq", "source_time_ns", "recv_time_ns", "timestamp_ms", "ax_g", "ay_g", "az_g")
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    RECV_TIME_NS_FIELD_NUMBER: _ClassVar[int]
+    TIMESTAMP_MS_FIELD_NUMBER: _ClassVar[int]
+    AX_G_FIELD_NUMBER: _ClassVar[int]
+    AY_G_FIELD_NUMBER: _ClassVar[int]
+    AZ_G_FIELD_NUMBER: _ClassVar[int]
+    seq: int
+    source_time_ns: int
+    recv_time_ns: int
+    timestamp_ms: float
+    ax_g: float
+    ay_g: float
+    az_g: float
+    def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., timestamp_ms: _Optional[float] = ..., ax_g: _Optional[float] = ..., ay_g: _Optional[float] = ..., az_g: _Optional[float] = ...) -> None: ...

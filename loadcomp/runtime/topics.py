@@ -15,6 +15,8 @@ WRENCH = "ft/wrench"
 TEST_STATE = "test/state"
 TRUTH = "sim/truth"
 SIM_EPOCH = "sim/epoch"
+REF_DEPTH = "ref/depth"  # the lab's interferometer on the tool
+REF_ACCEL = "ref/accel"  # the lab's accelerometer on the tool
 ESTIMATE = "estimate"  # estimate/<estimator>
 FORCE = "force"  # force/<estimator>
 PEAK = "peak"  # peak/<estimator>
@@ -38,6 +40,8 @@ _TYPES: dict[str, type[Message]] = {
     LOG: FoxgloveLog,
     STREAM: pb.StreamState,
     CMD: pb.Command,
+    REF_DEPTH: pb.RefDepth,
+    REF_ACCEL: pb.RefAccel,
 }
 
 

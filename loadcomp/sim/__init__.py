@@ -1,7 +1,8 @@
 """Physics of the simulated CPR test cell: ABB robot with EGM, test object, tool, ATI load cell.
 
 Conventions: positions mm (z up positive), forces N (compression positive), accelerations mm/s²
-(up positive), times s since the sim epoch (t = 0: start of the session).
+(up positive), times s since the sim epoch (t = 0: start of the session; true time, which each
+device counts on its own clock).
 
 >>> from loadcomp.sim import CellParams, CellModel
 >>> model = CellModel(CellParams())
@@ -26,6 +27,8 @@ from loadcomp.sim.types import (
     EgmSample,
     FtArrays,
     FtSample,
+    RefAccelArrays,
+    RefDepthArrays,
     StaticState,
     TestStatus,
     Truth,
@@ -50,6 +53,8 @@ __all__ = [
     "FtSample",
     "FtStream",
     "ProcedureStep",
+    "RefAccelArrays",
+    "RefDepthArrays",
     "StaticState",
     "TestStatus",
     "Truth",

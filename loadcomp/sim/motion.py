@@ -1,13 +1,25 @@
-"""Robot side: the RAPID procedure as a planned path, the depth regulator, the servo and joints.
+"""Robot side: the RAPID procedure as a path, the executed strokes, the depth regulator, joints.
 
 The planned path is a list of segments (hold, quintic move, compression). A compression of
-commanded depth d (mm) at f = rate/60 (Hz), relative to the contact zero point z0, is
+commanded depth d (mm) at f = rate/60 (Hz), relative to the contact zero point z0, is the
+generated profile (the study's eq. 4.1)
 
-    x(τ) = −(d/4)·(1 − cos 2πfτ)²,   0 ≤ τ < 1/f,
+    x(τ) = −(d/4)·(1 − cos 2πfτ)² = −d·u²,   u = (1 − cos θ)/2, θ = 2πfτ, 0 ≤ τ < 1/f,
 
-so a(τ) = 2dπ²f²·(−cos 2πfτ + cos² 2πfτ − sin² 2πfτ), largest (+4π²f²·d, up) at the bottom.
-All evaluation is vectorised and returns z and its first four time derivatives
-(mm, mm/s, mm/s², mm/s³, mm/s⁴), z up positive.
+so a(τ) = 2dπ²f²·(−cos θ + cos² θ − sin² θ), largest (+4π²f²·d, up) at the bottom.
+
+**Executed stroke.** The controller's path planner keeps each stroke's depth and period but may
+reshape it (:mod:`loadcomp.sim.controller` sets λ per compression from its torque limit)::
+
+    x_λ(τ) = −d·u²·(1 + λ·(1 − u)),   0 ≤ λ < 2
+
+λ = 0 is eq. 4.1. The bottom acceleration is (1 − λ/2)·4π²f²·d; the mean acceleration over a
+stroke is zero, so what the bottom loses the rest gains: the down-stroke starts and the up-stroke
+ends harder (the downward peaks grow). Depth, period, and zero speed and acceleration at the top
+are kept for any λ (u²(1 − u) vanishes to second order there), so strokes join each other and
+the holds smoothly (a polynomial in cos θ; x_λ is monotonic in u for λ ≤ 2).
+
+All evaluation is vectorised (mm, mm/s, mm/s²), z up positive, times on the controller's clock.
 """
 
 from __future__ import annotations
@@ -37,7 +49,6 @@ class Segment:
     index: int = -1
     ramp_in: bool = False
     ramp_out: bool = False
-    dynamic: bool = False
     extras: dict[str, float] = field(default_factory=dict)
 
 
@@ -66,32 +77,28 @@ class Plan:
         self._per = np.array([s.period_s if s.period_s > 0 else 1.0 for s in segs])
         self._rin = np.array([s.ramp_in for s in segs])
         self._rout = np.array([s.ramp_out for s in segs])
-        self._dyn = np.array([1.0 if (s.dynamic or s.kind == COMP) else 0.0 for s in segs])
 
     def index(self, t: FloatArray) -> NDArray[np.intp]:
         """Segment index at plan times ``t`` (before 0: the first segment)."""
         return np.clip(np.searchsorted(self.t0, t, side="right") - 1, 0, len(self.segs) - 1)
 
-    def eval(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray,
-                                           FloatArray, FloatArray]:
-        """Planned z, v, a at plan times ``t`` (s), and the ramped acceleration ρ·a with its
-        first two derivatives (mm/s², mm/s³, mm/s⁴).
+    def eval(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Planned z, v, a at plan times ``t`` (s): mm, mm/s, mm/s²."""
+        return self._eval(t, None)
 
-        ρ (0…1) weights the servo's dynamic terms (which follow the acceleration): 1 during
-        compressions, 0 on holds and approach/retract moves (slow; their terms would be
-        negligible). It builds up over the down-stroke of the first compression of a run and dies
-        out over the up-stroke of the last one (and over a halt's stop), like a real servo's
-        transient, so the encoder-side and true motion stay continuous where a run starts or ends
-        (ρ = 1 at every bottom).
-        """
+    def executed(self, t: FloatArray, lam: FloatArray) -> tuple[FloatArray, FloatArray,
+                                                                 FloatArray]:
+        """Executed z, v, a at plan times ``t`` (module docstring); ``lam``: λ per segment."""
+        return self._eval(t, lam)
+
+    def _eval(self, t: FloatArray, lam: FloatArray | None
+              ) -> tuple[FloatArray, FloatArray, FloatArray]:
         i = self.index(t)
         kind = self._kind[i]
         tau = np.maximum(t - self.t0[i], 0.0)
         z = self._z0[i].copy()
         v = np.zeros_like(t)
         a = np.zeros_like(t)
-        j = np.zeros_like(t)
-        s = np.zeros_like(t)
         mq = kind == QUINTIC
         if mq.any():
             c = self._coef[i[mq]]
@@ -101,44 +108,31 @@ class Plan:
             v[mq] = c[:, 1] + x * (2 * c[:, 2] + x * (3 * c[:, 3] + x * (4 * c[:, 4]
                                                                        + x * 5 * c[:, 5])))
             a[mq] = 2 * c[:, 2] + x * (6 * c[:, 3] + x * (12 * c[:, 4] + x * 20 * c[:, 5]))
-            j[mq] = 6 * c[:, 3] + x * (24 * c[:, 4] + x * 60 * c[:, 5])
-            s[mq] = 24 * c[:, 4] + x * 120 * c[:, 5]
         mc = kind == COMP
         if mc.any():
-            q = self._q[i[mc]]
-            w = self._w[i[mc]]
+            ii = i[mc]
+            d = -4.0 * self._q[ii]
+            w = self._w[ii]
             th = w * tau[mc]
-            c1, c2 = np.cos(th), np.cos(2 * th)
-            s1, s2 = np.sin(th), np.sin(2 * th)
-            w2 = w * w
-            z[mc] += q * (1.5 - 2 * c1 + 0.5 * c2)
-            v[mc] = q * w * (2 * s1 - s2)
-            a[mc] = q * w2 * (2 * c1 - 2 * c2)
-            j[mc] = q * w2 * w * (-2 * s1 + 4 * s2)
-            s[mc] = q * w2 * w2 * (-2 * c1 + 8 * c2)
-        base = self._dyn[i]
-        r0, r1, r2 = base * a, base * j, base * s
-        mr = (base > 0) & (self._rin[i] | self._rout[i])
-        if mr.any():
-            ii = i[mr]
-            per = self._per[ii]
-            x = tau[mr] / per
-            one = np.ones_like(x)
-            u0, u1, u2 = _smooth(np.clip(2.0 * x, 0.0, 1.0))
-            d0, d1, d2 = _smooth(np.clip(2.0 - 2.0 * x, 0.0, 1.0))
-            rin, rout = self._rin[ii], self._rout[ii]
-            u0, u1, u2 = (np.where(rin, u0, one), np.where(rin, 2 * u1, 0.0),
-                          np.where(rin, 4 * u2, 0.0))
-            d0, d1, d2 = (np.where(rout, d0, one), np.where(rout, -2 * d1, 0.0),
-                          np.where(rout, 4 * d2, 0.0))
-            rho = u0 * d0
-            rho1 = (u1 * d0 + u0 * d1) / per
-            rho2 = (u2 * d0 + 2 * u1 * d1 + u0 * d2) / per**2
-            am, jm, sm = a[mr], j[mr], s[mr]
-            r0[mr] = rho * am
-            r1[mr] = rho1 * am + rho * jm
-            r2[mr] = rho2 * am + 2 * rho1 * jm + rho * sm
-        return z, v, a, r0, r1, r2
+            cs, sn = np.cos(th), np.sin(th)
+            u = 0.5 * (1.0 - cs)
+            u1 = 0.5 * w * sn
+            u2 = 0.5 * w * w * cs
+            zc = u * u
+            vc = 2.0 * u * u1
+            ac = 2.0 * (u1 * u1 + u * u2)
+            if lam is not None:  # + λ·u²(1 − u) and its time derivatives
+                ll = lam[ii]
+                h = u * u * (1.0 - u)
+                hu = 2.0 * u - 3.0 * u * u
+                huu = 2.0 - 6.0 * u
+                zc = zc + ll * h
+                vc = vc + ll * hu * u1
+                ac = ac + ll * (huu * u1 * u1 + hu * u2)
+            z[mc] += -d * zc
+            v[mc] = -d * vc
+            a[mc] = -d * ac
+        return z, v, a
 
 
 def _smooth(x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -151,9 +145,9 @@ def _smooth(x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
 def regulated_depth_factors(n: int, gain: float, initial: float, reach: list[float]) -> list[float]:
     """Commanded/target depth factors of ``n`` compressions under the proportional regulator.
 
-    ``reach[i]``: encoder-side depth reached per commanded depth for compression i (servo
-    rounding makes it < 1 for fast deep moves). After compression i the RAPID regulator measures
-    the reached depth r_i = reach_i·factor_i·target and sets
+    ``reach[i]``: encoder-side depth reached per commanded depth for compression i (1 when the
+    servo follows the executed stroke, which keeps the commanded depth). After compression i the
+    RAPID regulator measures the reached depth r_i = reach_i·factor_i·target and sets
     factor_{i+1} = factor_i + gain·(target − r_i)/target; the factor carries over step changes.
     """
     out: list[float] = []

@@ -3,9 +3,13 @@
 Units are in the field names (mm, N, s, kg, Hz, cpm = compressions per minute, kgf = 9.80665 N).
 Sign conventions: z up positive; force compression positive; acceleration up positive.
 
-The defaults reproduce the real cell (ABB IRB 6620 + ATI load cell + 4.5 kg compression tool);
-the figures they were tuned against are checked by ``loadcomp sim-check``
-(:mod:`loadcomp.analysis.simcheck`).
+The defaults reproduce the real cell (ABB IRB 6620 on an IRC5, ATI load cell behind a Net F/T,
+a compression tool, the lab's interferometer and accelerometer). Every field's description says
+where its value comes from (a section or table of the study this product grows from, a
+datasheet) or which finding it was fitted to; the findings are checked by ``loadcomp
+thesis-check`` (:mod:`loadcomp.analysis.thesis`) and ``loadcomp sim-check``
+(:mod:`loadcomp.analysis.simcheck`). The physics groups live in
+:mod:`loadcomp.sim.params_physics`.
 """
 
 from __future__ import annotations
@@ -16,6 +20,12 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from loadcomp.runtime.config import ConfigError, PipelineConfig
+from loadcomp.sim.params_physics import (
+    ArmParams,
+    ControllerParams,
+    InstrumentParams,
+    NetFtParams,
+)
 
 G_M_S2 = 9.80665
 """Standard gravity, m/s²."""
@@ -24,9 +34,9 @@ KGF_N = G_M_S2
 """One kilogram-force in N."""
 
 NETFT_FILTER_CUTOFF_HZ: dict[int, float | None] = {
-    0: None, 1: 838.0, 2: 326.0, 3: 152.0, 4: 73.0, 5: 35.0, 6: 18.0, 7: 8.0,
+    0: None, 1: 838.0, 2: 326.0, 3: 152.0, 4: 73.0, 5: 35.0, 6: 18.0, 7: 8.0, 8: 5.0,
 }
-"""Net F/T selectable low-pass filter: index → cutoff, Hz (0: no filter)."""
+"""Net F/T ``setuserfilter``: index → cutoff, Hz (0: no filter); netftapi2.xml, real-cell.md."""
 
 
 class ProcedureStep(BaseModel):
@@ -38,30 +48,30 @@ class ProcedureStep(BaseModel):
         default=50.0, gt=0, le=150,
         description=(
             "Target compression depth below the contact zero point, mm, as the robot measures it "
-            "(encoder side)."
+            "(encoder side). §5.1: 50 and 80 mm."
         ),
     )
     rate_cpm: float = Field(
         default=100.0, ge=1, le=200,
         description=(
-            "Compression rate, compressions/min."
+            "Compression rate, compressions/min. §5.1: 80, 100, 120 cpm."
         ),
     )
     count: int = Field(
         default=60, ge=1, le=100000,
         description=(
-            "Number of compressions in this step."
+            "Number of compressions in this step. §5.1: 60 per test."
         ),
     )
     pause_s: float = Field(
         default=0.0, ge=0,
         description=(
-            "Pause at the contact zero point after the step, s."
+            "Pause at the contact zero point after the step, s. Assumed."
         ),
     )
 
 
-class CellParams(BaseModel):
+class CellParams(InstrumentParams, NetFtParams, ArmParams, ControllerParams):
     """Every knob of the simulated cell; every field has a default.
 
     Nothing here is random except through ``seed``: the same params give bit-identical streams.
@@ -72,8 +82,8 @@ class CellParams(BaseModel):
     seed: int = Field(
         default=0, ge=0,
         description=(
-            "Seed of all random streams (EGM noise and send jitter, F/T noise); each stream has "
-            "its own generators."
+            "Seed of all random streams (EGM noise and send jitter, F/T and instrument noise); "
+            "each stream has its own generators."
         ),
     )
 
@@ -82,43 +92,45 @@ class CellParams(BaseModel):
         default=3.0, ge=0.5,
         description=(
             "Idle at rest in free air before the RAPID running flag goes TRUE (long enough to "
-            "tare), s."
+            "tare), s. Assumed."
         ),
     )
     settle_s: float = Field(
         default=0.5, ge=0,
         description=(
-            "Wait after the running flag goes TRUE before the approach, s."
+            "Wait after the running flag goes TRUE before the approach, s. Assumed."
         ),
     )
     approach_s: float = Field(
         default=1.0, gt=0,
         description=(
-            "Approach move from the start pose to the contact zero point (minimum-jerk), s."
+            "Approach move from the start pose to the contact zero point (minimum-jerk), s. "
+            "Assumed."
         ),
     )
     contact_dwell_s: float = Field(
         default=0.3, ge=0,
         description=(
-            "Dwell at the contact zero point before the first compression, s."
+            "Dwell at the contact zero point before the first compression, s (the study tared "
+            "here with the preload on, §6.1.10). Assumed."
         ),
     )
     retract_s: float = Field(
         default=1.0, gt=0,
         description=(
-            "Retract move back to the start pose, s."
+            "Retract move back to the start pose, s. Assumed."
         ),
     )
     idle_after_s: float = Field(
         default=2.0, ge=0,
         description=(
-            "Idle after the running flag goes FALSE, s."
+            "Idle after the running flag goes FALSE, s. Assumed."
         ),
     )
     clearance_mm: float = Field(
         default=20.0, gt=0,
         description=(
-            "Start pose height above the contact zero point, mm."
+            "Start pose height above the contact zero point, mm. Assumed."
         ),
     )
 
@@ -126,26 +138,27 @@ class CellParams(BaseModel):
     contact_zero_z_mm: float = Field(
         default=600.0,
         description=(
-            "TCP z of the contact zero point, robot base frame, mm."
+            "TCP z of the contact zero point, robot base frame, mm. Assumed (a stretched pose, "
+            "§6.1.8)."
         ),
     )
     tcp_x_mm: float = Field(
         default=1500.0,
         description=(
-            "Constant TCP x, robot base frame, mm."
+            "Constant TCP x, robot base frame, mm. Assumed."
         ),
     )
     tcp_y_mm: float = Field(
         default=0.0,
         description=(
-            "Constant TCP y, robot base frame, mm."
+            "Constant TCP y, robot base frame, mm. Assumed."
         ),
     )
     tool_length_mm: float = Field(
         default=300.0, gt=0,
         description=(
             "Flange to TCP along the (vertical, pointing down) tool axis, mm; used for the joint "
-            "angles."
+            "angles. Assumed."
         ),
     )
 
@@ -153,48 +166,50 @@ class CellParams(BaseModel):
     test_object: Literal["free", "TA22", "TA48", "custom"] = Field(
         default="TA22",
         description=(
-            "free air; TA22 (14.60 N/mm) or TA48 (8.98 N/mm) calibration spring; or a user-defined"
-            " spring (custom_* fields)."
+            "free air; TA22 (14.60 N/mm) or TA48 (8.98 N/mm) calibration spring (§5.4: 14.599 and "
+            "8.981 N/mm from the interferometer); or a user-defined spring (custom_* fields)."
         ),
     )
     preload_n: float = Field(
         default=5.0, ge=0,
         description=(
             "Spring force at the contact zero point (depth 0), N; above it the force falls to 0 "
-            "over preload/rate mm."
+            "over preload/rate mm. §5.1: 5 N."
         ),
     )
     custom_rate_n_mm: float = Field(
         default=10.0, gt=0,
         description=(
-            "Custom spring rate, N/mm."
+            "Custom spring rate, N/mm. User setting."
         ),
     )
     custom_free_length_mm: float = Field(
         default=200.0, gt=0,
         description=(
-            "Custom spring free length, mm."
+            "Custom spring free length, mm. User setting."
         ),
     )
     custom_solid_length_mm: float = Field(
         default=120.0, gt=0,
         description=(
-            "Custom spring solid (fully compressed) length, mm."
+            "Custom spring solid (fully compressed) length, mm. User setting."
         ),
     )
     solid_stiffness_n_mm: float = Field(
         default=2000.0, gt=0,
         description=(
-            "Stiffness once a spring has bottomed out (coils solid), N/mm."
+            "Stiffness once a spring has bottomed out (coils solid), N/mm. Assumed (§5.1: TA48 "
+            "bottomed out in a deeper dynamic test)."
         ),
     )
 
     # --- tool -----------------------------------------------------------------------------
     tool_mass_kg: float = Field(
-        default=4.5, ge=0,
+        default=6.3, ge=0,
         description=(
             "Mass below the load cell's sensing plane, kg; the load cell reads F_contact − m·(g + "
-            "a)."
+            "a). The study never states it; fitted: uncompensated error ≥ 3 % at 80 cpm "
+            "(§6.1.1; real-cell.md's rough plant study points to about 5 kg, 3.5–6)."
         ),
     )
 
@@ -202,200 +217,42 @@ class CellParams(BaseModel):
     procedure: tuple[ProcedureStep, ...] = Field(
         default=(ProcedureStep(),), min_length=1, max_length=6,
         description=(
-            "RAPID procedure table, up to 6 targets, run in order."
+            "RAPID procedure table, up to 6 targets, run in order (§5.1)."
         ),
     )
     loops: int = Field(
         default=1, ge=1, le=1000,
         description=(
-            "Times the procedure table is run."
+            "Times the procedure table is run. User setting."
         ),
     )
     regulator_gain: float = Field(
         default=0.15, ge=0, le=1.5,
         description=(
             "Proportional depth regulator: commanded-depth factor += gain·(target − "
-            "reached)/target after each compression (reached = encoder-side depth)."
+            "reached)/target after each compression (reached = encoder-side depth). Fitted: "
+            "15–20 compressions to settle (§5.1)."
         ),
     )
     regulator_initial_fraction: float = Field(
         default=0.75, gt=0, le=1.5,
         description=(
-            "Commanded depth of the first compression as a fraction of the target."
+            "Commanded depth of the first compression as a fraction of the target. Fitted: the "
+            "first compression slightly shallow (§5.1, fig. 5.2)."
         ),
     )
     halt_delay_s: float = Field(
         default=0.02, ge=0,
         description=(
-            "RAPID reaction time from a load-cell saturation to the halt (stop and retract), s."
+            "RAPID reaction time from a load-cell saturation to the halt (stop and retract), s. "
+            "Assumed (§5.1: a bottomed-out TA48 test ended after 2 compressions)."
         ),
     )
 
     halt_stop_s: float = Field(
         default=0.05, gt=0,
         description=(
-            "Duration of the quick stop at a halt before the retract, s."
-        ),
-    )
-
-    # --- robot motion errors --------------------------------------------------------------
-    servo_delay_s: float = Field(
-        default=0.012, ge=0,
-        description=(
-            "Encoder-side motion lags the planned (EGM-commanded) path by this delay, s."
-        ),
-    )
-    servo_rounding_s2: float = Field(
-        default=8.0e-4, ge=0,
-        description=(
-            "Servo rounding T²: encoder z = planned z + T²·planned a (delayed), s²; it makes the "
-            "robot fall short of deep fast targets (the regulator makes up)."
-        ),
-    )
-    arm_dynamic_compliance_s2: float = Field(
-        default=1.2e-5, ge=0,
-        description=(
-            "Dynamic deviation at motion reversal: true z = encoder z − C·a, s² (mm per mm/s²); "
-            "≈0.1 mm at 50 mm/120 cpm."
-        ),
-    )
-    compliance_mm_per_n: float = Field(
-        default=6.38e-4, ge=0,
-        description=(
-            "Arm compliance: the true tool rises c·F above the encoder-side z (F contact force, "
-            "N), mm/N (0.0063 mm/kgf); with the backlash: 0.85 mm at 73 kgf, 0.34 mm at 45 kgf."
-        ),
-    )
-    compliance_mm_per_n2: float = Field(
-        default=0.0, ge=0,
-        description=(
-            "Optional quadratic (softening) compliance term: δ += c2·F², mm/N²."
-        ),
-    )
-    backlash_mm: float = Field(
-        default=0.486, ge=0,
-        description=(
-            "Joint backlash (lost motion at the TCP) taken up when the contact force reverses the "
-            "net, gravity-preloaded joint torque: the tool rises this much more, mm."
-        ),
-    )
-    backlash_force_n: float = Field(
-        default=600.0, gt=0,
-        description=(
-            "Contact force at which the net joint torque reverses (centre of the backlash take-"
-            "up), N."
-        ),
-    )
-    backlash_width_n: float = Field(
-        default=80.0, gt=0,
-        description=(
-            "Force width of the smooth (logistic) backlash take-up, N."
-        ),
-    )
-
-    # --- EGM ------------------------------------------------------------------------------
-    egm_period_s: float = Field(
-        default=0.004, gt=0,
-        description=(
-            "Nominal EGM cycle, s (a real IRC5 measured 4.032 ms, ≈248 Hz)."
-        ),
-    )
-    egm_jitter_s: float = Field(
-        default=2.0e-4, ge=0,
-        description=(
-            "EGM send-time jitter: each message leaves |N(0, σ)| (clipped at 4σ) after its "
-            "cycle tick k·egm_period_s; this is σ, s."
-        ),
-    )
-    egm_noise_mm: float = Field(
-        default=5.0e-4, ge=0,
-        description=(
-            "EGM position noise, standard deviation, mm (with the quantisation ≈ 90 dB SNR at 50 "
-            "mm)."
-        ),
-    )
-    egm_quantum_mm: float = Field(
-        default=1.0e-3, ge=0,
-        description=(
-            "EGM position quantisation step, mm (0: none)."
-        ),
-    )
-
-    # --- load cell / Net F/T --------------------------------------------------------------
-    rdt_rate_hz: float = Field(
-        default=1000.0, gt=0, le=7000,
-        description=(
-            "Net F/T RDT output rate, Hz."
-        ),
-    )
-    rdt_buffer_size: int = Field(
-        default=40, ge=1, le=100,
-        description=(
-            "Records per datagram in RDT buffered mode (the box's comrdtbsiz)."
-        ),
-    )
-    counts_per_force: float = Field(
-        default=100000.0, gt=0,
-        description=(
-            "Counts per N (cfgcpf); ±3300 N → ±3.3e8 counts, well inside int32."
-        ),
-    )
-    counts_per_torque: float = Field(
-        default=100000.0, gt=0,
-        description=(
-            "Counts per N·m (cfgcpt)."
-        ),
-    )
-    fz_raw_sign: Literal[-1, 1] = Field(
-        default=-1,
-        description=(
-            "Raw Fz counts = fz_raw_sign × (compression-positive force) × counts_per_force; -1: "
-            "the sensor's +z points away from the tool (free air at rest reads +m·g·cpf)."
-        ),
-    )
-    ft_gain_error: float = Field(
-        default=0.0056, gt=-0.5, lt=0.5,
-        description=(
-            "Static gain error of the force reading (+0.0056: 73.53 kgf read for a true 73.12 "
-            "kgf)."
-        ),
-    )
-    ft_noise_n: float = Field(
-        default=0.15, ge=0,
-        description=(
-            "Fz noise, standard deviation per sample before the filter, N."
-        ),
-    )
-    ft_noise_xy_n: float = Field(
-        default=0.08, ge=0,
-        description=(
-            "Fx, Fy noise, standard deviation, N."
-        ),
-    )
-    ft_noise_torque_nm: float = Field(
-        default=0.004, ge=0,
-        description=(
-            "Torque noise, standard deviation, N·m."
-        ),
-    )
-    ft_filter_index: int = Field(
-        default=7, ge=0, le=7,
-        description=(
-            "Net F/T low-pass filter index: 0 none, 1 838 Hz, 2 326 Hz, 3 152 Hz, 4 73 Hz, 5 35 "
-            "Hz, 6 18 Hz, 7 8 Hz (first order)."
-        ),
-    )
-    ft_full_scale_n: float = Field(
-        default=3300.0, gt=0,
-        description=(
-            "Force full scale; beyond it the gauges saturate (reading clipped, status saturation "
-            "bit), N."
-        ),
-    )
-    ft_full_scale_torque_nm: float = Field(
-        default=300.0, gt=0,
-        description=(
-            "Torque full scale, N·m."
+            "Duration of the quick stop at a halt before the retract, s. Assumed."
         ),
     )
 

@@ -25,10 +25,10 @@ class Truth:
     """Noise-free ground truth at time ``t_s``.
 
     ``z_true_mm``/``v_true_mm_s``/``a_true_mm_s2``: true tool (TCP) position, velocity and
-    acceleration, up positive. ``z_encoder_mm``: noise-free encoder-side TCP z (what the robot
-    believes; misses arm compliance, dynamic deviation and backlash). ``contact_force_n``: true
-    force on the test object, N, >= 0. ``depth_true_mm``: interferometer-like true depth below the
-    contact zero point (where the object pushes back with the preload), mm, >= 0.
+    acceleration, up positive. ``z_encoder_mm``: noise-free encoder-side (motor-side) TCP z (what
+    the robot believes; misses the arm's deflection, its modes and the backlash).
+    ``contact_force_n``: the test object's force on the tool (spring and its guide's friction),
+    N, >= 0. ``depth_true_mm``: true depth of the tool below the contact zero point, mm, >= 0.
     """
 
     t_s: float
@@ -44,15 +44,17 @@ class Truth:
 class EgmSample:
     """One EGM feedback cycle ``k``.
 
-    ``t_s``: intended send time, s: the cycle tick k·egm_period_s plus the send jitter (≥ 0).
+    ``t_s``: send time (true time, s): the cycle tick plus the send jitter (≥ 0). ``t_ctrl_s``:
+    the tick on the controller's clock, k·egm_period_s (what its header time fields count).
     ``z_mm``: encoder-side TCP z at the tick as EGM reports it (noise + quantisation), mm, up
     positive. ``x_mm``, ``y_mm``: constant TCP x/y, mm. ``planned_z_mm``: the planned
     (commanded) z at the tick, mm. ``joints_deg``: 6 joint angles, deg (IRB 6620-like).
-    ``truth``: ground truth at the tick (``truth.t_s`` = k·egm_period_s, no jitter).
+    ``truth``: ground truth at the tick (``truth.t_s``: its true time, no jitter).
     """
 
     k: int
     t_s: float
+    t_ctrl_s: float
     z_mm: float
     x_mm: float
     y_mm: float
@@ -65,15 +67,18 @@ class EgmSample:
 class FtSample:
     """One Net F/T RDT record ``j``.
 
-    ``t_s``: j / rate, s. ``counts``: (Fx, Fy, Fz, Tx, Ty, Tz) in counts (force N ×
-    counts_per_force, torque N·m × counts_per_torque), raw sensor axes: raw Fz =
-    fz_raw_sign × (compression-positive force) × cpf, so with the default −1 the free-air rest
-    reading is +m·g·cpf. ``status``: ATI status word, 0 when healthy, ``0x80020000`` on
-    saturation. ``truth``: ground truth at ``t_s``.
+    ``t_s``: true time of the record's internal sample, s; ``t_sent_s``: when it leaves the box
+    (``ft_latency_s`` later); ``ft_sequence``: the box's 7 kHz sample counter at it.
+    ``counts``: (Fx, Fy, Fz, Tx, Ty, Tz) in counts (force N × counts_per_force, torque N·m ×
+    counts_per_torque), raw sensor axes: raw Fz = fz_raw_sign × (compression-positive force) ×
+    cpf, so with the default −1 the free-air rest reading is +m·g·cpf. ``status``: ATI status
+    word, 0 when healthy, ``0x80020000`` on saturation. ``truth``: ground truth at ``t_s``.
     """
 
     j: int
     t_s: float
+    t_sent_s: float
+    ft_sequence: int
     counts: tuple[int, int, int, int, int, int]
     status: int
     truth: Truth
@@ -129,6 +134,7 @@ class EgmArrays:
 
     k: IntArray
     t_s: FloatArray
+    t_ctrl_s: FloatArray
     z_mm: FloatArray
     x_mm: FloatArray
     y_mm: FloatArray
@@ -146,6 +152,8 @@ class FtArrays:
 
     j: IntArray
     t_s: FloatArray
+    t_sent_s: FloatArray
+    ft_sequence: IntArray
     counts: IntArray
     status: IntArray
     rate_hz: float
@@ -183,3 +191,35 @@ class CompressionInfo:
     target_depth_mm: float
     rate_cpm: float
     reached_encoder_depth_mm: float
+
+
+@dataclass(frozen=True, slots=True)
+class RefDepthArrays:
+    """Interferometer samples (:mod:`loadcomp.sim.instruments`): ``i`` index, ``t_s`` true time
+    (s), ``t_dev_s`` the instrument's clock (s); ``head_a_mm``/``head_b_mm`` each head's
+    displacement since power-on, positive down (mm); ``displacement_mm`` their mean."""
+
+    i: IntArray
+    t_s: FloatArray
+    t_dev_s: FloatArray
+    head_a_mm: FloatArray
+    head_b_mm: FloatArray
+    displacement_mm: FloatArray
+
+    def __len__(self) -> int:
+        return len(self.i)
+
+
+@dataclass(frozen=True, slots=True)
+class RefAccelArrays:
+    """Accelerometer readings: ``i`` index, ``t_s`` true time (s), ``timestamp_ms`` the device's
+    timestamp (ms since it started), ``accel_g`` n×3 (x, y, z) specific force in g (z along the
+    tool axis, +1 at rest in free air)."""
+
+    i: IntArray
+    t_s: FloatArray
+    timestamp_ms: FloatArray
+    accel_g: FloatArray
+
+    def __len__(self) -> int:
+        return len(self.i)

@@ -55,7 +55,8 @@ def test_abb_robot_client_egm_and_rws_against_robot_sim(tmp_path: Path) -> None:
         assert all((b - a) % 2**32 == 1 for a, b in zip(seqs, seqs[1:], strict=False))
         assert 2**32 - 1 in seqs and 0 in seqs  # crossed the wrap like a controller
         ks = [(s - START) % 2**32 for s in seqs]
-        arr = CellModel(cell_params(cell.cfg)).egm_arrays(duration_s=(max(ks) + 2) * 0.004)
+        cp = cell_params(cell.cfg)  # the cell's EGM cycle (a real IRC5's 4.032 ms)
+        arr = CellModel(cp).egm_arrays(duration_s=(max(ks) + 2) * cp.egm_period_s)
         for k, m in zip(ks, msgs, strict=True):
             assert m["pos"] == [arr.x_mm[k], arr.y_mm[k], arr.z_mm[k]]
             assert m["planned_pos"][2] == arr.planned_z_mm[k]

@@ -7,8 +7,10 @@ import pytest
 from loadcomp.sim import CellModel, CellParams, case_params
 
 QUIET = {"ft_noise_n": 0.0, "ft_noise_xy_n": 0.0, "ft_noise_torque_nm": 0.0,
-         "egm_noise_mm": 0.0, "egm_quantum_mm": 0.0, "egm_jitter_s": 0.0}
-"""Noise-free load cell and EGM."""
+         "ft_noise_post_n": 0.0, "egm_noise_mm": 0.0, "egm_quantum_mm": 0.0,
+         "egm_jitter_s": 0.0, "itf_noise_nm": 0.0, "acc_noise_g": 0.0, "acc_resolution_g": 0.0,
+         "stroke_repeatability": 0.0}
+"""Noise-free load cell, EGM, instruments and strokes."""
 
 BOTTOMING = {"custom_rate_n_mm": 30.0, "custom_free_length_mm": 100.0,
              "custom_solid_length_mm": 40.0}

@@ -62,7 +62,7 @@ def test_simcheck_targets_hold(report: SimCheckReport) -> None:
     for c in spring:
         assert 2.0 <= -c.error_pct_or0() <= 8.0, c.case
     worst = max(spring, key=lambda c: -c.error_pct_or0())
-    assert worst.case == "TA48-50mm-120cpm"
+    assert worst.case == "TA48-50mm-100cpm"  # the planner limits 120 cpm (§6.1.8)
     by = {f.name: f for f in report.figures}
     assert by["TA22 50 mm static: encoder − true depth"].value == pytest.approx(0.85, abs=0.05)
     assert by["TA48 50 mm static: encoder − true depth"].value == pytest.approx(0.34, abs=0.05)
@@ -70,15 +70,18 @@ def test_simcheck_targets_hold(report: SimCheckReport) -> None:
 
 
 def test_simcheck_free_air_dip_is_inertia(report: SimCheckReport) -> None:
+    """In free air the reading's lowest value is the tool's inertia: −m·a, with a the tool's
+    largest upward acceleration (rounded by the box's filter; the arm's ringing and the
+    reshaped strokes put that maximum off the bottom at 120 cpm)."""
     for c in report.cases:
         if c.test_object == "free":
             assert c.dip_n < 0
-            assert -c.dip_n == pytest.approx(c.inertial_true_n, rel=0.08)  # 8 Hz filter rounds
+            assert 0.7 < -c.dip_n / c.inertial_true_n < 1.05, c.case
 
 
-def test_simcheck_without_filter_misses_low_end() -> None:
-    """The 8 Hz filter is what lifts TA22 at 80 cpm above 2 %: the check can fail."""
-    rep = run_simcheck(CellParams(ft_filter_index=0))
+def test_simcheck_with_a_light_tool_misses_the_low_end() -> None:
+    """The check can fail: a 2 kg tool's inertia is below 2 % at 80 cpm."""
+    rep = run_simcheck(CellParams(tool_mass_kg=2.0))
     assert not rep.ok
 
 
@@ -100,4 +103,4 @@ def test_simcheck_command_json() -> None:
                for f in data["figures"])
     res2 = CliRunner().invoke(app, ["sim-check"])
     assert res2.exit_code == 0
-    assert "TA48-50mm-120cpm" in res2.output
+    assert "TA48-50mm-100cpm" in res2.output

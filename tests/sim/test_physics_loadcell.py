@@ -1,103 +1,101 @@
-"""Net F/T: gain error, low-pass filters, saturation status and the halt on bottoming out."""
+"""The Net F/T as it is: its 7 kHz clock, a filter that is not first-order, the gauges'
+settling and creep, noise before and after the filter, the event-to-Ethernet latency."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
 
-from loadcomp.sim import (
-    KGF_N,
-    NETFT_FILTER_CUTOFF_HZ,
-    STATUS_SATURATED,
-    CellModel,
-    CellParams,
-    case_params,
-)
-from loadcomp.sim.loadcell import NetFtChannel, filter_alpha
+from loadcomp.analysis.thesis import step_settling_n
+from loadcomp.processing.compensation import LoadCellCalibration, defilter_batch
+from loadcomp.sim import CellModel, CellParams, case_params
+from loadcomp.sim.loadcell import FT_CLOCK_HZ, decimation, first_order, stage_alpha
 
-from .conftest import QUIET, quiet
+from .conftest import quiet
 
 
-def test_static_gain_error() -> None:
-    st = CellModel(CellParams()).static_state(50.0)
-    above_kgf = (st.reading_tared_n - st.contact_force_n) / KGF_N
-    assert above_kgf == pytest.approx(0.41, abs=0.02)
-    # 73.12 kgf true reads 73.53 kgf
-    assert 73.12 * (1 + CellParams().ft_gain_error) == pytest.approx(73.53, abs=0.01)
+def _cascade(x: np.ndarray, index: int, stages: int) -> np.ndarray:
+    a = stage_alpha(index, stages)
+    assert a is not None
+    y = x[:, None].copy()
+    for _ in range(stages):
+        y = first_order(y, a, y[0].copy())
+    return np.asarray(y[:, 0])
 
 
-def _run(ch: NetFtChannel, x: np.ndarray) -> np.ndarray:
-    ideal = np.zeros((len(x), 6))
-    ideal[:, 2] = x
-    return ch.process(ideal, np.zeros((len(x), 6)))[2][:, 2]
+@pytest.mark.parametrize(("index", "fc"), [(7, 8.0), (5, 35.0), (8, 5.0)])
+def test_the_cascade_is_3_db_down_at_the_setting(index: int, fc: float) -> None:
+    t = np.arange(0, 4.0, 1.0 / FT_CLOCK_HZ)
+    x = np.sin(2 * math.pi * fc * t)
+    y = _cascade(x, index, 2)
+    amp = np.abs(y[t > 2.0]).max()
+    assert amp == pytest.approx(1 / math.sqrt(2), abs=0.01)
 
 
-def test_filter_table_and_none() -> None:
-    assert NETFT_FILTER_CUTOFF_HZ[0] is None
-    assert [NETFT_FILTER_CUTOFF_HZ[i] for i in range(1, 8)] == [838, 326, 152, 73, 35, 18, 8]
-    ch = NetFtChannel(quiet(ft_filter_index=0, ft_gain_error=0.0), 1000.0)
-    x = np.r_[np.zeros(10), np.full(10, 100.0)]
-    np.testing.assert_array_equal(_run(ch, x), x)
+def test_a_first_order_inversion_leaves_the_box_filter_in() -> None:
+    """The compensator's model (first order at the cutoff) does not undo the box's filter:
+    inverting a 2 Hz force through it leaves a residual; a true first-order would be exact."""
+    t = np.arange(0, 3.0, 1.0 / FT_CLOCK_HZ)
+    x = 700.0 * np.sin(2 * math.pi * 2.0 * t) ** 2
+    y = _cascade(x, 7, 2)[::7]  # decimated to 1 kHz as RDT
+    alpha = LoadCellCalibration(filter_hz=8.0, rate_hz=1000.0).alpha
+    back = defilter_batch(y, np.zeros(len(y), dtype=np.int64), alpha)
+    err = np.abs(back - x[::7])[500:]
+    assert err.max() > 5.0  # N: the structure is not what the compensator assumes
+    one = _cascade(x, 7, 1)[::7]  # the same cutoff, one stage, at 7 kHz
+    assert np.abs(defilter_batch(one, np.zeros(len(one), dtype=np.int64), alpha)
+                  - x[::7])[500:].max() < err.max()
 
 
-@pytest.mark.parametrize("index", [4, 5, 6, 7])
-def test_first_order_lowpass_cutoff(index: int) -> None:
-    rate = 7000.0 if index == 4 else 1000.0
-    fc = NETFT_FILTER_CUTOFF_HZ[index]
-    assert fc is not None
-    ch = NetFtChannel(quiet(ft_filter_index=index, ft_gain_error=0.0), rate)
-    t = np.arange(int(rate * 4)) / rate
-    y = _run(ch, 100.0 * np.sin(2 * np.pi * fc * t))
-    amp = np.abs(y[len(y) // 2:]).max()
-    assert amp == pytest.approx(100.0 / np.sqrt(2.0), rel=0.03)  # −3 dB at the cutoff
-    ch2 = NetFtChannel(quiet(ft_filter_index=index, ft_gain_error=0.0), rate)
-    step = _run(ch2, np.r_[0.0, np.full(int(rate), 100.0)])
-    tau_samples = np.argmax(step >= 100.0 * (1 - np.exp(-1.0)))
-    assert tau_samples == pytest.approx(rate / (2 * np.pi * fc), abs=1.0)
-    alpha = filter_alpha(index, rate)
-    assert alpha is not None and step[1] == pytest.approx(100.0 * alpha)
+def test_rdt_rate_and_ft_sequence_come_from_the_box_clock() -> None:
+    p = CellParams(ft_clock_error=-0.003)
+    m = CellModel(p)
+    fa = m.ft_arrays(duration_s=2.0)
+    assert decimation(1000.0) == 7
+    assert np.all(np.diff(fa.ft_sequence) == 7)
+    period = np.diff(fa.t_s).mean()
+    assert period == pytest.approx(7 / (FT_CLOCK_HZ * (1 - 0.003)), rel=1e-9)
+    np.testing.assert_allclose(fa.t_sent_s - fa.t_s, p.ft_latency_s, atol=1e-12)
+    assert decimation(2000.0) == 4  # 7000/n: 1750 Hz, the nearest the box can do
 
 
-def test_filter_state_starts_at_rest_and_spans_blocks() -> None:
-    p = CellParams(ft_filter_index=7)
-    ch = NetFtChannel(p.model_copy(update=QUIET), 1000.0)
-    first = _run(ch, np.full(5, -44.0))
-    np.testing.assert_allclose(first, -44.0 * 1.0056)  # no start-up transient
-    a, b = (NetFtChannel(p.model_copy(update=QUIET), 1000.0) for _ in range(2))
-    x = np.sin(np.arange(300) / 7.0) * 50
-    np.testing.assert_array_equal(np.r_[_run(a, x[:100]), _run(a, x[100:])], _run(b, x))
+def test_the_reading_settles_below_its_immediate_response() -> None:
+    """§6.2.4: after a rapid change against a spring, ≈ 3 N below within seconds."""
+    settle, step = step_settling_n(CellParams())
+    assert step == pytest.approx(730.0, rel=0.02)
+    assert 2.0 < settle < 4.0
+    no_gauge = step_settling_n(CellParams(ft_relax_fraction=0.0, ft_creep_fraction=0.0))[0]
+    assert no_gauge < settle - 1.5  # most of it is the gauges, the rest the arm settling
 
 
-def test_filter_lowers_force_peak() -> None:
-    peaks = []
-    for idx in (0, 7):
-        m = CellModel(case_params("TA22-50mm-120cpm", quiet(ft_filter_index=idx)))
-        fa = m.ft_arrays(duration_s=20.0)
-        peaks.append(m.ft_newtons(fa.counts)[:, 2].max())
-    assert peaks[1] < peaks[0] * 0.985
+def test_static_readings_carry_the_settled_gain() -> None:
+    """At rest the gauges have settled: the reading is (1 + gain_error)·F (Table 5.1)."""
+    p = case_params("TA22-50mm-100cpm", quiet())
+    m = CellModel(p)
+    fa = m.ft_arrays(duration_s=2.0)
+    fz = m.ft_newtons(fa.counts)[:, 2]
+    np.testing.assert_allclose(fz, -1.0056 * p.tool_mass_kg * 9.80665, rtol=1e-6)
 
 
-def test_healthy_status_in_normal_cases(ta22_model: CellModel) -> None:
-    assert not ta22_model.ft_arrays().status.any()
+def test_noise_after_the_filter_is_white() -> None:
+    """With the 5 Hz filter the gauge noise is averaged away; the output stage's is not."""
+    base = dict(test_object="free", ft_filter_index=8, ft_noise_n=0.6)
+    a = CellModel(CellParams(**base, ft_noise_post_n=0.0)).ft_arrays(duration_s=2.5)
+    b = CellModel(CellParams(**base, ft_noise_post_n=0.05)).ft_arrays(duration_s=2.5)
+    fa = a.counts[500:, 2] / 1e5
+    fb = b.counts[500:, 2] / 1e5
+    assert np.std(np.diff(fa)) < 0.01
+    assert np.std(np.diff(fb)) == pytest.approx(0.05 * math.sqrt(2), rel=0.15)
 
 
-def test_bottoming_out_saturates_and_halts(bottoming_model: CellModel) -> None:
+def test_saturation_sets_the_status_and_halts_the_test(bottoming_model: CellModel) -> None:
     m = bottoming_model
-    p = m.params
     assert m.halted_at_s is not None
     fa = m.ft_arrays()
-    sat = fa.status == STATUS_SATURATED
-    assert sat.any() and set(np.unique(fa.status)) == {0, STATUS_SATURATED}
-    assert np.all((fa.status == 0) | (fa.status == STATUS_SATURATED))
-    t_sat = fa.t_s[np.argmax(sat)]
-    assert m.halted_at_s == pytest.approx(t_sat + p.halt_delay_s, abs=1e-3)
-    fz = m.ft_newtons(fa.counts)[:, 2]
-    assert np.abs(fz).max() <= p.ft_full_scale_n + 5.0  # gauges clip at full scale
-    assert fa.truth.contact_force_n.max() > p.ft_full_scale_n
-    status = m.test_status(m.halted_at_s + 0.01)
-    assert not status.running and status.finished
-    assert status.compressions_done < 12
+    assert (fa.status != 0).any()
+    first = fa.t_s[np.flatnonzero(fa.status)[0]]
+    assert m.plan_to_true_s(m.halted_at_s) - first == pytest.approx(
+        m.params.halt_delay_s, abs=0.01)
     assert not m.compressions()[-1].complete
-    rest = m.truth(m.timeline_s - 0.1)
-    assert rest.z_true_mm == pytest.approx(p.contact_zero_z_mm + p.clearance_mm)
-    assert not m.test_status(m.timeline_s - 0.1).running

@@ -9,6 +9,8 @@ import pytest
 
 from loadcomp.sim import CellModel, CellParams, ProcedureStep, case_params
 
+from .conftest import quiet
+
 
 def test_timeline_and_running_flag() -> None:
     p = CellParams()
@@ -34,10 +36,13 @@ def test_timeline_and_running_flag() -> None:
 def test_rest_before_and_after_in_free_air() -> None:
     p = CellParams()
     m = CellModel(p)
-    tr = m.truth_arrays(np.array([0.0, p.idle_before_s - 0.1, m.timeline_s - 0.1]))
-    np.testing.assert_allclose(tr.z_true_mm, p.contact_zero_z_mm + p.clearance_mm)
-    np.testing.assert_allclose(tr.a_true_mm_s2, 0.0, atol=1e-9)
-    assert np.all(tr.contact_force_n == 0)
+    tr = m.truth_arrays(np.array([0.0, p.idle_before_s - 0.1]))
+    np.testing.assert_allclose(tr.z_true_mm, p.contact_zero_z_mm + p.clearance_mm, atol=1e-9)
+    np.testing.assert_allclose(tr.a_true_mm_s2, 0.0, atol=1e-6)
+    end = m.truth_arrays(np.array([m.timeline_s - 0.1]))  # the retract's ringing has died out
+    np.testing.assert_allclose(end.z_true_mm, p.contact_zero_z_mm + p.clearance_mm, atol=2e-3)
+    assert abs(end.a_true_mm_s2[0]) < 20.0
+    assert np.all(tr.contact_force_n == 0) and end.contact_force_n[0] == 0
 
 
 def test_procedure_table_loops_and_pauses() -> None:
@@ -77,16 +82,21 @@ def test_regulator_first_shallow_then_settles(rate: float) -> None:
     np.testing.assert_allclose(reached / 50.0, rel, atol=2e-3)
 
 
-def test_true_tool_less_deep_than_encoder(ta22_model: CellModel) -> None:
+def test_tool_overshoots_the_encoder_at_the_bottom(ta22_model: CellModel) -> None:
+    """Dynamically the arm's first mode carries the tool past the motor side at the bottom
+    (§6.1.8: the robot overshoots), against the static deflection; the contact force is the
+    spring's at the true depth (plus its guide's friction)."""
     m = ta22_model
     c = m.compressions()[-5]
-    t = np.linspace(c.t_start_s, c.t_end_s, 2000) + m.params.servo_delay_s
+    t0 = m.plan_to_true_s(c.t_start_s) + m.params.servo_delay_s
+    t = np.linspace(t0, t0 + c.t_end_s - c.t_start_s, 2000)
     tr = m.truth_arrays(t)
     z0 = m.params.contact_zero_z_mm
     enc = z0 - tr.z_encoder_mm.min()
     true = tr.depth_true_mm.max()
-    assert 0.6 < enc - true < 1.0
-    assert tr.contact_force_n.max() == pytest.approx(5.0 + 14.60 * true, rel=1e-3)
+    assert 0.4 < true - enc < 3.0
+    f = tr.contact_force_n[np.argmax(tr.depth_true_mm)]
+    assert f == pytest.approx(5.0 + 14.60 * true, rel=2e-3)
     assert np.all(tr.contact_force_n >= 0) and np.all(tr.depth_true_mm >= 0)
 
 
@@ -94,39 +104,43 @@ def test_planned_leads_encoder_by_servo_delay(ta22_model: CellModel) -> None:
     m = ta22_model
     c = m.compressions()[-3]
     t = np.linspace(c.t_start_s, c.t_end_s, 6001)
+    t = np.array([m.plan_to_true_s(x) for x in t])
     planned_bottom = t[np.argmin(m.planned_z_mm(t))]
     enc_bottom = t[np.argmin(m.truth_arrays(t).z_encoder_mm)]
     assert enc_bottom - planned_bottom == pytest.approx(m.params.servo_delay_s, abs=2e-4)
 
 
-@pytest.mark.parametrize("case", ["TA22-50mm-120cpm", "free-80mm-100cpm", "TA48-50mm-80cpm"])
-def test_velocity_and_acceleration_are_derivatives(case: str) -> None:
-    """The analytic v and a are the derivatives of z (z, v continuous everywhere; a has only
-    small steps where the regulated depth changes between compressions)."""
-    m = CellModel(case_params(case))
-    h = 1e-4
-    t = np.arange(0.0, m.timeline_s, 0.003)
-    tr = m.truth_arrays(t)
-    zp, zm = m.truth_arrays(t + h).z_true_mm, m.truth_arrays(t - h).z_true_mm
-    vp, vm = m.truth_arrays(t + h).v_true_mm_s, m.truth_arrays(t - h).v_true_mm_s
-    np.testing.assert_allclose((zp - zm) / (2 * h), tr.v_true_mm_s, atol=0.05)
-    edges = np.array([c.t_start_s for c in m.compressions()]) + m.params.servo_delay_s
-    near = np.abs(t[:, None] - edges[None, :]).min(axis=1) <= h
-    assert near.sum() < 70
-    np.testing.assert_allclose(((vp - vm) / (2 * h))[~near], tr.a_true_mm_s2[~near], atol=2.0)
-    step = np.abs(m.truth_arrays(edges + 1e-7).a_true_mm_s2
-                  - m.truth_arrays(edges - 1e-7).a_true_mm_s2)
-    assert step.max() < 100.0  # mm/s²: < 0.5 N of inertial force at 4.5 kg
+@pytest.mark.parametrize(("case", "limited"), [("TA22-50mm-80cpm", False),
+                                               ("TA22-80mm-120cpm", True)])
+def test_executed_stroke_keeps_depth_and_limits_the_bottom(case: str, limited: bool) -> None:
+    """The planner keeps the commanded depth (the encoder reaches it) and, for a fast deep
+    stroke, lowers the bottom's upward acceleration and raises the downward peak instead."""
+    m = CellModel(case_params(case, quiet()))
+    c = m.compressions()[-3]
+    t0 = m.plan_to_true_s(c.t_start_s) + m.params.servo_delay_s
+    t = np.linspace(t0, t0 + c.t_end_s - c.t_start_s, 4001)
+    q, _, a = m.ctrl.motor(t)
+    assert m.params.contact_zero_z_mm - q.min() == pytest.approx(c.commanded_depth_mm, abs=1e-6)
+    w = 2 * math.pi * c.rate_cpm / 60.0
+    gen = c.commanded_depth_mm * w * w
+    bottom = a[np.argmin(q)]
+    if limited:
+        assert bottom < 0.7 * gen
+        assert -a.min() > 9.0 / 16.0 * gen * 1.1
+    else:
+        assert bottom == pytest.approx(gen, rel=1e-3)
+        assert -a.min() == pytest.approx(9.0 / 16.0 * gen, rel=1e-3)
 
 
 def test_bottom_acceleration_order_of_magnitude() -> None:
-    """4.5 kg at 50 mm/120 cpm: a ≈ 4π²f²d ≈ 7.9 m/s², m·a ≈ 35 N (less with servo rounding)."""
-    m = CellModel(case_params("TA22-50mm-120cpm"))
+    """The tool at 50 mm/80 cpm: a ≈ 4π²f²d ≈ 3.5 m/s², a little more (the arm's mode)."""
+    m = CellModel(case_params("TA22-50mm-80cpm"))
     c = m.compressions()[-1]
-    t = np.linspace(c.t_start_s, c.t_end_s, 2000) + m.params.servo_delay_s
+    t0 = m.plan_to_true_s(c.t_start_s) + m.params.servo_delay_s
+    t = np.linspace(t0, t0 + c.t_end_s - c.t_start_s, 2000)
     a_max = m.truth_arrays(t).a_true_mm_s2.max() * 1e-3
-    nominal = 4 * math.pi**2 * 2.0**2 * 0.050
-    assert 0.7 * nominal < a_max < 1.0 * nominal
+    nominal = 4 * math.pi**2 * (80 / 60) ** 2 * 0.050
+    assert 1.0 * nominal < a_max < 1.3 * nominal
 
 
 def test_joints_plausible() -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -11,13 +13,15 @@ from .conftest import quiet
 
 
 def test_egm_stream_equals_arrays(ta22_model: CellModel) -> None:
-    n = BLOCK + 300  # across a block boundary
-    arr = ta22_model.egm_arrays(duration_s=n * ta22_model.params.egm_period_s)
+    arr = ta22_model.egm_arrays(duration_s=(BLOCK + 300) * ta22_model.params.egm_period_s)
+    n = len(arr)  # across a block boundary; the ticks are on the controller's clock
+    assert n == math.ceil(ta22_model.ctrl.clock.device_scalar(
+        (BLOCK + 300) * ta22_model.params.egm_period_s) / ta22_model.params.egm_period_s)
     s = ta22_model.egm_stream()
     got = [s.next() for _ in range(n)]
-    assert len(arr) == n
     assert [g.k for g in got] == list(range(n))
     assert np.array_equal([g.t_s for g in got], arr.t_s)
+    assert np.array_equal([g.t_ctrl_s for g in got], arr.t_ctrl_s)
     assert np.array_equal([g.z_mm for g in got], arr.z_mm)
     assert np.array_equal([g.planned_z_mm for g in got], arr.planned_z_mm)
     assert np.array_equal([g.joints_deg for g in got], arr.joints_deg)
@@ -28,10 +32,13 @@ def test_egm_stream_equals_arrays(ta22_model: CellModel) -> None:
 
 @pytest.mark.parametrize("rate", [1000.0, 7000.0])
 def test_ft_stream_equals_arrays(ta22_model: CellModel, rate: float) -> None:
-    n = 2 * BLOCK + 10
-    arr = ta22_model.ft_arrays(rate, duration_s=n / rate)
+    arr = ta22_model.ft_arrays(rate, duration_s=(2 * BLOCK + 10) / rate)
+    n = len(arr)  # across two block boundaries (the box's own clock sets the count)
+    assert abs(n - (2 * BLOCK + 10)) <= 0.01 * n
     s = ta22_model.ft_stream(rate)
     got = [s.next() for _ in range(n)]
+    assert np.array_equal([g.ft_sequence for g in got], arr.ft_sequence)
+    assert np.array_equal([g.t_sent_s for g in got], arr.t_sent_s)
     assert np.array_equal(np.array([g.counts for g in got]), arr.counts)
     assert np.array_equal([g.status for g in got], arr.status)
     assert np.array_equal([g.t_s for g in got], arr.t_s)
@@ -79,8 +86,7 @@ def test_egm_jitter_noise_and_quantisation() -> None:
     p = CellParams(seed=1)
     m = CellModel(p)
     e = m.egm_arrays()
-    k = e.k.astype(float)
-    jit = e.t_s - k * p.egm_period_s
+    jit = e.t_s - m.egm_tick_s(e.k)
     assert jit.min() >= 0 and jit.max() <= 4 * p.egm_jitter_s + 1e-12
     assert jit.mean() == pytest.approx(p.egm_jitter_s * np.sqrt(2 / np.pi), rel=0.05)
     q = e.z_mm / p.egm_quantum_mm
@@ -106,12 +112,13 @@ def test_rest_reading_is_minus_m_g() -> None:
     m2 = CellModel(CellParams(tool_mass_kg=3.0))
     fa = m2.ft_arrays(duration_s=2.5)
     fz2 = m2.ft_newtons(fa.counts)[:, 2]
-    assert fz2.mean() == pytest.approx(-3.0 * G_M_S2 * 1.0056, abs=0.01)
+    assert fz2.mean() == pytest.approx(-3.0 * G_M_S2 * 1.0056, abs=0.01)  # the settled gain
 
 
 def test_reading_formula_in_motion() -> None:
-    """Unfiltered, noise-free: Fz = (1 + gain)·(F_contact − m·(g + a))."""
-    p = case_params("TA48-50mm-120cpm", quiet(ft_filter_index=0))
+    """Unfiltered, noise-free, no relaxation: Fz = (1 + gain)·(F_object − m·(g + a))."""
+    p = case_params("TA48-50mm-120cpm", quiet(ft_filter_index=0, ft_relax_fraction=0.0,
+                                              ft_creep_fraction=0.0))
     m = CellModel(p)
     fa = m.ft_arrays(duration_s=12.0)
     fz = m.ft_newtons(fa.counts)[:, 2]

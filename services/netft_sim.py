@@ -147,8 +147,8 @@ def body(svc: Service) -> None:
     epoch_ns = svc.sim_epoch_ns()
     ft.j = 0  # resume the timeline: the first record not sent yet
     now_s = (wall_ns() - epoch_ns) / 1e9
-    while ft.record_time_s(ft.j + 4096) + p.ft_latency_s < now_s:
-        ft.j += 4096
+    while ft.record_time_s(ft.j + 1024) + p.ft_latency_s < now_s:
+        ft.j += 1024
     while ft.record_time_s(ft.j) + p.ft_latency_s < now_s:
         ft.j += 1
     log.info("RDT on udp %s:%d at %g Hz from record %d", cfg.netft.host, cfg.netft.rdt_port,

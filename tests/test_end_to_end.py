@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from loadcomp.sim import CellParams
 from tests.helpers import start_run, wait_up, write_pipeline
 from tests.mcap_check import decode_with_embedded_schemas
 
@@ -57,7 +58,8 @@ def test_test_state_and_compensated_force(recording: dict[str, list]) -> None:
     forces = [m for _, _, m in recording["cell1/force/diff"]]
     tared = [f for f in forces if f.tared]
     assert len(tared) > 1000
-    assert 4.0 < tared[0].m_tool_kg < 5.0  # the simulated 4.5 kg tool, tared at the start
+    m = CellParams().tool_mass_kg  # the simulated tool, tared at the start
+    assert m - 0.3 < tared[0].m_tool_kg < m + 0.3
     assert not any(f.late for f in forces)
     assert len(recording["cell1/estimate/diff"]) > 0.9 * len(recording["cell1/robot/pose"])
     assert max(f.fz_comp_n for f in tared) > 500  # 50 mm into TA22 (14.6 N/mm)

@@ -44,8 +44,15 @@ from loadcomp.sim.types import (
 
 FloatArray = NDArray[np.float64]
 
-BLOCK = 4096
-"""Samples per generation block; streams and arrays use the same blocks (bit-identical)."""
+EGM_BLOCK = 64
+"""EGM cycles per generation block (≈ 0.26 s): streams and arrays use the same blocks (the same
+bits), and a live simulator computes one block at a time without stalling its stream long
+(netft_ingest re-sends its start after 100 ms of silence)."""
+FT_BLOCK = 256
+"""RDT records per generation block (≈ 0.26 s at 1 kHz)."""
+REF_BLOCK = 1024
+"""Interferometer samples / accelerometer readings per generation block."""
+BLOCK = FT_BLOCK
 
 _EGM_KEY, _FT_KEY, _ITF_KEY, _ACC_KEY = 1, 2, 3, 4
 
@@ -173,14 +180,14 @@ class CellModel:
 
     def _egm_block(self, b: int) -> dict[str, NDArray[np.float64]]:
         p = self.params
-        k = np.arange(b * BLOCK, (b + 1) * BLOCK, dtype=np.int64)
+        k = np.arange(b * EGM_BLOCK, (b + 1) * EGM_BLOCK, dtype=np.int64)
         tc = (k * p.egm_period_s).astype(np.float64)
         t = self.ctrl.clock.true(tc)
         s = self.sample(t)
         d = _truth_dict(s, p.contact_zero_z_mm)
         rng = self._rng((_EGM_KEY, b))
-        noise = rng.standard_normal(BLOCK) * p.egm_noise_mm
-        jit = np.minimum(np.abs(rng.standard_normal(BLOCK)), 4.0) * p.egm_jitter_s
+        noise = rng.standard_normal(EGM_BLOCK) * p.egm_noise_mm
+        jit = np.minimum(np.abs(rng.standard_normal(EGM_BLOCK)), 4.0) * p.egm_jitter_s
         z = s.z_motor + noise
         zq = np.rint(z / p.egm_quantum_mm) * p.egm_quantum_mm if p.egm_quantum_mm > 0 else z
         d["send_t_s"] = t + jit
@@ -200,7 +207,7 @@ class CellModel:
         p = self.params
         dur = self.timeline_s if duration_s is None else duration_s
         n = math.ceil(self.ctrl.clock.device_scalar(dur) / p.egm_period_s)
-        blocks = [self._egm_block(b) for b in range(math.ceil(n / BLOCK))]
+        blocks = [self._egm_block(b) for b in range(math.ceil(n / EGM_BLOCK))]
 
         def cat(key: str) -> NDArray[np.float64]:
             return np.concatenate([bl[key] for bl in blocks])[:n]
@@ -219,13 +226,13 @@ class CellModel:
         return NetFtBox(self.params, self.trajectory, rate)
 
     def _ft_block(self, b: int, box: NetFtBox) -> _FtBlock:
-        """RDT records j in [b·BLOCK, (b+1)·BLOCK); blocks must be taken in order per box."""
-        j0 = b * BLOCK
+        """RDT records j in [b·FT_BLOCK, (b+1)·FT_BLOCK); in order per box."""
+        j0 = b * FT_BLOCK
         rng = self._rng((_FT_KEY, box.div, b))
-        pre = rng.standard_normal((box.ticks_needed(j0, BLOCK), 6))
-        post = rng.standard_normal((BLOCK, 6))
-        counts, status, _ = box.process(j0, BLOCK, pre, post)
-        j = np.arange(j0, j0 + BLOCK, dtype=np.int64)
+        pre = rng.standard_normal((box.ticks_needed(j0, FT_BLOCK), 6))
+        post = rng.standard_normal((FT_BLOCK, 6))
+        counts, status, _ = box.process(j0, FT_BLOCK, pre, post)
+        j = np.arange(j0, j0 + FT_BLOCK, dtype=np.int64)
         t = box.record_time_s(j)
         return _FtBlock(_truth_dict(self.sample(t), self.params.contact_zero_z_mm), counts,
                         status, j * box.div, t + self.params.ft_latency_s)
@@ -241,7 +248,7 @@ class CellModel:
         box = self.ft_box(rate_hz)
         dur = self.timeline_s if duration_s is None else duration_s
         n = math.ceil(box.clock.device_scalar(dur) / (box.div * box.tick_s))
-        blocks = [self._ft_block(b, box) for b in range(math.ceil(n / BLOCK))]
+        blocks = [self._ft_block(b, box) for b in range(math.ceil(n / FT_BLOCK))]
 
         def cat(key: str) -> NDArray[np.float64]:
             return np.concatenate([bl.truth[key] for bl in blocks])[:n]
@@ -276,15 +283,15 @@ class CellModel:
         itf = Interferometer(self.params, self.trajectory)
         dur = self.timeline_s if duration_s is None else duration_s
         n = math.ceil(itf.clock.device_scalar(dur) / itf.period_s)
-        parts = [self.ref_depth_block(itf, b) for b in range(math.ceil(n / BLOCK))]
+        parts = [self.ref_depth_block(itf, b) for b in range(math.ceil(n / REF_BLOCK))]
         cat = [np.concatenate([pt[k] for pt in parts])[:n] for k in range(5)]
         return RefDepthArrays(np.arange(n, dtype=np.int64), cat[0], cat[1], cat[2], cat[3],
                               cat[4])
 
     def ref_depth_block(self, itf: Interferometer, b: int) -> list[FloatArray]:
         """Block b of the interferometer: true time, device time, head A, head B, mean."""
-        i = np.arange(b * BLOCK, (b + 1) * BLOCK, dtype=np.int64)
-        ha, hb = itf.heads(i, self._rng((_ITF_KEY, b)).standard_normal((BLOCK, 2)))
+        i = np.arange(b * REF_BLOCK, (b + 1) * REF_BLOCK, dtype=np.int64)
+        ha, hb = itf.heads(i, self._rng((_ITF_KEY, b)).standard_normal((REF_BLOCK, 2)))
         return [itf.true_time_s(i), itf.device_time_s(i), ha, hb, 0.5 * (ha + hb)]
 
     def ref_accel_arrays(self, duration_s: float | None = None) -> RefAccelArrays:
@@ -292,7 +299,7 @@ class CellModel:
         acc = Accelerometer(self.params, self.trajectory)
         dur = self.timeline_s if duration_s is None else duration_s
         n = math.ceil(acc.clock.device_scalar(dur) / (acc.per * 1e-3))
-        parts = [self.ref_accel_block(acc, b) for b in range(math.ceil(n / BLOCK))]
+        parts = [self.ref_accel_block(acc, b) for b in range(math.ceil(n / REF_BLOCK))]
         t = np.concatenate([pt[0] for pt in parts])[:n]
         ts = np.concatenate([pt[1] for pt in parts])[:n]
         g = np.concatenate([pt[2] for pt in parts])[:n]
@@ -300,8 +307,9 @@ class CellModel:
 
     def ref_accel_block(self, acc: Accelerometer, b: int) -> list[FloatArray]:
         """Block b of the accelerometer (in order per instance): true time, ms stamp, n×3 g."""
-        i = np.arange(b * BLOCK, (b + 1) * BLOCK, dtype=np.int64)
-        g = acc.process(b * BLOCK, BLOCK, self._rng((_ACC_KEY, b)).standard_normal((BLOCK, 3)))
+        i = np.arange(b * REF_BLOCK, (b + 1) * REF_BLOCK, dtype=np.int64)
+        g = acc.process(b * REF_BLOCK, REF_BLOCK,
+                        self._rng((_ACC_KEY, b)).standard_normal((REF_BLOCK, 3)))
         return [acc.reading_time_s(i), acc.timestamp_ms(i), g]
 
 
@@ -333,11 +341,11 @@ class RefStream:
         return self._d
 
     def peek_t_s(self) -> float:
-        b, i = divmod(self.i, BLOCK)
+        b, i = divmod(self.i, REF_BLOCK)
         return float(self._load(b)[0][i])
 
     def next(self) -> tuple[int, float, tuple[float, float, float]]:
-        b, i = divmod(self.i, BLOCK)
+        b, i = divmod(self.i, REF_BLOCK)
         d = self._load(b)
         self.i += 1
         if self._itf is not None:
@@ -357,7 +365,7 @@ class EgmStream:
 
     def next(self) -> EgmSample:
         """The next EGM cycle."""
-        b, i = divmod(self.k, BLOCK)
+        b, i = divmod(self.k, EGM_BLOCK)
         if b != self._b:
             self._d = self._m._egm_block(b)
             self._b = b
@@ -398,7 +406,7 @@ class FtStream:
         been read yet. Saturation is judged on the unbiased reading.
         """
         if not self._have_last:
-            b, i = divmod(self.j, BLOCK)
+            b, i = divmod(self.j, FT_BLOCK)
             self._last = self._load(b).counts[i].astype(np.int64)
         self._bias = self._last.copy()
 
@@ -410,7 +418,7 @@ class FtStream:
 
     def next(self) -> FtSample:
         """The next RDT record."""
-        b, i = divmod(self.j, BLOCK)
+        b, i = divmod(self.j, FT_BLOCK)
         blk = self._load(b)
         raw = blk.counts[i].astype(np.int64)
         self._last, self._have_last = raw, True
@@ -450,4 +458,5 @@ def _truth_at(d: dict[str, NDArray[np.float64]], i: int) -> Truth:
                  depth_true_mm=float(d["depth_true_mm"][i]))
 
 
-__all__ = ["BLOCK", "STATUS_SATURATED", "CellModel", "EgmStream", "FtStream", "RefStream"]
+__all__ = ["BLOCK", "EGM_BLOCK", "FT_BLOCK", "REF_BLOCK", "STATUS_SATURATED", "CellModel",
+           "EgmStream", "FtStream", "RefStream"]

@@ -31,10 +31,10 @@ from loadcomp.sim.params import G_M_S2, CellParams
 
 FloatArray = NDArray[np.float64]
 
-BLOCK_STEPS = 2048
-"""Grid steps per integration block (1.024 s)."""
-CACHE_BLOCKS = 96
-"""Integrated blocks kept in memory (≈ 100 s of motion)."""
+BLOCK_STEPS = 512
+"""Grid steps per integration block (0.256 s; ≈ 2 ms of CPU each)."""
+CACHE_BLOCKS = 384
+"""Integrated blocks kept in memory (≈ 100 s of motion, ≈ 17 MB)."""
 
 
 @dataclass(frozen=True)

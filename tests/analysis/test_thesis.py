@@ -126,6 +126,6 @@ def test_thesis_check_json() -> None:
     held = [n for n in f if n.startswith(("static ", "load cell after", "dynamic depth",
                                           "springs: compensated", "TA22 80 mm",
                                           "80 mm/120 cpm free air"))]
-    assert len(held) == 7
+    assert len(held) == 8
     for n in held:
         assert f[n]["ok"], (n, f[n]["value"])

@@ -121,7 +121,8 @@ def test_pynetft_reads_the_same_newtons_as_netft_ingest(tmp_path: Path) -> None:
             assert (w.fx_n, w.fy_n, w.fz_n) == pytest.approx(s.force, rel=1e-12, abs=1e-12)
             assert (w.tx_nm, w.ty_nm, w.tz_nm) == pytest.approx(s.torque, rel=1e-12, abs=1e-12)
             assert w.fz_n == pytest.approx(truth.counts[jj][2] / p.counts_per_force, rel=1e-12)
-        assert 40 < samples[-1].force[2] < 49  # the 4.5 kg tool hanging in free air, raw +Fz
+        hang = p.tool_mass_kg * 9.80665 * (1 + p.ft_gain_error)  # the tool in free air, raw +Fz
+        assert hang - 3 < samples[-1].force[2] < hang + 3
 
         client.bias()
         time.sleep(0.1)

@@ -155,7 +155,8 @@ def test_simulated_box_follows_the_request_semantics() -> None:
     from services.netft_sim import RdtSession
 
     truth = Truth(0, 0, 0, 0, 0, 0, 0)
-    f = FtSample(j=0, t_s=0.0, counts=(1, 2, 3, 4, 5, 6), status=0, truth=truth)
+    f = FtSample(j=0, t_s=0.0, t_sent_s=0.000288, ft_sequence=0, counts=(1, 2, 3, 4, 5, 6),
+                 status=0, truth=truth)
     box = RdtSession(buffer_size=4)
     assert box.command(b"\x12\x34\x00\x02", ("127.0.0.1", 9)) is None  # short: ignored
     assert box.client is None

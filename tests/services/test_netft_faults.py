@@ -19,6 +19,7 @@ import pytest
 
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.protocols.udp import drop_decision
+from loadcomp.sim import cell_params
 from tests.mcap_check import decode_with_embedded_schemas
 from tests.services.cellproc import Cell
 
@@ -44,7 +45,8 @@ def test_loss_bias_crash_restart_and_stop(tmp_path: Path) -> None:
         cell.start("netft_sim", "--epoch-ns", epoch)
         w.wait_for(wkey, lambda m: m.seq > 600, timeout=10)
         before = np.mean([m.force_n for m in w.msgs(wkey)[-50:]])
-        assert -49 < before < -40  # the tool hanging from the sensor (compression negative)
+        hang = -cell_params(cell.cfg).tool_mass_kg * 9.80665  # the tool hanging from the sensor
+        assert hang - 3 < before < hang + 3  # (compression negative)
 
         cell.put("cmd/netft/bias", pb.Command(seq=1, origin="test").SerializeToString())
         w.wait_for(simkey, lambda d: d.extra.get("bias_commands") == 1, timeout=3)

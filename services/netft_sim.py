@@ -130,7 +130,7 @@ def body(svc: Service) -> None:
     cfg = svc.cfg
     p = cell_params(cfg)
     model = CellModel(p)
-    ft = model.ft_stream()
+    ft = model.ft_stream(prefetch=True)  # the next block computed while this one is sent
     cal = NetFtCalibration(p.counts_per_force, p.counts_per_torque, rdt_rate_hz=int(p.rdt_rate_hz),
                            buffer_size=p.rdt_buffer_size, product="Net F/T (loadcomp simulator)",
                            serial="FT-SIM-0001")

@@ -16,6 +16,7 @@ compression positive; accelerations mm/s² up positive.
 from __future__ import annotations
 
 import math
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -237,9 +238,13 @@ class CellModel:
         return _FtBlock(_truth_dict(self.sample(t), self.params.contact_zero_z_mm), counts,
                         status, j * box.div, t + self.params.ft_latency_s)
 
-    def ft_stream(self, rate_hz: float | None = None) -> FtStream:
-        """Net F/T RDT stream at ``rate_hz`` (default ``params.rdt_rate_hz``), j = 0, 1, 2, ..."""
-        return FtStream(self, rate_hz)
+    def ft_stream(self, rate_hz: float | None = None, *, prefetch: bool = False) -> FtStream:
+        """Net F/T RDT stream at ``rate_hz`` (default ``params.rdt_rate_hz``), j = 0, 1, 2, ...
+
+        ``prefetch``: compute the next block in a worker thread while this one is read (a live
+        simulator whose only physics consumer is this stream: same blocks, same order, the
+        same bits)."""
+        return FtStream(self, rate_hz, prefetch=prefetch)
 
     def ft_arrays(self, rate_hz: float | None = None, duration_s: float | None = None
                   ) -> FtArrays:
@@ -384,13 +389,16 @@ class EgmStream:
 class FtStream:
     """Successive Net F/T RDT records; ``next()`` returns :class:`FtSample` for j = 0, 1, ..."""
 
-    def __init__(self, model: CellModel, rate_hz: float | None = None) -> None:
+    def __init__(self, model: CellModel, rate_hz: float | None = None, *,
+                 prefetch: bool = False) -> None:
         self._m = model
         self.rate_hz = float(rate_hz if rate_hz is not None else model.params.rdt_rate_hz)
         self._box = model.ft_box(self.rate_hz)
         self.j = 0
         self._b = -1
         self._d: _FtBlock | None = None
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="ft-prefetch") if prefetch else None
+        self._next: Future[_FtBlock] | None = None
         self._bias = np.zeros(6, dtype=np.int64)
         self._last = np.zeros(6, dtype=np.int64)
         self._have_last = False
@@ -412,8 +420,14 @@ class FtStream:
 
     def _load(self, b: int) -> _FtBlock:
         while self._d is None or self._b < b:  # the filter state needs the blocks in order
-            self._b += 1
-            self._d = self._m._ft_block(self._b, self._box)
+            nb = self._b + 1
+            if self._next is not None:
+                self._d, self._next = self._next.result(), None
+            else:
+                self._d = self._m._ft_block(nb, self._box)
+            self._b = nb
+            if self._pool is not None:  # the box's state is now at the end of block nb
+                self._next = self._pool.submit(self._m._ft_block, nb + 1, self._box)
         return self._d
 
     def next(self) -> FtSample:

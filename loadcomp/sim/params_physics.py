@@ -72,7 +72,7 @@ class ControllerParams(BaseModel):
             "Stroke-to-stroke depth repeatability of the executed path, standard deviation as "
             "a fraction of the commanded depth (each stroke's depth off by a seeded normal "
             "draw; the regulator sees it). Fitted: U95 of the mean peak deviation 0.1–0.15 % "
-            "(§6.1.1); ABB quotes path repeatability of ≈ 0.1–0.2 mm for large arms."
+            "(§6.1.1) — 0.1–0.2 mm per stroke (unsure: no IRB 6620 path figure found)."
         ),
     )
     controller_clock_ppm: float = Field(
@@ -121,9 +121,10 @@ class ArmParams(BaseModel):
         default=620.0, gt=0,
         description=(
             "Effective mass of the arm at the TCP in z (upper arm and forearm beyond the joint-2 "
-            "gear), kg. Fitted: first mode ≈ 8 Hz with arm_gear_stiffness_n_mm (plant study: "
-            "free air fails ±0.4 kgf; dynamic depth deviation opposite to static on TA22, "
-            "§6.1.8); §6.1.8 gives an arm mass ≈ 900 kg."
+            "gear), kg. Fitted: first mode ≈ 8 Hz with arm_gear_stiffness_n_mm (real-cell.md's "
+            "plant study), which makes the dynamic depth deviation at the bottom exceed the "
+            "static one even on TA22 at 50 mm/80 cpm (§6.1.8); §6.1.8 gives an arm mass ≈ 900 "
+            "kg."
         ),
     )
     arm_wrist_mass_kg: float = Field(

@@ -2,28 +2,26 @@
 
 Steps (all deterministic; seeds fixed per case):
 
-1. **Static calibration** as the lab does it (:func:`static_calibration`): the simulated cell's
-   static spring test on TA22 — robot held at a depth, interferometer, scale, load cell; five
-   repetitions at 50 mm with the instruments' resolution and repeatability — evaluated by
-   :func:`loadcomp.processing.static_test.spring_rate` → the load-cell gain; and static tests at
-   5…85 mm →
-   the arm's deflection table δ(F) (compliance), with the linear C of the 50 mm test beside it.
+1. **Static calibration** as the lab does it (:func:`loadcomp.analysis.lab.static_calibration`):
+   the simulated cell's static spring test on TA22 → the load-cell gain; static tests at 5…85 mm
+   → the arm's deflection table δ(F) (compliance), with the linear C of the 50 mm test beside it.
 2. **Delay identification** (:func:`identify_delays`): a free-air session (80 mm, 120 cpm, 20
    compressions, its own seed) through the node with zero delays; every estimator's lag D fitted
    to F_mes = −m·a (:func:`loadcomp.calibration.delay.fit_delays`).
 3. **Cases**: free air 50/80 mm, TA22 50/80 mm, TA48 50 mm, each at 80/100/120 cpm, 60
    compressions, the last 30 counted; every case simulated (:mod:`loadcomp.analysis.simulate`:
-   physics,
-   stream latency and jitter, RWS polling) and run through the node with every estimator side
-   by side (harmonic ones get the case's rate); rows per case: uncompensated and each estimator.
+   physics, stream latency and jitter, RWS polling) and run through the node with every
+   estimator side by side (harmonic ones get the case's rate); rows per case: uncompensated and
+   each estimator.
 4. **Ablations**: the best causal estimator (smallest worst-case |mean deviation|) and the
    published ``kf`` (which lags ≈ 11 samples, so delay matching shows) again, with one
    correction switched off at a time (:data:`CORRECTIONS`).
 
 Cases run in parallel over ``jobs`` processes (default 2), each case simulated once for its main
-run and its ablations. Rows: ``case``, ``estimator``
-(``none``: uncompensated), ``causal``, ``correction`` (None: all on), ``n``, ``mean_dev_n``,
-``mean_dev_kgf``, ``mean_dev_pct`` (null in free air), ``u95_kgf``, ``pass``.
+run and its ablations. Rows: ``case``, ``estimator`` (``none``: uncompensated), ``causal``,
+``correction`` (None: all on), ``n``, ``mean_dev_n``, ``mean_dev_kgf``, ``mean_dev_pct`` (null in
+free air), ``u95_kgf``, ``pass``, ``method`` (``loadcomp``; ``thesis`` for
+:func:`loadcomp.analysis.thesis.run_thesis_campaign`, the study's method).
 """
 
 from __future__ import annotations
@@ -37,14 +35,14 @@ from typing import Any
 
 import numpy as np
 
+from loadcomp.analysis.lab import StaticCalibration, static_calibration
 from loadcomp.calibration.delay import fit_delays
-from loadcomp.processing.compliance import Compliance
 from loadcomp.processing.estimation import EstimatorConfig
 from loadcomp.processing.offline import NodeInputs, NodeResult, run_node
 from loadcomp.processing.peaks import KGF_N, summarize
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.runtime.config import PipelineConfig
-from loadcomp.sim import CellModel, CellParams, cell_params, validation_cases
+from loadcomp.sim import CellParams, cell_params, validation_cases
 
 #: What each ablation switches off (name → settings transform).
 CORRECTIONS: dict[str, Callable[[NodeSettings], NodeSettings]] = {
@@ -66,58 +64,6 @@ DEFAULT_ESTIMATORS = ("diff", "ldd", "fcfe", "kf", "kf_ss", "savgol", "harmonic"
 RATE_PARAM = ("harmonic", "harmonic_kf")
 IDENTIFY_CASE = "free-80mm-120cpm-20x"
 IDENTIFY_SEED = 1000
-
-
-# --------------------------------------------------------------------------- calibration
-@dataclass(frozen=True)
-class StaticCalibration:
-    """What the static tests gave: gain (reading/scale), linear C, deflection table."""
-
-    gain: float
-    u_gain: float
-    compliance_mm_per_kgf: float
-    table: tuple[tuple[float, float], ...]
-
-    def compliance(self) -> Compliance:
-        return Compliance.from_table(self.table)
-
-
-def _static_rows(model: CellModel, true_depth_mm: float, reps: int, rng: np.random.Generator
-                 ) -> tuple[list[float], list[float], list[float], list[float]]:
-    enc = true_depth_mm
-    for _ in range(6):  # jog until the interferometer reads the target depth
-        st = model.static_state(enc)
-        enc += true_depth_mm - st.true_depth_mm
-    st = model.static_state(enc)
-    g = 9.81  # the lab's convention (loadcomp.processing.static_test)
-    rob, itf, scl, lcl = [], [], [], []
-    for _ in range(reps):
-        dn = rng.normal(0.0, 0.002)
-        fn = rng.normal(0.0, 0.1)
-        rob.append(round(st.encoder_depth_mm + rng.normal(0.0, 0.004), 2))
-        itf.append(round(st.true_depth_mm + dn, 3))
-        scl.append(round((st.contact_force_n + fn) / g, 2))
-        lcl.append(round((st.reading_tared_n + fn * st.reading_tared_n / st.contact_force_n)
-                         / g + rng.normal(0.0, 0.004), 3))
-    return rob, itf, scl, lcl
-
-
-def static_calibration(sim: CellParams, seed: int = 7) -> StaticCalibration:
-    """The lab's static tests on the simulated cell (module docstring, step 1)."""
-    from loadcomp.processing.static_test import StaticRows, spring_rate
-
-    params = CellParams.model_validate({**sim.model_dump(), "test_object": "TA22"})
-    model = CellModel(params)
-    rng = np.random.default_rng(seed)
-    res = spring_rate(StaticRows.from_sequences(*_static_rows(model, 50.0, 5, rng),
-                                                source="simulated static test, TA22 50 mm"))
-    table = []
-    for depth in range(5, 90, 5):
-        rob, itf, scl, _ = _static_rows(model, float(depth), 3, rng)
-        f_n = float(np.mean(scl)) * 9.81
-        table.append((f_n, float(np.mean(rob) - np.mean(itf))))
-    return StaticCalibration(res.loadcell_gain, res.u_loadcell_gain,
-                             res.compliance_mm_per_kgf, tuple(table))
 
 
 # --------------------------------------------------------------------------- estimators
@@ -177,7 +123,8 @@ def _row(case: str, est: str, causal: bool | None, correction: str | None, s: An
     return {"case": case, "estimator": est, "causal": causal, "correction": correction,
             "free_air": free, "n": s.n, "mean_dev_n": s.mean_dev_n,
             "mean_dev_kgf": s.mean_dev_kgf, "mean_dev_pct": s.mean_dev_pct,
-            "u95_kgf": s.u95_kgf, "max_abs_dev_kgf": s.max_abs_dev_kgf, "pass": s.passed}
+            "u95_kgf": s.u95_kgf, "max_abs_dev_kgf": s.max_abs_dev_kgf, "pass": s.passed,
+            "method": "loadcomp"}
 
 
 @dataclass(frozen=True)
@@ -407,8 +354,7 @@ def plot_campaign(res: CampaignResult, out_dir: str, tol: float) -> list[str]:
     return files
 
 
-__all__ = ["CORRECTIONS", "CampaignResult", "StaticCalibration", "best_causal",
-           "estimator_configs", "identify_delays", "plot_campaign", "print_campaign",
-           "run_campaign", "static_calibration"]
+__all__ = ["CORRECTIONS", "CampaignResult", "best_causal", "estimator_configs",
+           "identify_delays", "plot_campaign", "print_campaign", "run_campaign"]
 
 _ = KGF_N

@@ -4,13 +4,17 @@ Same physics and seeds as ``loadcomp run`` (:class:`loadcomp.sim.CellModel`, its
 ``egm_arrays``/``ft_arrays``), the same message contents as the ingest services produce, and
 simulated host timestamps instead of the wall clock:
 
-- EGM: sample k (``seq = k + 1``) is taken at k·T on the robot, sent at its feedback time
-  (k·T + the controller's send jitter, µs resolution as on the wire) and received at
-  ``send + latency``; Net F/T: record j at j/f_s, ``ft_sequence = ⌊t·7000⌋``, received at
-  ``t + latency``; both links FIFO. The latency model (:class:`LinkModel`, one seeded generator
-  per stream) is a floor plus an exponential jitter plus rare spikes (a scheduler hiccup): what
-  the host clock sees of UDP on a busy PC. (The physics package has no host-side timing; it is
-  modelled here.)
+- EGM: sample k (``seq = k + 1``) is taken at the controller's cycle k·T (its clock), stamped
+  with its feedback time on that clock (µs resolution as on the wire), sent after the
+  controller's send jitter and received at ``send + latency``; Net F/T: record j carries the
+  box's ``ft_sequence`` (its own 7 kHz clock), leaves the box 288 µs after its sample and is
+  received at ``send + latency``; both links FIFO. The latency model (:class:`LinkModel`, one
+  seeded generator per stream) is a floor plus an exponential jitter plus rare spikes (a
+  scheduler hiccup): what the host sees of UDP on a busy PC. Every receive time is on the
+  host's own clock (``Links.host_ppm`` against true time). (The physics package has no
+  host-side timing; it is modelled here.)
+- ``ref/depth`` (interferometer) and ``ref/accel`` (accelerometer): each sample stamped on the
+  instrument's clock, received over its own link.
 - RWS: the supervisor's poller (:class:`loadcomp.protocols.supervision.Poller` /
   ``TestTracker``, the live code) at ``poll_hz`` with a random phase, each request taking
   ``rws_request_s`` + jitter; a TestState is stamped when its poll completes.
@@ -47,14 +51,24 @@ from loadcomp.processing.offline import window_ns as node_window_ns
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import PoseChunk, WrenchChunk
 from loadcomp.proto import loadcomp_pb2 as pb
+from loadcomp.protocols.egm import cycle_tm_ms
 from loadcomp.protocols.netft_xml import NetFtCalibration
 from loadcomp.recording.mcapio import RecordingWriter
 from loadcomp.recording.reading import Recorded
 from loadcomp.recording.replay import SessionWriter
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.redaction import recorded_config_json
-from loadcomp.runtime.topics import POSE, SIM_EPOCH, TEST_STATE, TRUTH, WRENCH
+from loadcomp.runtime.topics import (
+    POSE,
+    REF_ACCEL,
+    REF_DEPTH,
+    SIM_EPOCH,
+    TEST_STATE,
+    TRUTH,
+    WRENCH,
+)
 from loadcomp.sim import CellModel, CellParams, TruthArrays, case_params
+from loadcomp.sim.controller import TM_AT_CYCLE_0_MS
 from loadcomp.sim.params import with_sim
 
 IntArray = NDArray[np.int64]
@@ -64,10 +78,9 @@ SIM_EPOCH_NS = 1_767_225_600_000_000_000
 """Time zero of simulated sessions: 2026-01-01T00:00:00Z (fixed, so outputs are reproducible)."""
 MONO_OFFSET_NS = 1_767_000_000_000_000_000
 """Host CLOCK_MONOTONIC = wall − this (a host booted a few days before the epoch)."""
-ROBOT_BOOT_NS = 12_345_000_000
 """The controller's ``tm`` counts ms since its boot, this long before the epoch."""
 FT_CLOCK_HZ = 7000
-_LINK_KEYS = {"egm": 101, "netft": 102, "rws": 103}
+_LINK_KEYS = {"egm": 101, "netft": 102, "rws": 103, "itf": 104, "acc": 105}
 
 
 @dataclass(frozen=True)
@@ -93,15 +106,30 @@ class LinkModel:
 
 @dataclass(frozen=True)
 class Links:
-    """Host-side timing of the three links (defaults: a loopback PC under some load)."""
+    """Host-side timing of the links (defaults: a loopback PC under some load) and the host's
+    clock: ``host_ppm`` its rate error against true time (host ns = epoch + (1 + ε)·(true ns −
+    epoch)); the instruments' links: the interferometer's software over TCP, the
+    accelerometer's VINT hub over USB (assumed)."""
 
     egm: LinkModel = LinkModel(0.0003, 0.0002, 0.003, 0.006)
     netft: LinkModel = LinkModel(0.0002, 0.0001, 0.002, 0.003)
     rws_request_s: float = 0.0015
     rws_jitter_s: float = 0.0005
+    itf: LinkModel = LinkModel(0.0005, 0.0003, 0.002, 0.005)
+    acc: LinkModel = LinkModel(0.001, 0.001, 0.005, 0.008)
+    host_ppm: float = -22.0
 
     def describe(self) -> dict[str, Any]:
         return asdict(self)
+
+    def host(self, true_ns: IntArray, epoch_ns: int) -> IntArray:
+        """Host clock readings (ns) of true times (ns since the Unix epoch)."""
+        d = (true_ns - epoch_ns).astype(np.float64)
+        return epoch_ns + np.rint(d * (1.0 + self.host_ppm * 1e-6)).astype(np.int64)
+
+    def true_of_host(self, host_ns: int, epoch_ns: int) -> float:
+        """True time (s since the sim epoch) of a host clock reading (ns)."""
+        return (host_ns - epoch_ns) / 1e9 / (1.0 + self.host_ppm * 1e-6)
 
 
 def _rng(seed: int, key: str) -> np.random.Generator:
@@ -115,9 +143,9 @@ def _rapid_snapshot_reader(model: CellModel, clock: list[int], epoch_ns: int,
     """What RWS answers for each item at the current simulated time (advances the clock)."""
 
     def read(item: str) -> str:
-        t = clock[0]
+        t = clock[0]  # the host's clock
         clock[0] = t + round((links.rws_request_s + rng.exponential(links.rws_jitter_s)) * 1e9)
-        st = model.test_status((t - epoch_ns) / 1e9)
+        st = model.test_status(links.true_of_host(t, epoch_ns))
         return {"running": "TRUE" if st.running else "FALSE", "depth": f"{st.depth_mm:g}",
                 "rate": f"{st.rate_cpm:g}", "count": str(st.count), "step": str(st.step),
                 "exec": "running", "ctrl": "motoron"}[item]
@@ -161,6 +189,8 @@ class SimSession:
     duration_s: float
     truth_t_ns: IntArray  # host ns of the truth samples (every EGM cycle)
     truth: TruthArrays  # the simulator's ground truth there (diagnosis only)
+    ref_depth: tuple[IntArray, FloatArray]  # interferometer: host ns, displacement mm (down +)
+    ref_accel: tuple[IntArray, FloatArray]  # accelerometer: host ns, z specific force in g
 
     def raw_until(self) -> Callable[[int | None], list[Recorded]]:
         """A reader of the raw messages in log order: ``take(t)`` → those logged before t (all
@@ -190,17 +220,18 @@ def simulate_session(params: CellParams, cfg: PipelineConfig, *, links: Links | 
     seed = params.seed
     n = len(egm)
     # --- EGM → Pose (what EgmIngestCore makes of robot_sim's frames)
-    fb_ns = epoch_ns + np.rint(egm.t_s * 1e9).astype(np.int64)
-    src = (fb_ns // 1000) * 1000  # (sec, usec) on the wire
-    recv = links.egm.receive(fb_ns, _rng(seed, "egm"))
+    send_ns = epoch_ns + np.rint(egm.t_s * 1e9).astype(np.int64)  # true time
+    fb_ns = epoch_ns + np.rint(model.ctrl.clock.device(egm.t_s) * 1e9).astype(np.int64)
+    src = (fb_ns // 1000) * 1000  # (sec, usec) on the wire: the controller's clock
+    recv = links.host(links.egm.receive(send_ns, _rng(seed, "egm")), epoch_ns)
     pose = PoseChunk(egm.k + 1, src, recv, egm.z_mm, np.zeros(n, dtype=np.int64))
     # --- RDT → Wrench (RdtIngestCore with the box's calibration)
     cal = NetFtCalibration(params.counts_per_force, params.counts_per_torque)
     fs = cal.force_scale_n()
     m = len(ft)
-    t_ns = epoch_ns + np.rint(ft.t_s * 1e9).astype(np.int64)
-    ft_seq = np.rint(ft.t_s * FT_CLOCK_HZ).astype(np.int64)  # the box counts whole ticks
-    wrecv = links.netft.receive(t_ns, _rng(seed, "netft"))
+    t_ns = epoch_ns + np.rint(ft.t_sent_s * 1e9).astype(np.int64)
+    ft_seq = ft.ft_sequence.astype(np.int64)  # the box's own 7 kHz clock
+    wrecv = links.host(links.netft.receive(t_ns, _rng(seed, "netft")), epoch_ns)
     forces = ft.counts[:, :3] * fs
     axis = ("fx", "fy", "fz").index(cfg.netft_ingest.force_axis)
     force_n = (cfg.netft_ingest.force_sign * forces[:, axis]).astype(np.float64)
@@ -214,27 +245,30 @@ def simulate_session(params: CellParams, cfg: PipelineConfig, *, links: Links | 
     # --- RWS → TestState (the live poller and tracker); truth at every EGM cycle
     states = _test_states(model, cfg, epoch_ns, seed, links, dur)
     tr = egm.truth
-    tt = epoch_ns + np.rint(tr.t_s * 1e9).astype(np.int64)
+    tt = links.host(epoch_ns + np.rint(tr.t_s * 1e9).astype(np.int64), epoch_ns)
     inputs = NodeInputs(pose, wrench, states, Reference(tt, tr.contact_force_n))
     raw: list[Recorded] = []
+    refs = _reference_messages(model, dur, epoch_ns, seed, links, cfg)
     if with_raw:
-        raw = _raw_messages(cfg, epoch_ns, egm, ft, cal, pose, wrench, states, tt, status)
-    return SimSession(params, inputs, raw, dur, tt, tr)
+        raw = _raw_messages(cfg, epoch_ns, round(params.egm_period_s * 1e9), egm, ft, cal, pose,
+                            wrench, states, tt, status)
+        raw = _merged(raw, refs.messages())
+    return SimSession(params, inputs, raw, dur, tt, tr, refs.depth, refs.accel)
 
 
-def _raw_messages(cfg: PipelineConfig, epoch_ns: int, egm: Any, ft: Any,
+def _raw_messages(cfg: PipelineConfig, epoch_ns: int, period_ns: int, egm: Any, ft: Any,
                   cal: NetFtCalibration, pose: PoseChunk, wrench: WrenchChunk,
                   states: list[pb.TestState], tt: IntArray, status: IntArray) -> list[Recorded]:
     """Every raw message, serialized, in log order (ties: pose, wrench, state, truth, epoch)."""
     key = cfg.key
     out: list[tuple[int, int, str, bytes]] = []
-    tm = ((pose.source_time_ns - epoch_ns + ROBOT_BOOT_NS) // 1_000_000) % (1 << 32)
+    tm = [cycle_tm_ms(int(k), period_ns, TM_AT_CYCLE_0_MS) for k in egm.k.tolist()]
     p = pb.Pose(qy=1.0, motors_on=True, rapid_running=True)
     k_pose = key(POSE)
     for i, (q, s, r, z, x, y, pz, tmi) in enumerate(zip(
             pose.seq.tolist(), pose.source_time_ns.tolist(), pose.recv_time_ns.tolist(),
             pose.z_mm.tolist(), egm.x_mm.tolist(), egm.y_mm.tolist(), egm.planned_z_mm.tolist(),
-            tm.tolist(), strict=True)):
+            tm, strict=True)):
         p.seq, p.source_time_ns, p.recv_time_ns, p.recv_mono_ns = q, s, r, r - MONO_OFFSET_NS
         p.robot_tm_ms, p.x_mm, p.y_mm, p.z_mm = tmi, x, y, z
         p.planned_x_mm, p.planned_y_mm, p.planned_z_mm = x, y, pz
@@ -275,6 +309,63 @@ def _raw_messages(cfg: PipelineConfig, epoch_ns: int, egm: Any, ft: Any,
     out.append((epoch_ns, 4, key(SIM_EPOCH), ep.SerializeToString()))
     out.sort(key=lambda x: (x[0], x[1]))
     return [Recorded(topic, lt, data) for lt, _, topic, data in out]
+
+
+@dataclass
+class _Refs:
+    """The instruments' samples: what ``SimSession`` keeps, and the messages a file gets."""
+
+    depth: tuple[IntArray, FloatArray]
+    accel: tuple[IntArray, FloatArray]
+    _depth_cols: tuple[Any, ...]
+    _accel_cols: tuple[Any, ...]
+    key_depth: str
+    key_accel: str
+
+    def messages(self) -> list[Recorded]:
+        out: list[Recorded] = []
+        m = pb.RefDepth()
+        for i, s, rr, x, a, b in zip(*self._depth_cols, strict=True):
+            m.seq, m.source_time_ns, m.recv_time_ns = i, s, rr
+            m.displacement_mm, m.head_a_mm, m.head_b_mm = x, a, b
+            out.append(Recorded(self.key_depth, rr, m.SerializeToString()))
+        ma = pb.RefAccel()
+        for i, s, rr, ts, ax, ay, az in zip(*self._accel_cols, strict=True):
+            ma.seq, ma.source_time_ns, ma.recv_time_ns, ma.timestamp_ms = i, s, rr, ts
+            ma.ax_g, ma.ay_g, ma.az_g = ax, ay, az
+            out.append(Recorded(self.key_accel, rr, ma.SerializeToString()))
+        out.sort(key=lambda x: x.log_time)
+        return out
+
+
+def _reference_messages(model: CellModel, dur: float, epoch_ns: int, seed: int, links: Links,
+                        cfg: PipelineConfig) -> _Refs:
+    """``ref/depth`` and ``ref/accel``: the instruments' samples on their clocks, received on the
+    host's."""
+    d = model.ref_depth_arrays(dur)
+    rd = links.host(links.itf.receive(epoch_ns + np.rint(d.t_s * 1e9).astype(np.int64),
+                                      _rng(seed, "itf")), epoch_ns)
+    sd = epoch_ns + np.rint(d.t_dev_s * 1e9).astype(np.int64)
+    acc = model.ref_accel_arrays(dur)
+    ra = links.host(links.acc.receive(epoch_ns + np.rint(acc.t_s * 1e9).astype(np.int64),
+                                      _rng(seed, "acc")), epoch_ns)
+    sa = epoch_ns + np.rint(acc.timestamp_ms * 1e6).astype(np.int64)
+    g = acc.accel_g
+    return _Refs((rd, np.asarray(d.displacement_mm, dtype=np.float64)),
+                 (ra, np.asarray(g[:, 2], dtype=np.float64)),
+                 (d.i.tolist(), sd.tolist(), rd.tolist(), d.displacement_mm.tolist(),
+                  d.head_a_mm.tolist(), d.head_b_mm.tolist()),
+                 (acc.i.tolist(), sa.tolist(), ra.tolist(), acc.timestamp_ms.tolist(),
+                  g[:, 0].tolist(), g[:, 1].tolist(), g[:, 2].tolist()),
+                 cfg.key(REF_DEPTH), cfg.key(REF_ACCEL))
+
+
+def _merged(a: list[Recorded], b: list[Recorded]) -> list[Recorded]:
+    """Two log-ordered lists as one (ties: ``a`` first)."""
+    lt = np.array([r.log_time for r in a] + [r.log_time for r in b], dtype=np.int64)
+    order = np.argsort(lt, kind="stable")
+    both = a + b
+    return [both[i] for i in order.tolist()]
 
 
 # --------------------------------------------------------------------------- simulate

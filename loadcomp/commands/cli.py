@@ -254,7 +254,8 @@ def info(
         out.print(f"metadata:  {', '.join(fi.metadata)}")
 
 
-COMMAND_MODULES = ("study", "springrate", "simcheck", "analysis", "recording", "ops", "runs")
+COMMAND_MODULES = ("study", "springrate", "simcheck", "thesis", "analysis", "recording", "ops",
+                   "runs")
 """Modules of loadcomp.commands whose ``register(app, bench)`` adds their commands."""
 
 

@@ -2,7 +2,9 @@
 
 At rest in free air F_cal = −m·g, so from the window [t0 − margin − W, t0 − margin) before the
 test start t0 (the RAPID running flag rose; pose z range and force spread checked, never with the
-preload on)::
+preload on; the spread is that of 20 ms means, since inverting the box's filter multiplies its
+output noise by up to 1/(1 − β) ≈ 140 at 7 kHz and a sample spread would then refuse every
+tare)::
 
     F_rest = mean(F_cal),  m_tool = −F_rest / g,  F_mes = F_cal − F_rest = F_contact − m·a
 
@@ -36,7 +38,8 @@ class TareSettings:
     window_ns: int = 1_000_000_000
     margin_ns: int = 100_000_000
     apply_after_ns: int = 100_000_000  # state_wait
-    max_std_n: float = 1.0
+    max_std_n: float = 1.0  # of the spread_block_ns means
+    spread_block_ns: int = 20_000_000
     max_motion_mm: float = 0.05
     g_m_s2: float = 9.80665
     expected_mass_kg: float | None = None
@@ -66,9 +69,10 @@ class TareResult:
 
 
 def evaluate_tare(t0_ns: int, forces: Sequence[float], poses_z: Sequence[float],
-                  st: TareSettings) -> TareResult:
-    """Tare from the window's calibrated forces and pose z (module docstring). Exactly rounded
-    sums (``math.fsum``): the result depends on the values only, not on their grouping."""
+                  st: TareSettings, block: int = 1) -> TareResult:
+    """Tare from the window's calibrated forces and pose z (module docstring); the spread is
+    that of the means of ``block`` successive forces. Exactly rounded sums (``math.fsum``): the
+    result depends on the values only, not on their grouping."""
     t_apply = t0_ns + st.apply_after_ns
     n = len(forces)
     motion = (max(poses_z) - min(poses_z)) if len(poses_z) else math.inf
@@ -79,7 +83,9 @@ def evaluate_tare(t0_ns: int, forces: Sequence[float], poses_z: Sequence[float],
                           f"too few samples before the start ({n} forces, {len(poses_z)} poses)")
     vals = [float(v) for v in forces]
     mean = math.fsum(vals) / n
-    std = math.sqrt(math.fsum((v - mean) ** 2 for v in vals) / (n - 1))
+    block = max(1, min(block, n // 2))
+    means = [math.fsum(vals[i:i + block]) / block for i in range(0, n - block + 1, block)]
+    std = math.sqrt(math.fsum((v - mean) ** 2 for v in means) / (len(means) - 1))
     m = -mean / st.g_m_s2
 
     def bad(reason: str) -> TareResult:
@@ -215,7 +221,8 @@ class TareKeeper:
             start = end - self.st.window_ns
             fs = _window(self._f, start, end)
             zs = _window(self._z, start, end)
-            self._push(evaluate_tare(t0, fs.tolist(), zs.tolist(), self.st))
+            self._push(evaluate_tare(t0, fs.tolist(), zs.tolist(), self.st,
+                                     self._block(len(fs), self.st.window_ns)))
             self._pending.pop(0)
 
     def _resolve_dwell(self) -> None:
@@ -229,7 +236,8 @@ class TareKeeper:
         elif d.end is not None and self._last(self._f) >= d.end:
             fs = _window(self._f, d.end - DWELL_NS, d.end)
             zs = _window(self._z, d.end - DWELL_NS, d.end)
-            res = evaluate_tare(t0, fs.tolist(), zs.tolist(), self.st)
+            res = evaluate_tare(t0, fs.tolist(), zs.tolist(), self.st,
+                                self._block(len(fs), DWELL_NS))
         else:
             return
         self._push(res)
@@ -238,6 +246,10 @@ class TareKeeper:
         tb = self._z.col("t")
         if len(tb):
             self._z.drop_front(int(np.searchsorted(tb, int(tb[-1]) - self._keep, "left")))
+
+    def _block(self, n: int, window_ns: int) -> int:
+        """Forces per spread block for ``n`` forces over ``window_ns``."""
+        return max(1, round(n * self.st.spread_block_ns / window_ns))
 
     def _push(self, res: TareResult) -> None:
         self.results.append(res)

@@ -19,7 +19,9 @@ SHORT = "TA22-50mm-100cpm-36x"  # 36 compressions: 6 settling, 30 counted
 
 def simulated(path: Path, *, case: str = SHORT, seed: int = 1, cell: str = "cell1",
               procedure: list[dict[str, Any]] | None = None, **sections: Any) -> Path:
-    """A recording as a live run of ``case`` would make it (loadcomp.analysis.simulate)."""
+    """A recording as a live run of ``case`` would make it (loadcomp.analysis.simulate). The
+    verdict is the catalog's input here, not its subject: a wide tolerance passes every run
+    unless ``peaks={"tolerance_kgf": …}`` says otherwise."""
     from loadcomp.analysis.simulate import case_session, simulate
     from loadcomp.commands.pipeline import parse_pipeline
     from loadcomp.processing.node import NodeSettings
@@ -27,6 +29,7 @@ def simulated(path: Path, *, case: str = SHORT, seed: int = 1, cell: str = "cell
 
     data = yaml.safe_load(default_pipeline_text())
     data["cell"] = cell
+    sections = {"peaks": {"tolerance_kgf": 5.0}, **sections}
     for k, v in sections.items():
         data[k] = {**data.get(k, {}), **v}
     cfg = parse_pipeline(data)

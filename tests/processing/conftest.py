@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 from functools import lru_cache
 
-from loadcomp.analysis.campaign import static_calibration
+from loadcomp.analysis.lab import static_calibration
 from loadcomp.analysis.simulate import SimSession, case_session, simulate_session
 from loadcomp.processing.estimation import EstimatorConfig
 from loadcomp.processing.settings import NodeSettings

@@ -35,6 +35,18 @@ def test_windows_that_are_not_stationary_are_refused() -> None:
     assert "not compensated" in r1.describe()
 
 
+def test_the_spread_is_that_of_block_means_so_defiltered_noise_passes_but_a_push_does_not() -> None:
+    """At 7 kHz the filter inversion turns the box's output noise into several N per sample:
+    the 20 ms means (140 samples here) see through it, but not through a slow push."""
+    rng = np.random.default_rng(2)
+    white = REST + rng.normal(0, 5.0, 7000)
+    assert not evaluate_tare(0, white.tolist(), [620.0] * 250, ST).ok  # per sample
+    assert evaluate_tare(0, white.tolist(), [620.0] * 250, ST, block=140).ok
+    push = white + 3.0 * np.sin(np.linspace(0, np.pi, 7000))  # someone leaning on the tool
+    res = evaluate_tare(0, push.tolist(), [620.0] * 250, ST, block=140)
+    assert not res.ok and "force std" in res.reason
+
+
 def test_the_keeper_waits_for_both_streams_and_applies_after_the_state_wait() -> None:
     st = TareSettings()
     k = TareKeeper(st)

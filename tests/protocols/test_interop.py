@@ -55,7 +55,8 @@ def test_abb_robot_client_egm_and_rws_against_robot_sim(tmp_path: Path) -> None:
         assert all((b - a) % 2**32 == 1 for a, b in zip(seqs, seqs[1:], strict=False))
         assert 2**32 - 1 in seqs and 0 in seqs  # crossed the wrap like a controller
         ks = [(s - START) % 2**32 for s in seqs]
-        arr = CellModel(cell_params(cell.cfg)).egm_arrays(duration_s=(max(ks) + 2) * 0.004)
+        cp = cell_params(cell.cfg)  # the cell's EGM cycle (a real IRC5's 4.032 ms)
+        arr = CellModel(cp).egm_arrays(duration_s=(max(ks) + 2) * cp.egm_period_s)
         for k, m in zip(ks, msgs, strict=True):
             assert m["pos"] == [arr.x_mm[k], arr.y_mm[k], arr.z_mm[k]]
             assert m["planned_pos"][2] == arr.planned_z_mm[k]
@@ -120,7 +121,8 @@ def test_pynetft_reads_the_same_newtons_as_netft_ingest(tmp_path: Path) -> None:
             assert (w.fx_n, w.fy_n, w.fz_n) == pytest.approx(s.force, rel=1e-12, abs=1e-12)
             assert (w.tx_nm, w.ty_nm, w.tz_nm) == pytest.approx(s.torque, rel=1e-12, abs=1e-12)
             assert w.fz_n == pytest.approx(truth.counts[jj][2] / p.counts_per_force, rel=1e-12)
-        assert 40 < samples[-1].force[2] < 49  # the 4.5 kg tool hanging in free air, raw +Fz
+        hang = p.tool_mass_kg * 9.80665 * (1 + p.ft_gain_error)  # the tool in free air, raw +Fz
+        assert hang - 3 < samples[-1].force[2] < hang + 3
 
         client.bias()
         time.sleep(0.1)

@@ -15,7 +15,10 @@ from pathlib import Path
 
 import pytest
 
+from loadcomp.protocols.egm import cycle_tm_ms
 from loadcomp.protocols.udp import drop_decision
+from loadcomp.sim import cell_params
+from loadcomp.sim.controller import TM_AT_CYCLE_0_MS
 from tests.mcap_check import decode_with_embedded_schemas
 from tests.services.cellproc import Cell
 
@@ -102,9 +105,11 @@ def test_loss_crash_restart_and_garbage_are_counted_and_recorded(tmp_path: Path)
     assert len(missing & set(range(run2[0], run2[-1]))) == (
         sim.dropped - sim.extra["dropped_head"] - sim.extra["dropped_tail"])
     assert ingest.received == ingest.published == len(poses)  # nothing received was lost
-    # header tm is the controller's cycle clock: 4 ms per seqno, across drops and the restart
-    assert all((b.robot_tm_ms - a.robot_tm_ms) % 2**32 == 4 * ((b.seq - a.seq) % 2**32)
-               for a, b in zip(poses, poses[1:], strict=False))
+    # header tm is the controller's cycle clock (its real EGM period, floored to whole ms),
+    # across drops and the restart
+    period_ns = round(cell_params(cell.cfg).egm_period_s * 1e9)
+    assert [p.robot_tm_ms for p in poses] == [cycle_tm_ms(_k(p.seq), period_ns, TM_AT_CYCLE_0_MS)
+                                              for p in poses]
     assert ingest.extra["implausible"] == 0
     assert (ingest.malformed, ingest.rejected, ingest.duplicates) == (5, 1, 0)
     assert ingest.stale_periods >= 2  # the crash, the final stop (and any CPU hiccup > 50 ms)

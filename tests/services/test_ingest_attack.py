@@ -297,7 +297,8 @@ def _check_streams_are_the_simulators(rec: dict[str, list[Any]], cfg: PipelineCo
     for a, b in zip(wrenches, wrenches[1:], strict=False):  # sessions: restarted streaming
         assert b.seq == (a.seq + 1 if b.session == a.session else 1) and b.gap_before == 0
     js = fts // step
-    ft = model.ft_arrays(duration_s=(int(js[-1]) + 2) / p.rdt_rate_hz)
+    # (the box's oscillator runs off nominal by up to 0.5 %: a little more time than nominal)
+    ft = model.ft_arrays(duration_s=(int(js[-1]) + 2) / p.rdt_rate_hz * 1.01)
     fz_counts = np.rint(np.array([m.fz_n for m in wrenches]) * p.counts_per_force).astype(int)
     assert np.array_equal(fz_counts, ft.counts[js, 2])
     fx_counts = np.rint(np.array([m.fx_n for m in wrenches]) * p.counts_per_force).astype(int)

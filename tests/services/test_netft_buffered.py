@@ -16,6 +16,7 @@ import pytest
 
 from loadcomp.protocols.ingest import rdt_start_command
 from loadcomp.protocols.rdt import CMD_START_BUFFERED, CMD_START_REALTIME
+from loadcomp.sim import CellParams
 from tests.services.cellproc import Cell
 
 pytestmark = pytest.mark.slow
@@ -60,5 +61,7 @@ def test_7_khz_buffered_stream_arrives_whole(tmp_path: Path) -> None:
     assert (c.rdt_rate_hz, c.buffer_size, c.mode, c.records_per_datagram) == (
         7000, 7, "buffered", 7)
     assert (c.filter_index, c.filter_cutoff_hz) == (7, 8.0)  # the simulated box's filter
-    assert list(c.rating) == [3300.0] * 3 + [300.0] * 3 and c.force_scale_n == 1e-5
+    full = CellParams()  # the simulated box's rating (cfgmr): its calibration's full scale
+    assert list(c.rating) == [full.ft_full_scale_n] * 3 + [full.ft_full_scale_torque_nm] * 3
+    assert c.force_scale_n == 1e-5
     assert abs(c.measured_rate_hz - 7000) < 1 and not c.rate_mismatch

@@ -1,17 +1,17 @@
 """Several acceleration estimators side by side on one pose stream (live node and replay alike).
 
 Each estimator (see :mod:`loadcomp.processing.estimators`) takes the compliance-corrected tool
-position z
-(mm, up positive) at pose times τ (common timeline, ns) and returns (p mm, v mm/s, a mm/s²). Its
-output at τ describes τ − D: D (s) is the matching delay, the estimator's own ``delay_samples``
-× Ts unless the configuration overrides it (``delay_samples``, e.g. identified by
-``loadcomp identify-delay``). Non-causal smoothers (``rts``) run only over a whole recording
-(:meth:`EstimatorBank.batch_outputs`); the live services refuse them.
+position z (mm, up positive) at pose times τ (common timeline, ns) and returns (p mm, v mm/s, a
+mm/s²). Its output at τ describes τ − D: D (s) is the matching delay, the estimator's own
+``delay_samples`` × Ts unless the configuration overrides it (``delay_samples``, e.g. identified by
+``loadcomp identify-delay``). Non-causal smoothers (``rts``) run only over a whole recording (their
+``batch``, at the end of a replay); the live services refuse them. Some estimators also take side
+inputs (the force, the accelerometer: :mod:`loadcomp.processing.sides`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -88,6 +88,8 @@ class EstimatorBank:
         delays: dict[str, float] = {}
         for c in configs:
             est = c.build(ts_s)
+            if est.side_inputs and not est.causal:
+                raise ValueError(f"estimator {c.name!r}: a smoother cannot take side inputs")
             if live and not est.causal:
                 raise NonCausalEstimatorError(
                     f"estimator {c.name!r} is non-causal (it needs future samples): use it in "
@@ -114,59 +116,22 @@ class EstimatorBank:
     def delays_ns(self) -> dict[str, int]:
         return {k: round(v * 1e9) for k, v in self.delays_s.items()}
 
+    @property
+    def side_inputs(self) -> tuple[str, ...]:
+        """The side streams (:mod:`loadcomp.processing.sides`) any causal estimator takes."""
+        return tuple(sorted({s for e in self.estimators.values() if e.causal
+                             for s in e.side_inputs}))
+
+    def observe(self, stream: str, t_ns: int, value: float) -> None:
+        """Feed one side sample to every estimator that takes ``stream``."""
+        for est in self.estimators.values():
+            if stream in est.side_inputs:
+                est.observe(stream, t_ns, value)
+
     def update(self, t_ns: int, z_mm: float) -> list[tuple[str, float, float, float]]:
         """Feed one corrected position to every causal estimator: [(name, p, v, a)]."""
         return [(name, *est.update(t_ns, z_mm)) for name, est in self.estimators.items()
                 if est.causal]
-
-    def batch_outputs(self, t_ns: IntArray, z_mm: FloatArray, *, jobs: int = 1
-                      ) -> Mapping[str, tuple[FloatArray, FloatArray, FloatArray]]:
-        """(p, v, a) arrays per estimator over a whole recording.
-
-        Causal estimators run their streaming ``update`` sample by sample (the live code itself,
-        so the numbers are those of the live service); non-causal ones their ``batch``. With
-        ``jobs`` > 1 and long inputs the estimators run in that many forked processes (the same
-        code on the same inputs: the same numbers).
-        """
-        names = list(self.estimators)
-        if jobs > 1 and len(names) > 1 and len(t_ns) * len(names) > PARALLEL_MIN_UPDATES:
-            import multiprocessing as mp
-
-            global _FORK_ARGS
-            _FORK_ARGS = (self, t_ns, z_mm)
-            try:
-                with mp.get_context("fork").Pool(min(jobs, len(names))) as pool:
-                    res = pool.map(_run_one, names)
-            finally:
-                _FORK_ARGS = None
-            return dict(zip(names, res, strict=True))
-        return {name: self._run(name, t_ns, z_mm) for name in names}
-
-    def _run(self, name: str, t_ns: IntArray, z_mm: FloatArray
-             ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        est = self.estimators[name]
-        if not est.causal:
-            p, v, a = est.batch(t_ns, z_mm)
-            return np.asarray(p, float), np.asarray(v, float), np.asarray(a, float)
-        ts = t_ns.tolist()
-        zs = z_mm.tolist()
-        est.reset()
-        upd = est.update
-        res = np.array([upd(t, z) for t, z in zip(ts, zs, strict=True)], dtype=np.float64)
-        res = res.reshape(len(ts), 3)
-        est.reset()
-        return res[:, 0].copy(), res[:, 1].copy(), res[:, 2].copy()
-
-
-PARALLEL_MIN_UPDATES = 1_000_000
-"""Below this many estimator updates the estimators run in-process."""
-_FORK_ARGS: tuple[EstimatorBank, IntArray, FloatArray] | None = None
-
-
-def _run_one(name: str) -> tuple[FloatArray, FloatArray, FloatArray]:
-    assert _FORK_ARGS is not None
-    bank, t, z = _FORK_ARGS
-    return bank._run(name, t, z)
 
 
 __all__ = ["EstimatorBank", "EstimatorConfig", "NonCausalEstimatorError", "check_estimators"]

@@ -8,8 +8,8 @@ is the only implementation of the computation.
 
 - :class:`EstimationNode`: both streams on the common timeline (:mod:`~.timeline`), the force
   calibrated and de-filtered (:mod:`~.loadcell`), the tare (:mod:`~.tare`), and every estimator
-  fed the compliance-corrected position z + δ(F) (:mod:`~.compliance`) → :class:`EstimateChunk`
-  per estimator (``time_ns`` = the pose's τ).
+  fed the compliance-corrected position z + δ(F) (:mod:`~.compliance`) and the side inputs it
+  takes (:mod:`~.sides`) → :class:`EstimateChunk` per estimator (``time_ns`` = the pose's τ).
 - :class:`CompensationNode`: the same timeline, calibration and tare from the same messages (so
   the same numbers), delay-matched pairing of every force sample with each estimator's estimate
   for its time (:mod:`~.pairing`) → :class:`ForceChunk`; cycles on the poses and one Peak per
@@ -40,6 +40,7 @@ from loadcomp.processing.loadcell import step_ticks
 from loadcomp.processing.pairing import DelayMatcher, compensate, interp
 from loadcomp.processing.peak_stage import CONFIG, LATE, LATE_ESTIMATE, UNTARED, PeakStage
 from loadcomp.processing.settings import NodeSettings
+from loadcomp.processing.sides import SideFeed
 from loadcomp.processing.streams import EstimateChunk, ForceChunk, PoseChunk, WrenchChunk
 from loadcomp.processing.tare import TareKeeper
 from loadcomp.processing.timeline import FT_CLOCK_HZ, StreamTimeline
@@ -80,6 +81,7 @@ class EstimationNode:
     def __init__(self, st: NodeSettings, *, live: bool = True) -> None:
         self.st = st
         self.bank = st.bank(live=live)
+        self.sides = SideFeed(self.bank)
         self.egm = StreamTimeline(st.egm_spec)
         self.force = ForceFront(st)
         self.tare = _tare_keeper(st)
@@ -123,6 +125,12 @@ class EstimationNode:
                         "tau": tau, "z": p.z_mm})
         return self._process()
 
+    def on_side(self, name: str, t: IntArray, recv: IntArray, v: FloatArray
+                ) -> list[EstimateChunk]:
+        """Samples of a side stream other than the force (:mod:`~.sides`), on the timeline."""
+        self.sides.add(name, t, recv, v)
+        return self._process()
+
     def on_test_state(self, s: pb.TestState) -> None:
         self.tare.on_running(s.recv_time_ns, s.running, max(self._w_last, self._p_last))
         self.counters.late_states = self.tare.late_states
@@ -152,7 +160,7 @@ class EstimationNode:
         if n == 0:
             return []
         tau, recv = self._p.col("tau"), self._p.col("recv")
-        needs = np.zeros(n, dtype=bool)
+        needs = np.zeros(n, dtype=bool)  # the force at τ, for the compliance
         rest = np.zeros(n)
         if self.st.compliance is not None:
             ok, rest, _ = self.tare.columns(tau)
@@ -167,7 +175,9 @@ class EstimationNode:
         k = np.searchsorted(wt, tau, side="left")
         stalled = self._p_recv > deadline + self.st.bound_ns
         known = ((k < nw) | (int(wr[-1]) > deadline)) if nw else np.zeros(n, dtype=bool)
-        decided = (~wait_tare & (~needs | known)) | stalled
+        wait_force = needs | self.sides.needs_force
+        side_known = self.sides.known(tau, deadline)
+        decided = (~wait_tare & (~wait_force | known) & side_known) | stalled
         undecided = np.flatnonzero(~decided)
         m = int(undecided[0]) if len(undecided) else n
         if m == 0:
@@ -176,6 +186,9 @@ class EstimationNode:
         zp = self._p.col("z")[sl].copy()
         need = needs[sl] & ~wait_tare[sl]
         late = wait_tare[sl] & stalled[sl]  # a tare never came in time: no correction
+        if self.sides.active:  # decided by the stall rule without all its side samples
+            have = side_known & known if self.sides.needs_force else side_known
+            late |= stalled[sl] & ~have[sl]
         if need.any() and nw:
             kc = np.minimum(k[sl], nw - 1)
             covered = (k[sl] < nw) & (wr[kc] <= deadline[sl])
@@ -203,9 +216,13 @@ class EstimationNode:
         m = len(zc)
         causal = [nm for nm in self.bank.names if self.bank.causal(nm)]
         res = np.empty((len(causal), m, 3))
-        update = self.bank.update
-        for i, (ti, zi) in enumerate(zip(tau.tolist(), zc.tolist(), strict=True)):
-            for j, (_name, pp, vv, aa) in enumerate(update(ti, zi)):
+        if self.sides.active:
+            rows = self.sides.feed(tau, zc, self._w.col("t"), self._w.col("f"))
+        else:
+            update = self.bank.update
+            rows = [update(ti, zi) for ti, zi in zip(tau.tolist(), zc.tolist(), strict=True)]
+        for i, row in enumerate(rows):
+            for j, (_name, pp, vv, aa) in enumerate(row):
                 res[j, i] = (pp, vv, aa)
         out = [EstimateChunk(name, seq, src, recv, tau, zc, res[j, :, 0].copy(),
                              res[j, :, 1].copy(), res[j, :, 2].copy(), late,
@@ -227,6 +244,8 @@ class EstimationNode:
             dl = int(self._p.col("recv")[0]) + self.st.bound_ns
             j = min(int(np.searchsorted(wt, ref, side="left")),
                     int(np.searchsorted(wr, dl, side="right"))) - 2
+            if self.sides.needs_force:  # keep the forces not yet given to the estimators
+                j = min(j, int(np.searchsorted(wt, self.sides.force_given_t, side="right")))
         elif self._tau_done > NEVER:
             j = int(np.searchsorted(wt, self._tau_done, side="left")) - 2
         else:

@@ -1,4 +1,4 @@
-"""The one interface every acceleration estimator implements.
+r"""The one interface every acceleration estimator implements.
 
 Conventions (all estimators):
 - input: position samples ``y`` in mm of the tool's vertical axis, **up positive**, taken every
@@ -7,7 +7,10 @@ Conventions (all estimators):
 - output: ``(p_mm, v_mm_s, a_mm_s2)``, the estimate after taking sample k in;
 - ``delay_samples``: the estimator's approximate group delay at the compression frequencies, in
   samples (negative or zero for non-causal smoothers); the compensator uses it for delay matching;
-- ``causal``: False for smoothers that need future samples (offline replay only).
+- ``causal``: False for smoothers that need future samples (offline replay only);
+- ``side_inputs``: streams besides the pose the estimator also takes (``"force"``, ``"accel"``;
+  see :mod:`loadcomp.processing.sides`): before it takes pose k it :meth:`~Estimator.observe`\ s
+  every sample of them up to the pose's time. Only causal estimators may have side inputs.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ class Estimator(ABC):
 
     name: ClassVar[str]
     causal: ClassVar[bool] = True
+    side_inputs: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, ts_s: float = 0.004) -> None:
         if ts_s <= 0:
@@ -41,6 +45,11 @@ class Estimator(ABC):
     @abstractmethod
     def reset(self) -> None:
         """Forget all samples (start of a new stream)."""
+
+    def observe(self, stream: str, t_ns: int, value: float) -> None:
+        """Take one sample of side input ``stream`` (time ``t_ns``; units per
+        :mod:`loadcomp.processing.sides`). Only called for the streams in ``side_inputs``."""
+        raise NotImplementedError(f"{self.name} takes no side input {stream!r}")
 
     @abstractmethod
     def update(self, t_ns: int, y_mm: float) -> Estimate:

@@ -106,10 +106,16 @@ def body(svc: Service) -> None:
              source)
     svc.ready()
 
+    running = False
+
     def publish(msg: pb.TestState | None) -> None:
+        nonlocal running
         if msg is not None:
             pub.put(msg)
             d.published += 1
+            if msg.running != running:  # what a test engineer watches in the log
+                running = msg.running
+                log.info("test %s: run %s", "running" if running else "ended", msg.run_id)
 
     try:
         while not svc.stopping:

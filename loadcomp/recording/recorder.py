@@ -36,8 +36,9 @@ log = logging.getLogger("loadcomp")
 
 STOP_DRAIN_S = 3.0  # after SIGTERM, keep writing what is queued for at most this long
 DRAIN_BATCH = 256  # messages handled between two bookkeeping passes (tick, diag)
-LATCH_QUERY_S = (0.3, 1.0, 2.5)  # after start: ask for the latched topics not seen yet (routes
-# to the publishers take a few ms to exist after the session opens, so ask more than once)
+LATCH_QUERY_S = (0.0, 0.3, 1.0, 2.5)  # after start: ask for the latched topics not seen yet, at
+# once (a state that changes soon after the start must not open the file) and again (routes to the
+# publishers take a few ms to exist after the session opens)
 
 
 def default_output(cfg: PipelineConfig, now_ns: int) -> Path:

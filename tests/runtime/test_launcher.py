@@ -98,12 +98,20 @@ def test_a_restarted_recorder_names_its_file_and_starts_it_with_the_state(tmp_pa
     """SIGKILL the recorder while the test runs: the launcher restarts it and names both files;
     the new recorder logs the file it really writes, which starts with the current TestState and
     the simulators' epoch at their original times (latched topics), each once."""
-    cfg = write_pipeline(tmp_path, sim=SHORT_SIM)
+    # the test runs 12 s: the restarted recorder (a few seconds on a loaded machine) comes up while
+    # it runs, so the state as of its start is running
+    sim = {**SHORT_SIM, "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 24}]}
+    cfg = write_pipeline(tmp_path, sim=sim)
     out, second = tmp_path / "r.mcap", tmp_path / "r.1.mcap"
-    proc = start_run(cfg, out, 9.0)
+    proc = start_run(cfg, out, 25.0)
     try:
         wait_up(proc)
-        time.sleep(3.5)  # the test runs from 2.2 s after the services are up
+        rws_log = tmp_path / "r.logs" / "rws_supervisor.log"
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and not (
+                rws_log.exists() and "test running" in rws_log.read_text()):
+            time.sleep(0.1)
+        time.sleep(4.0)  # past the approach: the state holds still until the test ends
         os.kill(_child(proc, "recorder").pid, signal.SIGKILL)
         _, err = proc.communicate(timeout=90)
     finally:

@@ -6,9 +6,10 @@ Wiring of :class:`loadcomp.processing.live.LiveCompensator` (the
 window was not stationary), and per estimator ``F_comp = F_mes + m_tool·a_est(t)`` with the
 estimate for the force sample's own time t (delay-matched by timestamps only: a sample waits until
 an estimate with time ≥ t + delay exists, at most ``bound_ms``; one that hit the bound is flagged
-``late`` and counted) → ``<cell>/force/<estimator>``; per compression the peaks of the raw and
-compensated forces, the depth and the reference (``sim/truth`` or a known spring) →
-``<cell>/peak/<estimator>``.
+``late`` and counted) → ``<cell>/forces/<estimator>`` (the samples one estimate releases in one
+``ForceBatch``; recorded as ``force/<estimator>``, one message per sample); per compression the
+peaks of the raw and compensated forces, the depth and the reference (``sim/truth`` or a known
+spring) → ``<cell>/peak/<estimator>``.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from loadcomp.processing.streams import ForceChunk
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.runtime.bus import Received
 from loadcomp.runtime.service import Service, run_service
-from loadcomp.runtime.topics import FORCE, PEAK, relative
+from loadcomp.runtime.topics import FORCES, PEAK, relative
 
 log = logging.getLogger("loadcomp")
 
@@ -32,17 +33,15 @@ log = logging.getLogger("loadcomp")
 def body(svc: Service) -> None:
     live = LiveCompensator(NodeSettings.from_config(svc.cfg, base_dir=Path.cwd()))
     node = live.node
-    forces = {n: svc.publisher(FORCE, n, type_name="loadcomp.Force") for n in node.names}
+    forces = {n: svc.publisher(FORCES, n, type_name="loadcomp.ForceBatch") for n in node.names}
     peaks = {n: svc.publisher(PEAK, n, type_name="loadcomp.Peak") for n in node.names}
     d = svc.diag
 
     def publish(out: list[Output]) -> None:
         for o in out:
-            if isinstance(o, ForceChunk):
-                pub = forces[o.estimator]
-                for payload in o.payloads():
-                    pub.put_bytes(payload)
-                    d.published += 1
+            if isinstance(o, ForceChunk):  # one sample for the forces of one release
+                forces[o.estimator].put(o.batch())
+                d.published += len(o)
             elif isinstance(o, pb.Peak):
                 peaks[o.estimator].put(o)
                 d.published += 1

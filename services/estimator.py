@@ -1,11 +1,13 @@
-"""estimator: poses (+ wrenches, test state) → ``<cell>/estimate/<estimator>`` per estimator.
+"""estimator: poses (+ wrenches, test state) → ``<cell>/estimates``, every estimator's estimates.
 
 Wiring of :class:`loadcomp.processing.live.LiveEstimator` (the
 :class:`~loadcomp.processing.node.EstimationNode`): both streams on the common (host) timeline,
 the force calibrated and de-filtered, the tare, and every configured estimator fed the
 compliance-corrected tool position z + δ(F) once the force at the pose's time is known (a wrench
 at or after it has arrived; ≤ 1 ms on a live cell). Each estimate carries the pose's mapped time
-(``time_ns``) and describes ``time_ns − delay_s``. Non-causal estimators are refused here.
+(``time_ns``) and describes ``time_ns − delay_s``; those of one pose go out in one
+``EstimateBatch`` (recorded as ``estimate/<estimator>``, one message each). Non-causal estimators
+are refused here.
 """
 
 from __future__ import annotations
@@ -17,9 +19,10 @@ from pathlib import Path
 from loadcomp.processing.live import LiveEstimator, UnknownTopic
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import EstimateChunk
+from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.runtime.bus import Received
 from loadcomp.runtime.service import Service, run_service
-from loadcomp.runtime.topics import ESTIMATE, relative
+from loadcomp.runtime.topics import ESTIMATES, relative
 
 log = logging.getLogger("loadcomp")
 
@@ -27,16 +30,18 @@ log = logging.getLogger("loadcomp")
 def body(svc: Service) -> None:
     live = LiveEstimator(NodeSettings.from_config(svc.cfg, base_dir=Path.cwd()))
     node = live.node
-    pubs = {n: svc.publisher(ESTIMATE, n, type_name="loadcomp.Estimate")
-            for n in node.bank.names}
+    pub = svc.publisher(ESTIMATES, type_name="loadcomp.EstimateBatch")
     d = svc.diag
 
     def publish(out: list[EstimateChunk]) -> None:
+        if not out:
+            return
+        batch = pb.EstimateBatch()  # every estimator's estimates of this pose: one sample
         for chunk in out:
-            pub = pubs[chunk.estimator]
-            for payload in chunk.payloads():
-                pub.put_bytes(payload)
-                d.published += 1
+            chunk.add_to(batch)
+        if batch.estimates:
+            pub.put(batch)
+            d.published += len(batch.estimates)
 
     def handle(r: Received) -> None:  # in Zenoh's receive thread, one sample at a time
         d.received += 1

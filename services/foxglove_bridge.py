@@ -24,7 +24,7 @@ from google.protobuf.message import Message
 from loadcomp.recording.foxglove_layout import foxglove_schema
 from loadcomp.recording.mcapio import log_time_of
 from loadcomp.runtime.service import Service, run_service, wall_ns
-from loadcomp.runtime.topics import message_class
+from loadcomp.runtime.topics import BATCHES, batch_topic, message_class, unbatched
 
 log = logging.getLogger("loadcomp")
 
@@ -73,6 +73,12 @@ class Relay:
             d.error(f"{key}: undecodable {cls.DESCRIPTOR.full_name}: {err}")
             return
         d.received += 1
+        if isinstance(msg, BATCHES):  # bus only: Foxglove plots the per-sample topics
+            for k, m in unbatched(key, msg):
+                self.channel(k, type(m)).log(m.SerializeToString(),
+                                             log_time=log_time_of(m, wall_ns()))
+                d.published += 1
+            return
         self.channel(key, cls).log(payload, log_time=log_time_of(msg, wall_ns()))
         d.published += 1
 
@@ -90,7 +96,8 @@ def body(svc: Service) -> None:
         raise RuntimeError(f"cannot serve WebSocket on {st.host}:{st.port}: {err}") from err
     log.info("Foxglove WebSocket server on ws://%s:%d", st.host, server.port)
     relay = Relay(ctx, svc)
-    inbox = svc.inbox(st.topics, maxsize=st.queue_max)
+    batches = [b for b in map(batch_topic, st.topics) if b is not None and b not in st.topics]
+    inbox = svc.inbox([*st.topics, *batches], maxsize=st.queue_max)
     svc.diag.extra["port"] = server.port
     svc.ready()
     try:

@@ -1,4 +1,4 @@
-"""netft_ingest: Net F/T RDT records (UDP) → ``<cell>/ft/wrench``, its settings → ``ft/config``.
+"""netft_ingest: Net F/T RDT records (UDP) → ``<cell>/ft/wrenches``, its settings → ``ft/config``.
 
 At start: the calibration (counts per force/torque unit, units, ``comrdtrate``, ``comrdtbsiz``,
 filter, rating) from the box's ``/netftapi2.xml`` over HTTP, or from
@@ -14,7 +14,10 @@ anywhere else (the core checks the address too). Streaming: real-time (0x0002, o
 datagram) or buffered (0x0003, ``comrdtbsiz`` records) per ``rdt_mode``, sample count 0 (until
 stopped), re-sent whenever the stream has been stale for ``restart_after_ms`` (at least 5 record
 periods of ``comrdtrate``; judged on arrival times, see :mod:`loadcomp.protocols.ingest`): the box
-forgets its client when it restarts, and a second client takes the stream over. Stop (0x0000) on
+forgets its client when it restarts, and a second client takes the stream over. The accepted
+records go out in pose-aligned batches (:mod:`loadcomp.runtime.batching`: one ``WrenchBatch`` as
+soon as a record answers the newest ``robot/pose``, else after at most 4 ms); the recorder writes
+them as one ``ft/wrench`` message per record. Stop (0x0000) on
 shutdown. Software bias (0x0042): at start with ``bias_at_start``, and on every message on
 ``<cell>/cmd/netft/bias``. Silence publishes ``<cell>/stream/rdt`` events. Counters on
 ``<cell>/diag/netft_ingest`` (implausible records by reason, status bits, measured rate in
@@ -47,10 +50,11 @@ from loadcomp.protocols.netft_xml import (
 )
 from loadcomp.protocols.rdt import CMD_SET_BIAS, CMD_START_BUFFERED, CMD_STOP, pack_request
 from loadcomp.protocols.udp import bind_udp, drained, receive
-from loadcomp.runtime.bus import Publisher
+from loadcomp.runtime.batching import PoseAlignedOutbox
+from loadcomp.runtime.bus import Publisher, Received
 from loadcomp.runtime.config import NetFtIngestSettings, PipelineConfig
 from loadcomp.runtime.service import Service, mono_ns, run_service, wall_ns
-from loadcomp.runtime.topics import CMD_NETFT_BIAS, NETFT_CONFIG, STREAM, WRENCH
+from loadcomp.runtime.topics import CMD_NETFT_BIAS, NETFT_CONFIG, POSE, STREAM, WRENCHES
 
 log = logging.getLogger("loadcomp")
 
@@ -242,7 +246,7 @@ def body(svc: Service) -> None:
         log.error("cannot open udp %s:%d for RDT from %s:%d: %s", st.bind_host, st.local_port,
                   box.host, box.rdt_port, err)
         raise SystemExit(1) from None
-    pub = svc.publisher(WRENCH, type_name="loadcomp.Wrench")
+    pub = svc.publisher(WRENCHES, type_name="loadcomp.WrenchBatch")
     events = svc.publisher(STREAM, "rdt", type_name="loadcomp.StreamState")
     commands = svc.inbox([CMD_NETFT_BIAS])
     svc.ready()  # up and bound; the box's calibration page may come later (it is polled)
@@ -259,6 +263,17 @@ def body(svc: Service) -> None:
     core.diag.last_error = svc.diag.last_error
     svc.diag = core.diag
     settings = BoxSettings(svc, cal, core)
+
+    def send(records: list[pb.Wrench]) -> None:
+        pub.put(pb.WrenchBatch(wrenches=records))
+        core.diag.published += len(records)
+
+    outbox = PoseAlignedOutbox(send, lambda w: w.recv_time_ns)
+
+    def on_pose(r: Received) -> None:
+        outbox.on_pose(pb.Pose.FromString(r.payload).recv_time_ns)
+
+    poses = svc.dispatch([POSE], on_pose)
     log.info("box (%s): %s", settings.source, describe(cal, buffered))
     link = RdtLink(sock, core, start)
     stopped = False
@@ -274,14 +289,13 @@ def body(svc: Service) -> None:
                 now_mono, now_wall = mono_ns(), wall_ns()
                 if drained(sock):
                     core.poll(now_mono, now_wall)
+                outbox.poll(now_wall)
             except OSError as err:  # e.g. ICMP port unreachable while the box is down
                 core.diag.error(f"recvmsg: {err}")
                 svc.wait(RECV_TIMEOUT_S)
             else:
-                for w in core.on_datagram(dg.data, dg.source[0], dg.wall_ns, dg.mono_ns,
-                                          dg.source[1]):
-                    pub.put(w)
-                    core.diag.published += 1
+                outbox.add(core.on_datagram(dg.data, dg.source[0], dg.wall_ns, dg.mono_ns,
+                                            dg.source[1]), dg.wall_ns)
             now = mono_ns()
             silent = core.watch.stale or core.watch.last_ns is None  # none accepted yet: also
             if silent and now - last_start > core.watch.stale_ns:
@@ -294,14 +308,17 @@ def body(svc: Service) -> None:
             settings.announce()
             if core.monitor.events:
                 _publish_events(core, events, svc)
-            svc.publish_diag()
+            with outbox.lock:  # received = published + held + dropped, at any diag
+                core.diag.extra["batches"] = outbox.batches  # samples the records went out in
+                core.diag.extra["held"] = outbox.held
+                svc.publish_diag()
         link.send(CMD_STOP)
         log.info("stop command sent")
         stopped = True
-        for w in drain(sock, core):  # what the box sent before it saw the stop
-            pub.put(w)
-            core.diag.published += 1
+        outbox.add(drain(sock, core), wall_ns())  # what the box sent before it saw the stop
+        outbox.flush()
     finally:
+        poses.close()
         if not stopped:
             link.send(CMD_STOP)
         commands.close()

@@ -1,26 +1,29 @@
 """``loadcomp bench pipeline``: latency, throughput, loss and footprint of the live pipeline.
 
 Every service runs as its own process on 127.0.0.1 (the simulated cell), exactly as ``loadcomp run``
-starts them. A probe (:class:`Tap`) subscribes to the poses, wrenches, estimates and forces and
-keeps, per message, the publisher's wall-clock stamp (the Zenoh attachment every
-:class:`loadcomp.runtime.bus.Publisher` adds); it buffers in Zenoh's own FIFO channels and is
-drained by a
-thread four times a second, so observing costs the measured services as little CPU as possible
-(its own CPU is reported as ``probe_cpu_pct``). From the timestamps carried in the messages:
+starts them, with the estimators a user would deploy (``DEPLOYED``: the study's diff, ldd and kf
+and the best causal one of ours, ``harmonic``; ``--estimators`` to change) and the box's own
+buffering for the rate (one datagram per ms). A probe (:class:`Tap`) subscribes to the poses,
+wrench batches, estimate batches and force batches and keeps, per Zenoh sample, the publisher's
+wall-clock stamp (the attachment every :class:`loadcomp.runtime.bus.Publisher` adds); it buffers in
+Zenoh's own FIFO channels and is drained by a thread four times a second, so observing costs the
+measured services as little CPU as possible (its own CPU is reported as ``probe_cpu_pct``). From
+the timestamps carried in the messages:
 
-- ingest hop     = publish(pose|wrench) − recv_time_ns (datagram arrival at the ingest)
+- ingest hop     = publish(pose|wrench batch) − recv_time_ns (datagram arrival at the ingest)
 - estimator hop  = publish(estimate) − publish(pose)
 - compensator    = publish(force) − max(publish(wrench), publish(the estimate that released it))
-- recorder hop   = MCAP publish_time (recorder receipt) − publish(force)
 - processing     = publish(force) − the arrival of the last datagram the sample depends on: its
                    own wrench, the pose of the estimate that released it and (inside a test, where
                    the estimator corrects the pose for the arm's compliance) the first wrench at or
                    after that pose. The alignment delay is inherent and reported separately.
-- to recorder    = recorder receipt − the same reference.
 The estimate that releases a force sample at time t is the first with τ ≥ t + delay (the
-compensator's
-rule), found from the recorded estimates. Loss is counted at every hop from the services' own diag
-counters and the recording. CPU and RSS per service come from psutil.
+compensator's rule), found from the probed estimates. The recorder's own hop is not measured (a
+recording keeps the messages' times, not when the recorder got them); that it got everything is
+the loss count. Loss is counted on every stream (``lost_by_stream``): what the simulators sent and
+the ingests did not receive, and what each service published (its diag counter) and the recording
+lacks. CPU and RSS per service come from psutil; ``pipeline_cpu_pct`` sums the pipeline's own
+services (the simulators and the probe excluded).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ import tempfile
 import threading
 import time
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
@@ -48,14 +52,24 @@ from loadcomp.runtime.bus import open_session, publish_stamp
 from loadcomp.runtime.config import load_config
 from loadcomp.runtime.launcher import Launcher
 from loadcomp.runtime.testbed import loopback_pipeline
+from loadcomp.runtime.topics import ESTIMATES, FORCES, POSE, WRENCHES, message_class, unbatched
 
-TARGETS = {
+DEPLOYED = ("diff", "ldd", "kf", "harmonic")
+SIMULATORS = ("robot_sim", "netft_sim")  # the cell's stand-ins: not the pipeline's footprint
+
+TARGETS = {  # issue 17, at 1 kHz
     "proc_p50_ms": 0.5,
     "proc_p99_ms": 2.0,
+    "pipeline_cpu_pct": 50.0,
     "lost": 0,
     "rss_growth_mb": 5.0,
-    "compensator_us_per_sample": 10.0,
 }
+TARGETS_7K = {"proc_p99_ms": 5.0, "pipeline_cpu_pct": 100.0, "lost": 0, "rss_growth_mb": 5.0}
+
+
+def targets_for(rdt_rate_hz: float) -> dict[str, float]:
+    """The targets the figures of a run at ``rdt_rate_hz`` are held to (≥ 7 kHz: the 7 kHz ones)."""
+    return TARGETS_7K if rdt_rate_hz >= 7000 else TARGETS
 
 
 def _pct(values: list[float], q: float) -> float:
@@ -161,12 +175,15 @@ def run_bench(
     rdt_rate_hz: float = 1000.0,
     workdir: Path | None = None,
     base_config: Path | None = None,
+    estimators: Sequence[str] = DEPLOYED,
 ) -> dict[str, Any]:
     """Run the simulated cell from ``base_config`` (default: the repo's pipeline.yaml) on free
-    loopback ports for ``duration_s`` seconds of streaming and return every figure."""
+    loopback ports for ``duration_s`` seconds of streaming with ``estimators`` deployed and return
+    every figure."""
     tmp = Path(workdir or tempfile.mkdtemp(prefix="loadcomp-bench-"))
     tmp.mkdir(parents=True, exist_ok=True)
     raw = loopback_pipeline(tmp, yaml.safe_load(base_config.read_text()) if base_config else None)
+    raw.setdefault("estimator", {})["estimators"] = [{"name": n} for n in estimators]
     per = 60.0 / 100.0
     raw["sim"].update(
         {
@@ -200,10 +217,10 @@ def run_bench(
         probe = Tap(
             probe_session,
             [
-                cfg.key("robot", "pose"),
-                cfg.key("ft", "wrench"),
-                cfg.key("estimate", "*"),
-                cfg.key("force", "*"),
+                cfg.key(POSE),
+                cfg.key(WRENCHES),
+                cfg.key(ESTIMATES),
+                cfg.key(FORCES, "*"),
             ],
         )
         time.sleep(1.0)
@@ -238,6 +255,43 @@ def run_bench(
     return res
 
 
+def _probed(probe: Tap) -> list[tuple[str, Any, int]]:
+    """Every probed message, batches split: (topic relative to the cell, message, publish stamp)."""
+    out = []
+    for kind in probe.samples:  # poses, wrench batches, estimates, force batches
+        for key, payload, stamp in kind:
+            cls = message_class(key)
+            if cls is None:
+                continue
+            out += [(k.split("/", 1)[1], m, stamp)
+                    for k, m in unbatched(key, cls.FromString(payload))]
+    return out
+
+
+def _lost_by_stream(last_diag: dict[str, pb.Diag], recorded: dict[str, int]) -> dict[str, int]:
+    """Per stream: sent by the simulator and not received by the ingest, plus published by its
+    service (diag counter) and missing from the recording."""
+    def published(service: str) -> int:
+        d = last_diag.get(service)
+        return int(d.published) if d else 0
+
+    def received(service: str) -> int:
+        d = last_diag.get(service)
+        return int(d.received) if d else 0
+
+    def rec(prefix: str) -> int:
+        return sum(v for k, v in recorded.items() if k == prefix or k.startswith(prefix + "/"))
+
+    return {
+        "pose": max(0, published("robot_sim") - received("egm_ingest"))
+        + max(0, published("egm_ingest") - rec("robot/pose")),
+        "wrench": max(0, published("netft_sim") - received("netft_ingest"))
+        + max(0, published("netft_ingest") - rec("ft/wrench")),
+        "estimate": max(0, published("estimator") - rec("estimate")),
+        "force+peak": max(0, published("compensator") - rec("force") - rec("peak")),
+    }
+
+
 def _analyse(
     cfg: Any,
     probe: Tap,
@@ -255,47 +309,37 @@ def _analyse(
     est_pose_recv: dict[tuple[str, int], int] = {}  # (estimator, τ) → its pose's arrival
     hops: dict[str, list[int]] = defaultdict(list)
     probed: dict[str, int] = defaultdict(int)
-    samples = [x for kind in probe.samples for x in kind]  # poses, wrenches, estimates, forces
-    for key, payload, stamp in samples:
-        rel = key.split("/", 1)[1]
+    for rel, m, stamp in _probed(probe):
         probed[rel.split("/")[0]] += 1
-        if rel == "robot/pose":
-            p = pb.Pose.FromString(payload)
-            pose_pub[p.recv_time_ns] = stamp
-            hops["ingest_pose"].append(stamp - p.recv_time_ns)
-        elif rel == "ft/wrench":
-            w = pb.Wrench.FromString(payload)
-            wrench_pub[w.recv_time_ns] = stamp
-            hops["ingest_wrench"].append(stamp - w.recv_time_ns)
-        elif rel.startswith("estimate/"):
-            e = pb.Estimate.FromString(payload)
-            est_pub[e.estimator].append((e.time_ns or e.recv_time_ns, stamp))
-            est_pose_recv[(e.estimator, e.time_ns or e.recv_time_ns)] = e.recv_time_ns
-            if e.recv_time_ns in pose_pub:
-                hops["estimator"].append(stamp - pose_pub[e.recv_time_ns])
-        else:
-            forces.append((pb.Force.FromString(payload), stamp))
-    delays = {s.label: s.delay_samples for s in cfg.estimator.estimators}
+        if isinstance(m, pb.Pose):
+            pose_pub[m.recv_time_ns] = stamp
+            hops["ingest_pose"].append(stamp - m.recv_time_ns)
+        elif isinstance(m, pb.Wrench):
+            wrench_pub[m.recv_time_ns] = stamp
+            hops["ingest_wrench"].append(stamp - m.recv_time_ns)
+        elif isinstance(m, pb.Estimate):
+            est_pub[m.estimator].append((m.time_ns or m.recv_time_ns, stamp))
+            est_pose_recv[(m.estimator, m.time_ns or m.recv_time_ns)] = m.recv_time_ns
+            if m.recv_time_ns in pose_pub:
+                hops["estimator"].append(stamp - pose_pub[m.recv_time_ns])
+        elif isinstance(m, pb.Force):
+            forces.append((m, stamp))
     from loadcomp.processing.estimators import make_estimator
 
     delay_ns = {}
     for spec in cfg.estimator.estimators:
-        d = delays[spec.label]
+        d = spec.delay_samples
         if d is None:
             d = make_estimator(spec.name, cfg.estimator.ts_s, **spec.params).delay_samples
         delay_ns[spec.label] = round(d * cfg.estimator.ts_s * 1e9)
-    recorder_time: dict[tuple[str, int], int] = {}
     recorded: dict[str, int] = defaultdict(int)
     last_diag: dict[str, pb.Diag] = {}
     for m in iter_messages(out):
         rel = m.topic.split("/", 1)[1]
         recorded[rel] += 1
-        if rel.startswith("force/"):
-            recorder_time[(rel, m.message.seq)] = m.publish_time
-        elif rel.startswith("diag/"):
+        if rel.startswith("diag/"):
             last_diag[m.message.service] = m.message
     proc_ns: list[int] = []
-    to_rec_ns: list[int] = []
     late = 0
     tau_index = {name: [t for t, _ in v] for name, v in est_pub.items()}
     wrench_recv = sorted(wrench_pub)
@@ -317,18 +361,15 @@ def _analyse(
         w_stamp = wrench_pub.get(f.recv_time_ns)
         if w_stamp is not None:
             hops["compensator"].append(stamp - max(w_stamp, est_stamp))
-        rec = recorder_time.get((f"force/{f.estimator}", f.seq))
-        if rec is not None:
-            hops["recorder"].append(rec - stamp)
-            to_rec_ns.append(rec - dep)
     offered = int(last_diag["netft_sim"].published) if "netft_sim" in last_diag else 0
     ingest = last_diag.get("netft_ingest")
     received = int(ingest.received) if ingest else 0
     published = int(ingest.published) if ingest else 0
+    batches = int(ingest.extra.get("batches", 0)) if ingest else 0
     rec_wrench = recorded.get("ft/wrench", 0)
     rec_force = {k.split("/", 1)[1]: v for k, v in recorded.items() if k.startswith("force/")}
-    lost = max(0, offered - received) + max(0, published - rec_wrench)
-    pstats, rstats = _stats_ms(proc_ns), _stats_ms(to_rec_ns)
+    lost_by_stream = _lost_by_stream(last_diag, recorded)
+    pstats = _stats_ms(proc_ns)
     services = {}
     for name, a in fp_start.items():
         b = fp_end.get(name, a)
@@ -338,24 +379,29 @@ def _analyse(
             "rss_end_mb": b.rss_mb,
             "rss_growth_mb": b.rss_mb - a.rss_mb,
         }
+    pipeline_cpu = sum(v["cpu_pct"] for k, v in services.items() if k not in SIMULATORS)
     return {
         "duration_s": duration_s,
         "rdt_rate_hz": rdt_rate_hz,
+        "rdt_records_per_datagram": cfg.sim.get("rdt_buffer_size", 1),
+        "estimators": [s.label for s in cfg.estimator.estimators],
+        "targets": targets_for(rdt_rate_hz),
         "proc_p50_ms": pstats["p50_ms"],
         "proc_p99_ms": pstats["p99_ms"],
         "proc_max_ms": pstats["max_ms"],
-        "to_recorder_p50_ms": rstats["p50_ms"],
-        "to_recorder_p99_ms": rstats["p99_ms"],
-        "to_recorder_max_ms": rstats["max_ms"],
+        "pipeline_cpu_pct": pipeline_cpu,
         "hops": {k: _stats_ms(v) for k, v in hops.items()},
         "alignment_delay_ms": {k: v / 1e6 for k, v in delay_ns.items()},
         "offered": offered,
         "received": received,
         "published": published,
         "recorded": rec_wrench,
+        "wrench_batches": batches,
+        "wrenches_per_batch": published / batches if batches else math.nan,
         "forces_recorded": rec_force,
         "forces_late": late,
-        "lost": lost,
+        "lost_by_stream": lost_by_stream,
+        "lost": sum(lost_by_stream.values()),
         "recorder_dropped": int(last_diag["recorder"].dropped) if "recorder" in last_diag else 0,
         "probe_received": dict(probed),
         "compensator_us_per_sample": compensator_cost_us(cfg, out),

@@ -17,9 +17,10 @@ def _fmt(v: float) -> str:
 
 
 def print_pipeline_report(r: dict[str, Any], console: Console) -> None:
-    from loadcomp.analysis.bench_pipeline import TARGETS
-
-    t = Table(title=f"pipeline bench: {r['duration_s']:g} s at RDT {r['rdt_rate_hz']:g} Hz")
+    tg = r["targets"]
+    t = Table(title=f"pipeline bench: {r['duration_s']:g} s at RDT {r['rdt_rate_hz']:g} Hz "
+                    f"({r['rdt_records_per_datagram']} record(s) per datagram), estimators "
+                    f"{', '.join(r['estimators'])}")
     for col in ("figure", "value", "target", "ok"):
         t.add_column(col)
 
@@ -29,36 +30,33 @@ def print_pipeline_report(r: dict[str, Any], console: Console) -> None:
             name, f"{_fmt(value)} {unit}", "" if target is None else f"≤ {target:g} {unit}", ok
         )
 
-    row("processing p50", r["proc_p50_ms"], TARGETS["proc_p50_ms"], "ms")
-    row("processing p99", r["proc_p99_ms"], TARGETS["proc_p99_ms"], "ms")
+    row("processing p50", r["proc_p50_ms"], tg.get("proc_p50_ms"), "ms")
+    row("processing p99", r["proc_p99_ms"], tg.get("proc_p99_ms"), "ms")
     row("processing max", r["proc_max_ms"], None, "ms")
-    row("to recorder p50", r["to_recorder_p50_ms"], None, "ms")
-    row("to recorder p99", r["to_recorder_p99_ms"], None, "ms")
+    row("CPU of the pipeline's services", r["pipeline_cpu_pct"], tg["pipeline_cpu_pct"],
+        "% of a core")
     for hop, st in r["hops"].items():
         row(f"hop {hop} p50 / p99", st["p50_ms"], None, f"/ {_fmt(st['p99_ms'])} ms")
     for name, d in r["alignment_delay_ms"].items():
         row(f"alignment delay {name} (inherent)", d, None, "ms")
-    row(
-        "compensator work per sample",
-        r["compensator_us_per_sample"],
-        TARGETS["compensator_us_per_sample"],
-        "µs",
-    )
+    row("compensator work per sample (no bus)", r["compensator_us_per_sample"], None, "µs")
     t.add_row(
         "wrench offered / received / published / recorded",
         f"{r['offered']} / {r['received']} / {r['published']} / {r['recorded']}",
         "",
         "",
     )
-    t.add_row("lost", str(r["lost"]), "0", "yes" if r["lost"] == 0 else "NO")
+    row("wrenches per bus sample", r["wrenches_per_batch"], None)
+    for stream, n in r["lost_by_stream"].items():
+        t.add_row(f"lost: {stream}", str(n), "0", "yes" if n == 0 else "NO")
     t.add_row(
         "forces recorded", ", ".join(f"{k}: {v}" for k, v in r["forces_recorded"].items()), "", ""
     )
     t.add_row("forces late (hit the bound)", str(r["forces_late"]), "0", "")
     console.print(t)
     s = Table(title="services", show_lines=False)
-    for col in ("service", "CPU %", "RSS start MB", "RSS end MB", "growth MB", "≤ 5 MB",
-                "2nd half MB"):
+    for col in ("service", "CPU %", "RSS start MB", "RSS end MB", "growth MB",
+                f"≤ {tg['rss_growth_mb']:g} MB", "2nd half MB"):
         s.add_column(col)
     for name, v in r["services"].items():
         s.add_row(
@@ -67,7 +65,7 @@ def print_pipeline_report(r: dict[str, Any], console: Console) -> None:
             f"{v['rss_start_mb']:.1f}",
             f"{v['rss_end_mb']:.1f}",
             f"{v['rss_growth_mb']:+.2f}",
-            "yes" if v["rss_growth_mb"] <= 5 else "NO",
+            "yes" if v["rss_growth_mb"] <= tg["rss_growth_mb"] else "NO",
             f"{v.get('rss_growth_2nd_half_mb', float('nan')):+.2f}",
         )
     if "probe_cpu_pct" in r:
@@ -87,11 +85,16 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         config: Annotated[
             Path | None, typer.Option("--config", "-c", help="base pipeline (ports are replaced)")
         ] = None,
+        estimators: Annotated[
+            str, typer.Option(help="estimators deployed, comma-separated (default: diff, ldd, "
+                              "kf and the best causal of ours)")
+        ] = "",
     ) -> None:
         """Latency, throughput, loss, CPU and memory of the live pipeline (all processes real)."""
-        from loadcomp.analysis.bench_pipeline import run_bench
+        from loadcomp.analysis.bench_pipeline import DEPLOYED, run_bench
 
-        result = run_bench(duration, rdt_rate, workdir, config)
+        names = [n.strip() for n in estimators.split(",") if n.strip()] or list(DEPLOYED)
+        result = run_bench(duration, rdt_rate, workdir, config, names)
         if as_json:
             typer.echo(json.dumps(result, indent=2, default=float))
         else:

@@ -1,11 +1,13 @@
 """The estimator's and the compensator's service logic without sockets: messages in, outputs out.
 
-Each live service hands its Zenoh samples (topic relative to the cell, payload) to one of these
-and publishes what comes back; tests and the pipeline benchmark drive them the same way without
-a bus. Wrenches are held until the node needs them (:class:`~.streams.WrenchBuffer`): the
-estimator needs them when a pose arrives or waits for the force at its time, the compensator
-when an estimate arrives; :meth:`tick` (every 0.1 s) hands over the rest, so the tare and the
-stall rule never wait longer. Outputs depend on timestamps only, so holding changes no number.
+Each live service hands its Zenoh samples (topic relative to the cell, payload) to one of these and
+publishes what comes back; tests and the pipeline benchmark drive them the same way without a bus.
+Wrenches come in pose-aligned batches (``ft/wrenches``; single ``ft/wrench`` records, as ``loadcomp
+play`` sends them, work too) and are held until the node needs them
+(:class:`~.streams.WrenchBuffer`): the estimator needs them when a pose arrives or waits for the
+force at its time, the compensator when an estimate arrives; :meth:`tick` (every 0.1 s) hands over
+the rest, so the tare and the stall rule never wait longer. Outputs depend on timestamps only, so
+holding changes no number.
 """
 
 from __future__ import annotations
@@ -16,7 +18,16 @@ from loadcomp.processing.node import CompensationNode, EstimationNode, Output
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import EstimateChunk, PoseChunk, WrenchBuffer
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.runtime.topics import ESTIMATE, NETFT_CONFIG, POSE, TEST_STATE, TRUTH, WRENCH
+from loadcomp.runtime.topics import (
+    ESTIMATE,
+    ESTIMATES,
+    NETFT_CONFIG,
+    POSE,
+    TEST_STATE,
+    TRUTH,
+    WRENCH,
+    WRENCHES,
+)
 
 
 class UnknownTopic(ValueError):
@@ -26,7 +37,7 @@ class UnknownTopic(ValueError):
 class LiveEstimator:
     """Poses, wrenches, test states → estimates (``services/estimator.py``)."""
 
-    topics = (POSE, WRENCH, TEST_STATE, NETFT_CONFIG)
+    topics = (POSE, WRENCHES, WRENCH, TEST_STATE, NETFT_CONFIG)
 
     def __init__(self, st: NodeSettings) -> None:
         self.node = EstimationNode(st, live=True)
@@ -38,7 +49,10 @@ class LiveEstimator:
 
     def on_message(self, topic: str, payload: bytes) -> list[EstimateChunk]:
         """One sample (``topic`` relative to the cell); raises on a bad payload or topic."""
-        if topic == WRENCH:
+        if topic == WRENCHES:
+            full = self._held.extend(pb.WrenchBatch.FromString(payload).wrenches)
+            return self._wrenches() if full or self.node.waiting else []
+        if topic == WRENCH:  # one record per sample: `loadcomp play` of a recording
             full = self._held.add(pb.Wrench.FromString(payload))
             return self._wrenches() if full or self.node.waiting else []
         if topic == POSE:
@@ -62,7 +76,8 @@ class LiveCompensator:
     """Wrenches, estimates, poses, test states, truth → forces and peaks
     (``services/compensator.py``)."""
 
-    topics = (WRENCH, f"{ESTIMATE}/*", POSE, TEST_STATE, TRUTH, NETFT_CONFIG)
+    topics = (WRENCHES, WRENCH, ESTIMATES, f"{ESTIMATE}/*", POSE, TEST_STATE, TRUTH,
+              NETFT_CONFIG)
 
     def __init__(self, st: NodeSettings) -> None:
         self.node = CompensationNode(st, live=True)
@@ -74,9 +89,21 @@ class LiveCompensator:
 
     def on_message(self, topic: str, payload: bytes) -> list[Output]:
         """One sample (``topic`` relative to the cell); raises on a bad payload or topic."""
+        if topic == WRENCHES:
+            full = self._held.extend(pb.WrenchBatch.FromString(payload).wrenches)
+            return self._wrenches() if full else []
         if topic == WRENCH:
             return self._wrenches() if self._held.add(pb.Wrench.FromString(payload)) else []
-        if topic.startswith(ESTIMATE + "/"):
+        if topic == ESTIMATES:
+            by_estimator: dict[str, list[pb.Estimate]] = {}
+            for m in pb.EstimateBatch.FromString(payload).estimates:
+                if m.estimator in self.node.matchers:  # not another compensator's estimator
+                    by_estimator.setdefault(m.estimator, []).append(m)
+            out = self._wrenches() if by_estimator else []
+            for ms in by_estimator.values():
+                out += self.node.on_estimates(EstimateChunk.from_messages(ms))
+            return out
+        if topic.startswith(ESTIMATE + "/"):  # one estimate per sample: `loadcomp play`
             m = pb.Estimate.FromString(payload)
             if m.estimator not in self.node.matchers:
                 return []  # another compensator's estimator

@@ -10,7 +10,7 @@ Units: times ns, z mm (up positive), forces N (compression positive), accelerati
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, fields
 from typing import Any, TypeVar
 
@@ -129,22 +129,24 @@ class EstimateChunk:
     def __len__(self) -> int:
         return len(self.seq)
 
-    def payloads(self) -> list[bytes]:
-        """The serialized Estimate message of every sample (the one wire form of estimates)."""
-        m = pb.Estimate(estimator=self.estimator, delay_s=self.delay_s, causal=self.causal)
-        out = []
-        ser = m.SerializeToString
+    def add_to(self, batch: pb.EstimateBatch) -> None:
+        """Append every sample as an Estimate message (the one wire form of estimates)."""
+        add, e, d, c = batch.estimates.add, self.estimator, self.delay_s, self.causal
         for q, s, r, t, z, p, v, a, lt in zip(
                 self.seq.tolist(), self.source_time_ns.tolist(), self.recv_time_ns.tolist(),
                 self.time_ns.tolist(), self.z_corr_mm.tolist(), self.p_mm.tolist(),
                 self.v_mm_s.tolist(), self.a_mm_s2.tolist(), self.late.tolist(), strict=True):
-            m.seq, m.source_time_ns, m.recv_time_ns, m.time_ns = q, s, r, t
-            m.z_corr_mm, m.p_mm, m.v_mm_s, m.a_mm_s2, m.late = z, p, v, a, lt
-            out.append(ser())
-        return out
+            add(estimator=e, delay_s=d, causal=c, seq=q, source_time_ns=s, recv_time_ns=r,
+                time_ns=t, z_corr_mm=z, p_mm=p, v_mm_s=v, a_mm_s2=a, late=lt)
 
     def messages(self) -> list[pb.Estimate]:
-        return [pb.Estimate.FromString(b) for b in self.payloads()]
+        batch = pb.EstimateBatch()
+        self.add_to(batch)
+        return list(batch.estimates)
+
+    def payloads(self) -> list[bytes]:
+        """The serialized Estimate message of every sample."""
+        return [m.SerializeToString() for m in self.messages()]
 
     @classmethod
     def from_messages(cls, msgs: Sequence[pb.Estimate]) -> EstimateChunk:
@@ -178,21 +180,22 @@ class ForceChunk:
     def __len__(self) -> int:
         return len(self.seq)
 
-    def payloads(self) -> list[bytes]:
-        """The serialized Force message of every sample (the one wire form of forces)."""
-        m = pb.Force(estimator=self.estimator)
-        out = []
-        ser = m.SerializeToString
+    def batch(self) -> pb.ForceBatch:
+        """Every sample as a Force message, in one ForceBatch (the one wire form of forces)."""
+        out = pb.ForceBatch()
+        add, e = out.forces.add, self.estimator
         for q, s, r, t, fcal, fm, fc, a, mk, td, lt in zip(
                 self.seq.tolist(), self.source_time_ns.tolist(), self.recv_time_ns.tolist(),
                 self.time_ns.tolist(), self.fz_cal_n.tolist(), self.fz_mes_n.tolist(),
                 self.fz_comp_n.tolist(), self.a_mm_s2.tolist(), self.m_tool_kg.tolist(),
                 self.tared.tolist(), self.late.tolist(), strict=True):
-            m.seq, m.source_time_ns, m.recv_time_ns, m.time_ns = q, s, r, t
-            m.fz_cal_n, m.fz_mes_n, m.fz_comp_n, m.a_mm_s2 = fcal, fm, fc, a
-            m.m_tool_kg, m.tared, m.late = mk, td, lt
-            out.append(ser())
+            add(estimator=e, seq=q, source_time_ns=s, recv_time_ns=r, time_ns=t, fz_cal_n=fcal,
+                fz_mes_n=fm, fz_comp_n=fc, a_mm_s2=a, m_tool_kg=mk, tared=td, late=lt)
         return out
+
+    def payloads(self) -> list[bytes]:
+        """The serialized Force message of every sample."""
+        return [f.SerializeToString() for f in self.batch().forces]
 
     def messages(self) -> list[pb.Force]:
         return [pb.Force.FromString(b) for b in self.payloads()]
@@ -214,6 +217,11 @@ class WrenchBuffer:
     def add(self, m: pb.Wrench) -> bool:
         """Hold ``m``; True when the buffer is full (take it now)."""
         self._msgs.append(m)
+        return len(self._msgs) >= self.limit
+
+    def extend(self, ms: Iterable[pb.Wrench]) -> bool:
+        """Hold the wrenches of a batch; True when the buffer is full (take it now)."""
+        self._msgs.extend(ms)
         return len(self._msgs) >= self.limit
 
     def take(self) -> WrenchChunk | None:

@@ -2,7 +2,7 @@ from google.protobuf.internal import containers as _containers
 from google.protobuf import descriptor as _descriptor
 from google.protobuf import message as _message
 from collections.abc import Iterable as _Iterable, Mapping as _Mapping
-from typing import ClassVar as _ClassVar, Optional as _Optional
+from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
 
 DESCRIPTOR: _descriptor.FileDescriptor
 
@@ -430,3 +430,21 @@ class RefAccel(_message.Message):
     ay_g: float
     az_g: float
     def __init__(self, seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., timestamp_ms: _Optional[float] = ..., ax_g: _Optional[float] = ..., ay_g: _Optional[float] = ..., az_g: _Optional[float] = ...) -> None: ...
+
+class WrenchBatch(_message.Message):
+    __slots__ = ("wrenches",)
+    WRENCHES_FIELD_NUMBER: _ClassVar[int]
+    wrenches: _containers.RepeatedCompositeFieldContainer[Wrench]
+    def __init__(self, wrenches: _Optional[_Iterable[_Union[Wrench, _Mapping]]] = ...) -> None: ...
+
+class ForceBatch(_message.Message):
+    __slots__ = ("forces",)
+    FORCES_FIELD_NUMBER: _ClassVar[int]
+    forces: _containers.RepeatedCompositeFieldContainer[Force]
+    def __init__(self, forces: _Optional[_Iterable[_Union[Force, _Mapping]]] = ...) -> None: ...
+
+class EstimateBatch(_message.Message):
+    __slots__ = ("estimates",)
+    ESTIMATES_FIELD_NUMBER: _ClassVar[int]
+    estimates: _containers.RepeatedCompositeFieldContainer[Estimate]
+    def __init__(self, estimates: _Optional[_Iterable[_Union[Estimate, _Mapping]]] = ...) -> None: ...

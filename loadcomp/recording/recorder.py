@@ -30,7 +30,7 @@ from loadcomp.runtime.runs import run_id_for
 from loadcomp.runtime.service import (
     wall_ns,
 )
-from loadcomp.runtime.topics import LATCHED, TEST_STATE, message_class
+from loadcomp.runtime.topics import BATCHES, LATCHED, TEST_STATE, message_class, unbatched
 
 log = logging.getLogger("loadcomp")
 
@@ -291,6 +291,13 @@ class Recorder:
             self.diag.malformed += 1
             self.diag.error(f"{key}: undecodable {cls.DESCRIPTOR.full_name}: {err}")
             return
+        if isinstance(msg, BATCHES):  # bus only: recorded as the per-sample messages it carries
+            for k, m in unbatched(key, msg):
+                self._on_decoded(k, type(m), m.SerializeToString(), m)
+            return
+        self._on_decoded(key, cls, payload, msg)
+
+    def _on_decoded(self, key: str, cls: type[Message], payload: bytes, msg: Message) -> None:
         latched = key in self.latch_keys
         if latched and key in self.latch and self.latch[key].payload == payload:
             # the same message live and as the answer to our query: record it once

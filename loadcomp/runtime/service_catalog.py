@@ -40,8 +40,8 @@ CATALOG: dict[str, ServiceSpec] = {
         ServiceSpec(
             "netft_ingest",
             "RDT streaming control and records → wrenches",
-            ("udp:RDT records", "http:netftapi2.xml"),
-            ("ft/wrench",),
+            ("udp:RDT records", "http:netftapi2.xml", "robot/pose"),
+            ("ft/wrenches",),
         ),
         ServiceSpec(
             "rws_supervisor",
@@ -52,14 +52,14 @@ CATALOG: dict[str, ServiceSpec] = {
         ServiceSpec(
             "estimator",
             "tool acceleration from the poses, every configured estimator",
-            ("robot/pose",),
-            ("estimate/<estimator>",),
+            ("robot/pose", "ft/wrenches", "test/state"),
+            ("estimates",),
         ),
         ServiceSpec(
             "compensator",
             "tare, delay matching, F_comp = F_mes + a·m_tool, peaks",
-            ("ft/wrench", "estimate/<estimator>", "test/state"),
-            ("force/<estimator>", "peak/<estimator>"),
+            ("ft/wrenches", "estimates", "robot/pose", "test/state"),
+            ("forces/<estimator>", "peak/<estimator>"),
         ),
         ServiceSpec(
             "recorder",

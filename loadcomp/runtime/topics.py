@@ -12,13 +12,16 @@ from loadcomp.proto import loadcomp_pb2 as pb
 
 POSE = "robot/pose"
 WRENCH = "ft/wrench"
+WRENCHES = "ft/wrenches"  # bus only: WrenchBatch, recorded and relayed as ft/wrench per record
 TEST_STATE = "test/state"
 TRUTH = "sim/truth"
 SIM_EPOCH = "sim/epoch"
 REF_DEPTH = "ref/depth"  # the lab's interferometer on the tool
 REF_ACCEL = "ref/accel"  # the lab's accelerometer on the tool
 ESTIMATE = "estimate"  # estimate/<estimator>
+ESTIMATES = "estimates"  # bus only: EstimateBatch, recorded as estimate/<estimator> each
 FORCE = "force"  # force/<estimator>
+FORCES = "forces"  # bus only: forces/<estimator>, ForceBatch, recorded as force/<estimator>
 PEAK = "peak"  # peak/<estimator>
 DIAG = "diag"  # diag/<service>
 LOG = "log"  # log/<service>: the service's Python log records as foxglove.Log
@@ -36,11 +39,14 @@ message of each, at its original time, so every file is self-contained."""
 _TYPES: dict[str, type[Message]] = {
     POSE: pb.Pose,
     WRENCH: pb.Wrench,
+    WRENCHES: pb.WrenchBatch,
     TEST_STATE: pb.TestState,
     TRUTH: pb.Truth,
     SIM_EPOCH: pb.SimClock,
     ESTIMATE: pb.Estimate,
+    ESTIMATES: pb.EstimateBatch,
     FORCE: pb.Force,
+    FORCES: pb.ForceBatch,
     PEAK: pb.Peak,
     DIAG: pb.Diag,
     LOG: FoxgloveLog,
@@ -63,7 +69,43 @@ def message_class(topic: str) -> type[Message] | None:
     if rel in _TYPES:
         return _TYPES[rel]
     head = rel.split("/", 1)[0]
-    return _TYPES.get(head) if head in (ESTIMATE, FORCE, PEAK, DIAG, LOG, STREAM, CMD) else None
+    return _TYPES.get(head) if head in (ESTIMATE, FORCE, FORCES, PEAK, DIAG, LOG, STREAM,
+                                        CMD) else None
+
+
+BATCHES = (pb.WrenchBatch, pb.ForceBatch, pb.EstimateBatch)
+"""The bus-only batch messages (:func:`unbatched` splits them; never recorded as such)."""
+
+
+def unbatched(topic: str, msg: Message) -> list[tuple[str, Message]]:
+    """The per-sample messages a bus-only batch stands for, each on the topic it is recorded
+    under (``cell1/ft/wrenches`` → ``cell1/ft/wrench`` × n; ``cell1/forces/ldd`` →
+    ``cell1/force/ldd`` × n; ``cell1/estimates`` → ``cell1/estimate/<its estimator>`` each); any
+    other message: itself."""
+    if isinstance(msg, pb.WrenchBatch):
+        key = topic.rsplit("/", 1)[0] + "/" + WRENCH.rsplit("/", 1)[1]
+        return [(key, w) for w in msg.wrenches]
+    if isinstance(msg, pb.ForceBatch):
+        cell, _, rest = topic.partition("/")
+        key = f"{cell}/{FORCE}/{rest.split('/', 1)[1]}"
+        return [(key, f) for f in msg.forces]
+    if isinstance(msg, pb.EstimateBatch):
+        cell = topic.partition("/")[0]
+        return [(f"{cell}/{ESTIMATE}/{e.estimator}", e) for e in msg.estimates]
+    return [(topic, msg)]
+
+
+def batch_topic(rel: str) -> str | None:
+    """The bus-only batch topic that carries a per-sample topic, relative to the cell
+    (``ft/wrench`` → ``ft/wrenches``, ``force/ldd`` → ``forces/ldd``, ``force/*`` → ``forces/*``,
+    ``estimate/…`` → ``estimates``), or None."""
+    if rel == WRENCH:
+        return WRENCHES
+    if rel.startswith(FORCE + "/"):
+        return f"{FORCES}/{rel.split('/', 1)[1]}"
+    if rel.startswith(ESTIMATE + "/"):
+        return ESTIMATES
+    return None
 
 
 def leaf(topic: str) -> str:

@@ -25,7 +25,7 @@ import zenoh
 
 from loadcomp.runtime.bus import open_session
 from loadcomp.runtime.config import load_config
-from loadcomp.runtime.topics import message_class
+from loadcomp.runtime.topics import batch_topic, message_class, relative, unbatched
 from tests.helpers import ROOT, write_pipeline
 
 
@@ -45,15 +45,18 @@ class Watch:
         self._lock = threading.Lock()
         self._items: list[Seen] = []
         self.errors = 0
-        self._subs = [session.declare_subscriber(k, self._on) for k in keys]
+        cell = keys[0].split("/", 1)[0] if keys else ""
+        batches = [f"{cell}/{b}" for k in keys if (b := batch_topic(relative(k))) is not None]
+        self._subs = [session.declare_subscriber(k, self._on) for k in [*keys, *batches]]
 
     def _on(self, sample: zenoh.Sample) -> None:
         try:
             key = str(sample.key_expr)
             cls = message_class(key)
             msg = cls.FromString(sample.payload.to_bytes()) if cls is not None else None
-            with self._lock:
-                self._items.append(Seen(time.monotonic_ns(), key, msg))
+            seen = unbatched(key, msg) if msg is not None else [(key, msg)]
+            with self._lock:  # a bus-only batch is seen as its per-sample messages
+                self._items.extend(Seen(time.monotonic_ns(), k, m) for k, m in seen)
         except Exception:  # noqa: BLE001 - counted, asserted on by tests
             self.errors += 1
 

@@ -40,6 +40,7 @@ from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.protocols.egm import MalformedDatagram, cycle_tm_ms, decode_robot
 from loadcomp.runtime.bus import open_session
 from loadcomp.runtime.config import PipelineConfig, load_config
+from loadcomp.runtime.topics import unbatched
 from loadcomp.sim import CellModel, cell_params
 from services.robot_sim import TM_AT_CYCLE_0_MS
 from tests.helpers import start_run, write_pipeline
@@ -79,7 +80,7 @@ class Feed:
         self.lock = threading.Lock()
         self.rings: dict[str, deque[tuple[int, Any]]] = {}
         self.subs: list[Any] = []
-        for rel, cls, n in (("robot/pose", pb.Pose, 4000), ("ft/wrench", pb.Wrench, 4000),
+        for rel, cls, n in (("robot/pose", pb.Pose, 4000), ("ft/wrenches", pb.WrenchBatch, 4000),
                             ("diag/egm_ingest", pb.Diag, 100), ("diag/netft_ingest", pb.Diag, 100),
                             ("ft/config", pb.NetFtConfig, 10), ("test/state", pb.TestState, 100)):
             ring: deque[tuple[int, Any]] = deque(maxlen=n)
@@ -89,12 +90,12 @@ class Feed:
 
     def _on(self, ring: deque[tuple[int, Any]], cls: Any, sample: zenoh.Sample) -> None:
         msg = cls.FromString(sample.payload.to_bytes())
-        with self.lock:
-            ring.append((time.monotonic_ns(), msg))
+        with self.lock:  # a batch of wrenches: each record on its own
+            ring.extend((time.monotonic_ns(), m) for _, m in unbatched("cell/x", msg))
 
     def snapshot(self, rel: str) -> list[tuple[int, Any]]:
         with self.lock:
-            return list(self.rings[rel])
+            return list(self.rings["ft/wrenches" if rel == "ft/wrench" else rel])
 
     def wait(self, rel: str, pred: Any, timeout: float, after_ns: int = 0) -> Any:
         deadline = time.monotonic() + timeout
@@ -326,7 +327,8 @@ def _check_phase(stream: str, ph: Phase) -> None:
     }
     why = (stream, ph.kind, ph.sent, ph.before, ph.after)
     assert got == {k: float(v) for k, v in ph.expect.items()}, why
-    assert ph.delta("received") - ph.delta("published") == ph.expect["parsed"], why
+    published = ph.delta("published") + ph.delta("held")  # held: in the next wrench batch
+    assert ph.delta("received") - published == ph.expect["parsed"], why
     for name in ("gaps", "reordered", "restarts"):
         assert ph.delta(name) == 0, (stream, ph.kind, name)
     exact = {"stale": "implausible_sequence", "ahead": "implausible_clock",

@@ -156,14 +156,14 @@ def compensator_cost_us(cfg: Any, recording: Path) -> float:
     n_wrench = sum(1 for rel, _ in items if rel == "ft/wrench")
     if n_wrench == 0:
         return math.nan
-    start = time.perf_counter_ns()
+    start = time.process_time_ns()  # this process's CPU: what the work costs, whatever else runs
     for rel, payload in items:
         for out in live.on_message(rel, payload):
             if isinstance(out, ForceChunk):
                 out.payloads()
             elif isinstance(out, pb.Peak):
                 out.SerializeToString()
-    return (time.perf_counter_ns() - start) / n_wrench / 1e3
+    return (time.process_time_ns() - start) / n_wrench / 1e3
 
 
 def _exit_on_sigterm(signum: int, _frame: FrameType | None) -> None:

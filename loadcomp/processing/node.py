@@ -359,7 +359,10 @@ class CompensationNode:
         if len(t) == 0:
             return None
         recv = self._f.col("recv")[a0:a0 + len(t)]
-        m, a, late, used_late = self.matchers[name].decide(t, recv, self._w_recv)
+        matcher = self.matchers[name]
+        if not matcher.can_decide(int(t[0]), int(recv[0]), self._w_recv):
+            return None  # nothing to decide yet (most calls: new wrenches, no estimate for them)
+        m, a, late, used_late = matcher.decide(t, recv, self._w_recv)
         if m == 0:
             return None
         sl = slice(a0, a0 + m)

@@ -33,14 +33,17 @@ def interp(x: IntArray, xs: IntArray, ys: FloatArray) -> FloatArray:
     ys[0] before the first, the sample itself at an exact hit or after the last, else
     ys[j] + (ys[j+1] − ys[j])·((x − xs[j]) / (xs[j+1] − xs[j])) with integer differences."""
     n = len(xs)
-    j = np.searchsorted(xs, x, side="right") - 1
-    jc = np.clip(j, 0, max(n - 2, 0))
-    jn = np.minimum(jc + 1, n - 1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        w = (x - xs[jc]).astype(np.float64) / (xs[jn] - xs[jc]).astype(np.float64)
-        out = ys[jc] + (ys[jn] - ys[jc]) * w
+    if n == 1:  # (every case below gives ys[0])
+        return np.full(len(x), ys[0], dtype=np.float64)
+    # (np.minimum/np.maximum, not np.clip: the same integers, several times cheaper on the few
+    # samples a live call carries; n ≥ 2 and xs strictly increasing: no division by zero)
+    j = xs.searchsorted(x, side="right") - 1
+    jc = np.minimum(np.maximum(j, 0), n - 2)
+    jn = jc + 1
+    w = (x - xs[jc]).astype(np.float64) / (xs[jn] - xs[jc]).astype(np.float64)
+    out = ys[jc] + (ys[jn] - ys[jc]) * w
     exact = (j >= n - 1) | (xs[jc] == x)
-    jj = np.clip(j, 0, n - 1)
+    jj = np.minimum(np.maximum(j, 0), n - 1)
     out = np.where(exact, ys[jj], out)
     return np.where(j < 0, ys[0], out)
 
@@ -77,6 +80,15 @@ class DelayMatcher:
         if not keep.all():
             tau, a, recv, late = tau[keep], a[keep], recv[keep], late[keep]
         self._e.append({"tau": tau, "a": a, "recv": recv, "late": late})
+
+    def can_decide(self, t0: int, recv0: int, newest_recv: int) -> bool:
+        """Whether :meth:`decide` would decide the first pending sample (time ``t0``, receipt
+        ``recv0``), i.e. at least one: the same rule on one sample, without arrays."""
+        deadline = recv0 + self.bound_ns
+        if len(self._e) and (int(self._e.last("tau")) >= t0 + self.delay_ns
+                             or int(self._e.last("recv")) > deadline):
+            return True
+        return self.stall and newest_recv > deadline + self.bound_ns
 
     def decide(self, t: IntArray, recv: IntArray, newest_recv: int
                ) -> tuple[int, FloatArray, BoolArray, BoolArray]:

@@ -98,3 +98,22 @@ def test_identify_delay_finds_the_lag_of_a_delayed_estimate() -> None:
     fit = identify_delay("x", t_f, f_mes, m, tau, a_est, ts)
     assert fit.delay_samples == pytest.approx(true_lag_s / ts, abs=0.03)
     assert fit.rms_n < 0.3
+
+
+@pytest.mark.parametrize("stall", [True, False])
+def test_the_quick_check_agrees_with_the_decision_on_the_first_pending_sample(stall: bool) -> None:
+    """``can_decide`` (the node skips ``decide`` when it is False) says exactly whether
+    ``decide`` decides at least one sample, through estimates arriving late, early and never."""
+    rng = np.random.default_rng(7)
+    m = DelayMatcher("x", delay_ns=40, bound_ns=300, stall=stall)
+    tau = 0
+    for _ in range(400):
+        t0 = int(rng.integers(0, 2000))
+        t = np.sort(t0 + rng.integers(0, 200, size=3)).astype(I64)
+        recv = t + rng.integers(0, 50, size=3)
+        newest = int(recv[-1] + rng.integers(0, 1500))
+        expect = m.decide(t, recv, newest)[0] > 0
+        assert m.can_decide(int(t[0]), int(recv[0]), newest) == expect
+        if rng.random() < 0.3:
+            tau += int(rng.integers(1, 120))
+            _est(m, tau, 1.0, tau + int(rng.integers(0, 600)))

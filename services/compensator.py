@@ -6,7 +6,7 @@ Wiring of :class:`loadcomp.processing.live.LiveCompensator` (the
 window was not stationary), and per estimator ``F_comp = F_mes + m_tool·a_est(t)`` with the
 estimate for the force sample's own time t (delay-matched by timestamps only: a sample waits until
 an estimate with time ≥ t + delay exists, at most ``bound_ms``; one that hit the bound is flagged
-``late`` and counted) → ``<cell>/forces/<estimator>`` (the samples one estimate releases in one
+``late`` and counted) → ``<cell>/forces`` (what one message released, every estimator's, in one
 ``ForceBatch``; recorded as ``force/<estimator>``, one message per sample); per compression the
 peaks of the raw and compensated forces, the depth and the reference (``sim/truth`` or a known
 spring) → ``<cell>/peak/<estimator>``.
@@ -33,16 +33,20 @@ log = logging.getLogger("loadcomp")
 def body(svc: Service) -> None:
     live = LiveCompensator(NodeSettings.from_config(svc.cfg, base_dir=Path.cwd()))
     node = live.node
-    forces = {n: svc.publisher(FORCES, n, type_name="loadcomp.ForceBatch") for n in node.names}
+    forces = svc.publisher(FORCES, type_name="loadcomp.ForceBatch")
     peaks = {n: svc.publisher(PEAK, n, type_name="loadcomp.Peak") for n in node.names}
     d = svc.diag
 
     def publish(out: list[Output]) -> None:
+        batch = pb.ForceBatch()  # one sample for the forces of one release, before its peaks
         for o in out:
-            if isinstance(o, ForceChunk):  # one sample for the forces of one release
-                forces[o.estimator].put(o.batch())
-                d.published += len(o)
-            elif isinstance(o, pb.Peak):
+            if isinstance(o, ForceChunk):
+                o.add_to(batch)
+        if batch.forces:
+            forces.put(batch)
+            d.published += len(batch.forces)
+        for o in out:
+            if isinstance(o, pb.Peak):
                 peaks[o.estimator].put(o)
                 d.published += 1
 

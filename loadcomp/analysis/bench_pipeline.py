@@ -220,7 +220,7 @@ def run_bench(
                 cfg.key(POSE),
                 cfg.key(WRENCHES),
                 cfg.key(ESTIMATES),
-                cfg.key(FORCES, "*"),
+                cfg.key(FORCES),
             ],
         )
         time.sleep(1.0)

@@ -180,10 +180,9 @@ class ForceChunk:
     def __len__(self) -> int:
         return len(self.seq)
 
-    def batch(self) -> pb.ForceBatch:
-        """Every sample as a Force message, in one ForceBatch (the one wire form of forces)."""
-        out = pb.ForceBatch()
-        add, e = out.forces.add, self.estimator
+    def add_to(self, batch: pb.ForceBatch) -> None:
+        """Append every sample as a Force message (the one wire form of forces)."""
+        add, e = batch.forces.add, self.estimator
         for q, s, r, t, fcal, fm, fc, a, mk, td, lt in zip(
                 self.seq.tolist(), self.source_time_ns.tolist(), self.recv_time_ns.tolist(),
                 self.time_ns.tolist(), self.fz_cal_n.tolist(), self.fz_mes_n.tolist(),
@@ -191,11 +190,12 @@ class ForceChunk:
                 self.tared.tolist(), self.late.tolist(), strict=True):
             add(estimator=e, seq=q, source_time_ns=s, recv_time_ns=r, time_ns=t, fz_cal_n=fcal,
                 fz_mes_n=fm, fz_comp_n=fc, a_mm_s2=a, m_tool_kg=mk, tared=td, late=lt)
-        return out
 
     def payloads(self) -> list[bytes]:
         """The serialized Force message of every sample."""
-        return [f.SerializeToString() for f in self.batch().forces]
+        batch = pb.ForceBatch()
+        self.add_to(batch)
+        return [f.SerializeToString() for f in batch.forces]
 
     def messages(self) -> list[pb.Force]:
         return [pb.Force.FromString(b) for b in self.payloads()]

@@ -59,7 +59,7 @@ CATALOG: dict[str, ServiceSpec] = {
             "compensator",
             "tare, delay matching, F_comp = F_mes + a·m_tool, peaks",
             ("ft/wrenches", "estimates", "robot/pose", "test/state"),
-            ("forces/<estimator>", "peak/<estimator>"),
+            ("forces", "peak/<estimator>"),
         ),
         ServiceSpec(
             "recorder",

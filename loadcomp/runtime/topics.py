@@ -21,7 +21,7 @@ REF_ACCEL = "ref/accel"  # the lab's accelerometer on the tool
 ESTIMATE = "estimate"  # estimate/<estimator>
 ESTIMATES = "estimates"  # bus only: EstimateBatch, recorded as estimate/<estimator> each
 FORCE = "force"  # force/<estimator>
-FORCES = "forces"  # bus only: forces/<estimator>, ForceBatch, recorded as force/<estimator>
+FORCES = "forces"  # bus only: ForceBatch (every estimator's), recorded as force/<estimator> each
 PEAK = "peak"  # peak/<estimator>
 DIAG = "diag"  # diag/<service>
 LOG = "log"  # log/<service>: the service's Python log records as foxglove.Log
@@ -69,8 +69,7 @@ def message_class(topic: str) -> type[Message] | None:
     if rel in _TYPES:
         return _TYPES[rel]
     head = rel.split("/", 1)[0]
-    return _TYPES.get(head) if head in (ESTIMATE, FORCE, FORCES, PEAK, DIAG, LOG, STREAM,
-                                        CMD) else None
+    return _TYPES.get(head) if head in (ESTIMATE, FORCE, PEAK, DIAG, LOG, STREAM, CMD) else None
 
 
 BATCHES = (pb.WrenchBatch, pb.ForceBatch, pb.EstimateBatch)
@@ -79,16 +78,15 @@ BATCHES = (pb.WrenchBatch, pb.ForceBatch, pb.EstimateBatch)
 
 def unbatched(topic: str, msg: Message) -> list[tuple[str, Message]]:
     """The per-sample messages a bus-only batch stands for, each on the topic it is recorded
-    under (``cell1/ft/wrenches`` → ``cell1/ft/wrench`` × n; ``cell1/forces/ldd`` →
-    ``cell1/force/ldd`` × n; ``cell1/estimates`` → ``cell1/estimate/<its estimator>`` each); any
-    other message: itself."""
+    under (``cell1/ft/wrenches`` → ``cell1/ft/wrench`` × n; ``cell1/estimates`` and
+    ``cell1/forces`` → ``cell1/estimate/<its estimator>``, ``cell1/force/<its estimator>`` each);
+    any other message: itself."""
     if isinstance(msg, pb.WrenchBatch):
         key = topic.rsplit("/", 1)[0] + "/" + WRENCH.rsplit("/", 1)[1]
         return [(key, w) for w in msg.wrenches]
     if isinstance(msg, pb.ForceBatch):
-        cell, _, rest = topic.partition("/")
-        key = f"{cell}/{FORCE}/{rest.split('/', 1)[1]}"
-        return [(key, f) for f in msg.forces]
+        cell = topic.partition("/")[0]
+        return [(f"{cell}/{FORCE}/{f.estimator}", f) for f in msg.forces]
     if isinstance(msg, pb.EstimateBatch):
         cell = topic.partition("/")[0]
         return [(f"{cell}/{ESTIMATE}/{e.estimator}", e) for e in msg.estimates]
@@ -97,12 +95,12 @@ def unbatched(topic: str, msg: Message) -> list[tuple[str, Message]]:
 
 def batch_topic(rel: str) -> str | None:
     """The bus-only batch topic that carries a per-sample topic, relative to the cell
-    (``ft/wrench`` → ``ft/wrenches``, ``force/ldd`` → ``forces/ldd``, ``force/*`` → ``forces/*``,
-    ``estimate/…`` → ``estimates``), or None."""
+    (``ft/wrench`` → ``ft/wrenches``, ``force/…`` → ``forces``, ``estimate/…`` → ``estimates``), or
+    None."""
     if rel == WRENCH:
         return WRENCHES
     if rel.startswith(FORCE + "/"):
-        return f"{FORCES}/{rel.split('/', 1)[1]}"
+        return FORCES
     if rel.startswith(ESTIMATE + "/"):
         return ESTIMATES
     return None

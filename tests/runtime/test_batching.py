@@ -67,21 +67,22 @@ def test_batches_split_into_the_messages_a_recording_holds() -> None:
     split = unbatched("cell1/ft/wrenches", pb.WrenchBatch.FromString(batch.SerializeToString()))
     assert [k for k, _ in split] == ["cell1/ft/wrench"] * 3
     assert [m.SerializeToString() for _, m in split] == [m.SerializeToString() for m in w]
-    forces = pb.ForceBatch(forces=[pb.Force(estimator="ldd", seq=1)])
-    assert [k for k, _ in unbatched("cell1/forces/ldd", forces)] == ["cell1/force/ldd"]
+    forces = pb.ForceBatch(forces=[pb.Force(estimator="ldd", seq=1), pb.Force(estimator="kf")])
+    assert [k for k, _ in unbatched("cell1/forces", forces)] == ["cell1/force/ldd",
+                                                                "cell1/force/kf"]
     est = pb.EstimateBatch(estimates=[pb.Estimate(estimator="diff"), pb.Estimate(estimator="kf")])
     assert [k for k, _ in unbatched("cell1/estimates", est)] == ["cell1/estimate/diff",
                                                                 "cell1/estimate/kf"]
     pose = pb.Pose(seq=4)
     assert unbatched("cell1/robot/pose", pose) == [("cell1/robot/pose", pose)]
-    assert message_class("cell1/forces/ldd") is pb.ForceBatch
+    assert message_class("cell1/forces") is pb.ForceBatch
     assert message_class("cell1/ft/wrenches") is pb.WrenchBatch
     assert message_class("cell1/estimates") is pb.EstimateBatch
 
 
 def test_a_per_sample_topic_names_the_batch_topic_that_carries_it() -> None:
     assert batch_topic("ft/wrench") == "ft/wrenches"
-    assert batch_topic("force/*") == "forces/*"
-    assert batch_topic("force/ldd") == "forces/ldd"
+    assert batch_topic("force/*") == "forces"
+    assert batch_topic("force/ldd") == "forces"
     assert batch_topic("estimate/kf") == "estimates"
     assert batch_topic("robot/pose") is None

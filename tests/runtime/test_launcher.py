@@ -80,7 +80,7 @@ def test_services_lists_inputs_and_outputs() -> None:
     out = loadcomp("services", "--config", str(ROOT / "pipeline.yaml")).stdout
     for name in ("egm_ingest", "compensator", "recorder"):
         assert name in out
-    assert "robot/pose" in out and "forces/<estimator>" in out
+    assert "robot/pose" in out and "peak/<estimator>" in out
 
 
 def test_only_without_a_recorder_says_nothing_is_recorded(tmp_path: Path) -> None:

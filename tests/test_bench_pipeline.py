@@ -27,3 +27,4 @@ def test_bench_pipeline_produces_figures() -> None:
     assert r["pipeline_cpu_pct"] == own
     assert r["targets"]["pipeline_cpu_pct"] == 50.0 and r["rdt_records_per_datagram"] == 1
     assert r["wrenches_per_batch"] > 1  # the wrenches travel in batches on the bus
+    assert r["probe_us_per_sample"] > 0 and r["bus_samples_per_s"] > 0  # the same-run baseline

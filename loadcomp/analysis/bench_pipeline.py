@@ -121,6 +121,10 @@ class Tap:
                 out.append((str(s.key_expr), s.payload.to_bytes(),
                             publish_stamp(s.attachment) or 0))
 
+    def count(self) -> int:
+        """Samples drained so far."""
+        return sum(len(kind) for kind in self.samples)
+
     def _run(self) -> None:
         while not self._stop.wait(self.DRAIN_S):
             self._drain()
@@ -204,6 +208,7 @@ def run_bench(
     probe: Tap | None = None
     me = psutil.Process()
     probe_cpu = 0.0
+    n_samples = 0
     fp_start: dict[str, _Footprint] = {}
     fp_mid: dict[str, _Footprint] = {}
     fp_end: dict[str, _Footprint] = {}
@@ -230,12 +235,14 @@ def run_bench(
                 fp_start[name] = _footprint(procs[name])
         t_start = time.monotonic()
         cpu0 = _footprint(me).cpu_s
+        n0 = probe.count()
         time.sleep(duration_s / 2)
         for name, p in procs.items():
             fp_mid[name] = _footprint(p)
         time.sleep(duration_s / 2)
         wall = time.monotonic() - t_start
         probe_cpu = 100.0 * (_footprint(me).cpu_s - cpu0) / wall
+        n_samples = probe.count() - n0  # (drained every 0.25 s: both ends lag alike)
         for name, p in procs.items():
             fp_end[name] = _footprint(p)
     finally:
@@ -252,6 +259,10 @@ def run_bench(
         mid = fp_mid.get(name)
         v["rss_growth_2nd_half_mb"] = v["rss_end_mb"] - mid.rss_mb if mid else math.nan
     res["probe_cpu_pct"] = probe_cpu
+    # the same run's baseline: what one Zenoh sample costs a subscriber that does nothing with it
+    # (the probe: FIFO channels, no Python callback), µs of CPU per sample
+    res["probe_us_per_sample"] = probe_cpu / 100 * wall / n_samples * 1e6 if n_samples else math.nan
+    res["bus_samples_per_s"] = n_samples / wall
     return res
 
 

@@ -71,6 +71,10 @@ def print_pipeline_report(r: dict[str, Any], console: Console) -> None:
     if "probe_cpu_pct" in r:
         s.add_row("(the benchmark's probe)", f"{r['probe_cpu_pct']:.1f}", "", "", "", "", "")
     console.print(s)
+    if "probe_us_per_sample" in r:
+        console.print(f"baseline, same run: the probe receives {r['bus_samples_per_s']:.0f} Zenoh "
+                      f"samples/s at {_fmt(r['probe_us_per_sample'])} µs of CPU each (a "
+                      "subscriber that does nothing with them)")
 
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:

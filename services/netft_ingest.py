@@ -4,8 +4,8 @@ At start: the calibration (counts per force/torque unit, units, ``comrdtrate``, 
 filter, rating) from the box's ``/netftapi2.xml`` over HTTP, or from
 ``netft_ingest.counts_per_force``/``counts_per_torque`` (with ``force_unit``/``torque_unit``,
 ``rdt_rate_hz``, ``rdt_buffer_size``) when the box has no web server; an unreachable page is
-polled, a broken one is counted and retried every second (never a guessed scale). The page is
-re-read every ``page_poll_s`` (in a thread): a change is taken at once (new scale, limits, rate;
+polled, a broken one is counted and retried every second (never a guessed scale). The page is re-
+read every ``page_poll_s`` (in a thread): a change is taken at once (new scale, limits, rate;
 streaming restarted) and published. ``<cell>/ft/config`` (:class:`NetFtConfig`) carries what the
 box says and what the stream does (its measured rate), at start, on every change and once a second.
 
@@ -17,11 +17,10 @@ periods of ``comrdtrate``; judged on arrival times, see :mod:`loadcomp.protocols
 forgets its client when it restarts, and a second client takes the stream over. The accepted
 records go out in pose-aligned batches (:mod:`loadcomp.runtime.batching`: one ``WrenchBatch`` as
 soon as a record answers the newest ``robot/pose``, else after at most 4 ms); the recorder writes
-them as one ``ft/wrench`` message per record. Stop (0x0000) on
-shutdown. Software bias (0x0042): at start with ``bias_at_start``, and on every message on
-``<cell>/cmd/netft/bias``. Silence publishes ``<cell>/stream/rdt`` events. Counters on
-``<cell>/diag/netft_ingest`` (implausible records by reason, status bits, measured rate in
-``extra``).
+them as one ``ft/wrench`` message per record. Stop (0x0000) on shutdown. Software bias (0x0042): at
+start with ``bias_at_start``, and on every message on ``<cell>/cmd/netft/bias``. Silence publishes
+``<cell>/stream/rdt`` events. Counters on ``<cell>/diag/netft_ingest`` (implausible records by
+reason, status bits, measured rate in ``extra``).
 """
 
 from __future__ import annotations

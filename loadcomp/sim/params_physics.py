@@ -32,38 +32,44 @@ class ControllerParams(BaseModel):
         ),
     )
     accel_limit_mm_s2: float = Field(
-        default=5000.0, gt=0,
+        default=6000.0, gt=0,
         description=(
             "Upward acceleration the path planner allows at the bottom of a 100 cpm stroke, "
             "mm/s² (there the joint-2 motors carry the arm's weight and its upward "
             "acceleration). The planner keeps depth and period and reshapes a stroke that "
-            "demands more (flatter bottom, harder start of the down-stroke). Fitted: "
-            "uncompensated error ≤ 8 % (TA48 50 mm 100/120 cpm) with the rise mostly 80→100 "
-            "cpm (§6.1.1, §6.1.8)."
+            "demands more (flatter bottom, harder start of the down-stroke). Fitted with the "
+            "sharpness, the rate exponent and the reshape bound to the uncompensated error "
+            "3–8 % in every spring case (§6.1.1): TA48 50 mm at 100 cpm ≤ 8 % needs the 50 mm "
+            "stroke (5.5 m/s² demanded) limited a little, TA22 80 mm at 100 cpm ≥ 3 % needs the "
+            "80 mm stroke (8.8 m/s²) allowed ≈ 5.9 m/s² — a limit of 5 m/s² gave 2.55 %."
         ),
     )
     accel_limit_rate_exponent: float = Field(
-        default=0.6, ge=0, le=2,
+        default=1.0, ge=0, le=2,
         description=(
             "The allowed acceleration scales as (100 cpm / rate)^p: p = 1 a limit on the torque's "
             "rate of change (eq. 4.1 builds the bottom acceleration over a sixth of the period), "
-            "p = 0 a pure torque limit. Fitted: TA22 80 mm error drops from 100 to 120 cpm "
-            "(§5.5)."
+            "p = 0 a pure torque limit. Fitted: with p = 1 (a jerk limit) TA48 50 mm at 120 cpm "
+            "stays below 100 cpm (6.7 % vs 8.0 %) and TA22 80 mm drops from 100 to 120 cpm "
+            "(§5.5); p = 0.6 with the limit above put TA48 at 120 cpm above 8 %."
         ),
     )
     accel_limit_max_reshape: float = Field(
-        default=1.1, ge=0, lt=2,
+        default=0.95, ge=0, lt=2,
         description=(
             "Most the planner reshapes a stroke (λ ≤ this; λ = 1 halves the bottom's upward "
             "acceleration); beyond it the bottom keeps the rest. Fitted: TA22 80 mm at 120 cpm "
-            "below 100 cpm yet ≥ 2 % (§5.5; the figure is sensitive: 2.0–2.9 % for 1.15–1.0)."
+            "below 100 cpm (§5.5) yet ≥ 3 % (§6.1.1): 3.21 % vs 3.26 % (seeds 1–3); the figure "
+            "is sensitive (1.1 gave 2.3 %)."
         ),
     )
     accel_limit_sharpness: float = Field(
-        default=12.0, ge=1, le=40,
+        default=6.0, ge=1, le=40,
         description=(
             "Sharpness n of the soft limit: bottom acceleration = a/(1 + (a/a_lim)ⁿ)^(1/n) for a "
-            "demanded a. Assumed (a planner limits smoothly)."
+            "demanded a. Fitted with the limit: n = 6 limits a stroke demanding 0.9 of a_lim by "
+            "≈ 8 % (TA48 50 mm at 100 cpm ≤ 8 %, §6.1.1) and shaves ≈ 0.2 % off the 80 cpm "
+            "strokes (≤ 0.5 of it) (TA22 50 mm at 80 cpm ≥ 3 %); a planner limits smoothly."
         ),
     )
     stroke_repeatability: float = Field(

@@ -127,9 +127,9 @@ def test_executed_stroke_keeps_depth_and_limits_the_bottom(case: str, limited: b
     if limited:
         assert bottom < 0.7 * gen
         assert -a.min() > 9.0 / 16.0 * gen * 1.1
-    else:
-        assert bottom == pytest.approx(gen, rel=1e-3)
-        assert -a.min() == pytest.approx(9.0 / 16.0 * gen, rel=1e-3)
+    else:  # the soft limit (n = 6) shaves ≈ 0.2 % off a stroke demanding half of it
+        assert bottom == pytest.approx(gen, rel=4e-3)
+        assert -a.min() == pytest.approx(9.0 / 16.0 * gen, rel=4e-3)
 
 
 def test_bottom_acceleration_order_of_magnitude() -> None:

@@ -51,7 +51,7 @@ class ControllerParams(BaseModel):
             "rate of change (eq. 4.1 builds the bottom acceleration over a sixth of the period), "
             "p = 0 a pure torque limit. Fitted: with p = 1 (a jerk limit) TA48 50 mm at 120 cpm "
             "stays below 100 cpm (6.7 % vs 8.0 %) and TA22 80 mm drops from 100 to 120 cpm "
-            "(§5.5); p = 0.6 with the limit above put TA48 at 120 cpm above 8 %."
+            "(§5.5); p = 0.6 (with 6500 mm/s², n = 6) put TA48 at 100 and 120 cpm at 8.3 %."
         ),
     )
     accel_limit_max_reshape: float = Field(
@@ -68,7 +68,7 @@ class ControllerParams(BaseModel):
         description=(
             "Sharpness n of the soft limit: bottom acceleration = a/(1 + (a/a_lim)ⁿ)^(1/n) for a "
             "demanded a. Fitted with the limit: n = 6 limits a stroke demanding 0.9 of a_lim by "
-            "≈ 8 % (TA48 50 mm at 100 cpm ≤ 8 %, §6.1.1) and shaves ≈ 0.2 % off the 80 cpm "
+            "≈ 7 % (TA48 50 mm at 100 cpm ≤ 8 %, §6.1.1) and shaves ≈ 0.2 % off the 80 cpm "
             "strokes (≤ 0.5 of it) (TA22 50 mm at 80 cpm ≥ 3 %); a planner limits smoothly."
         ),
     )

@@ -5,9 +5,11 @@ Steps (all deterministic; seeds fixed per case):
 1. **Static calibration** as the lab does it (:func:`loadcomp.analysis.lab.static_calibration`):
    the simulated cell's static spring test on TA22 → the load-cell gain; static tests at 5…85 mm
    → the arm's deflection table δ(F) (compliance), with the linear C of the 50 mm test beside it.
-2. **Delay identification** (:func:`identify_delays`): a free-air session (80 mm, 120 cpm, 20
-   compressions, its own seed) through the node with zero delays; every estimator's lag D fitted
-   to F_mes = −m·a (:func:`loadcomp.calibration.delay.fit_delays`).
+2. **Identification** (:func:`identify_cell`): a free-air session (80 mm, 120 cpm, 20
+   compressions, its own seed, never a case) → the EGM period, the load cell's low-pass, the tool
+   mass and the arm's mode (:func:`loadcomp.calibration.cell.identify_free_air`); then, with
+   those, every estimator's lag D fitted to F_mes = −m·a on the same session with zero delays
+   (:func:`loadcomp.calibration.delay.fit_delays`).
 3. **Cases**: free air 50/80 mm, TA22 50/80 mm, TA48 50 mm, each at 80/100/120 cpm, 60
    compressions, the last 30 counted; every case simulated (:mod:`loadcomp.analysis.simulate`:
    physics, stream latency and jitter, RWS polling) and run through the node with every
@@ -36,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from loadcomp.analysis.lab import StaticCalibration, static_calibration
+from loadcomp.calibration.cell import CellIdentification, identify_free_air
 from loadcomp.calibration.delay import fit_delays
 from loadcomp.processing.estimation import EstimatorConfig
 from loadcomp.processing.offline import NodeInputs, NodeResult, run_node
@@ -60,7 +63,7 @@ CORRECTIONS: dict[str, Callable[[NodeSettings], NodeSettings]] = {
 }
 
 DEFAULT_ESTIMATORS = ("diff", "ldd", "fcfe", "kf", "kf_ss", "savgol", "harmonic", "harmonic_kf",
-                      "rts")
+                      "arm", "rts")
 RATE_PARAM = ("harmonic", "harmonic_kf")
 IDENTIFY_CASE = "free-80mm-120cpm-20x"
 IDENTIFY_SEED = 1000
@@ -68,13 +71,17 @@ IDENTIFY_SEED = 1000
 
 # --------------------------------------------------------------------------- estimators
 def estimator_configs(names: Sequence[str], rate_cpm: float | None,
-                      delays: dict[str, float] | None = None) -> list[EstimatorConfig]:
-    """Configs of ``names``; harmonic estimators get ``rate_cpm``; delays (samples) if given."""
+                      delays: dict[str, float] | None = None,
+                      arm: tuple[tuple[str, Any], ...] = ()) -> list[EstimatorConfig]:
+    """Configs of ``names``; harmonic estimators get ``rate_cpm``, ``arm`` the identified mode
+    (``arm``: its params); delays (samples) if given."""
     out = []
     for n in names:
         params: tuple[tuple[str, Any], ...] = ()
         if n in RATE_PARAM and rate_cpm is not None:
             params = (("rate_cpm", float(rate_cpm)),)
+        elif n == "arm":
+            params = arm
         out.append(EstimatorConfig(n, n, params, None if delays is None else delays.get(n)))
     return out
 
@@ -86,14 +93,17 @@ def _session(cfg: PipelineConfig, case: str, seed: int) -> tuple[NodeInputs, Cel
     return simulate_session(params, cfg, with_raw=False).inputs, params
 
 
-def identify_delays(cfg: PipelineConfig, base: NodeSettings, names: Sequence[str]
-                    ) -> dict[str, float]:
-    """Delay per estimator (samples) from the free-air identification session (step 2)."""
+def identify_cell(cfg: PipelineConfig, base: NodeSettings, names: Sequence[str]
+                  ) -> tuple[CellIdentification, dict[str, float]]:
+    """The cell identified on the free-air identification session, and the delay per
+    estimator (samples) on it with the identified settings (step 2)."""
     inp, params = _session(cfg, IDENTIFY_CASE, IDENTIFY_SEED)
-    st = replace(base, delay_matching=False).with_estimators(
-        estimator_configs(names, params.procedure[0].rate_cpm))
+    ident = identify_free_air(inp, base,
+                              reported_filter_hz=cfg.compensator.loadcell_filter_hz or 8.0)
+    st = replace(ident.settings, delay_matching=False).with_estimators(
+        estimator_configs(names, params.procedure[0].rate_cpm, arm=ident.arm_config().params))
     res = run_node(inp, st)
-    return {f.estimator: f.delay_samples for f in fit_delays(res, inp.pose.z_mm)}
+    return ident, {f.estimator: f.delay_samples for f in fit_delays(res, inp.pose.z_mm)}
 
 
 # --------------------------------------------------------------------------- cases
@@ -135,6 +145,7 @@ class _Job:
     seed: int
     names: tuple[str, ...]
     delays: tuple[tuple[str, float], ...]
+    arm: tuple[tuple[str, Any], ...]
     ablate: tuple[str, ...]
     corrections: tuple[str, ...]
     tol: float
@@ -153,10 +164,10 @@ def _run_case(job: _Job) -> tuple[list[dict[str, Any]], NodeInputs]:
     delays = dict(job.delays)
     rows: list[dict[str, Any]] = []
     if not job.ablate:
-        st = job.settings.with_estimators(estimator_configs(job.names, rate, delays))
+        st = job.settings.with_estimators(estimator_configs(job.names, rate, delays, job.arm))
         rows += _rows_for(job.case, run_node(inp, st), None, None, job.tol)
     else:
-        st = job.settings.with_estimators(estimator_configs(job.ablate, rate, delays))
+        st = job.settings.with_estimators(estimator_configs(job.ablate, rate, delays, job.arm))
         for corr in job.corrections:
             res = run_node(inp, CORRECTIONS[corr](st))
             for name in job.ablate:
@@ -168,6 +179,7 @@ def _run_case(job: _Job) -> tuple[list[dict[str, Any]], NodeInputs]:
 class CampaignResult:
     rows: list[dict[str, Any]]
     calibration: StaticCalibration
+    identification: CellIdentification
     delays: dict[str, float]
     best: str
     cases: list[str]
@@ -208,8 +220,10 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
                    calibration=replace(NodeSettings.from_config(cfg).calibration, gain=cal.gain),
                    compliance=cal.compliance())
     if progress:
-        progress("identifying delays", 0, 1)
-    delays = identify_delays(cfg, base, estimators)
+        progress("identifying the cell and the delays", 0, 1)
+    ident, delays = identify_cell(cfg, base, estimators)
+    base = ident.settings
+    arm = ident.arm_config().params
     cfg_json = cfg.model_dump_json()
     dl = tuple(sorted(delays.items()))
     total = len(cases) * 2
@@ -239,17 +253,18 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
                 take(j, r)
         return out
 
-    main = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, (), (), tol)
+    main = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, arm, (), (), tol)
             for i, c in enumerate(cases)]
     rows += run(main, "cases")
     best = best_causal(rows)
     if ablate is None:
         ablate = [best] + (["kf"] if "kf" in estimators and best != "kf" else [])
     abl_names = tuple(ablate)
-    abl = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, abl_names, corr, tol,
+    abl = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, arm, abl_names, corr, tol,
                 inputs.get(c)) for i, c in enumerate(cases)]
     rows += run(abl, f"ablations ({', '.join(abl_names)})")
-    return CampaignResult(rows, cal, delays, best, cases, list(estimators), list(abl_names))
+    return CampaignResult(rows, cal, ident, delays, best, cases, list(estimators),
+                          list(abl_names))
 
 
 # --------------------------------------------------------------------------- output
@@ -296,7 +311,14 @@ def print_campaign(res: CampaignResult, tol: float, console: Any = None) -> None
               f"(u {res.calibration.u_gain:.1e}), linear compliance "
               f"{res.calibration.compliance_mm_per_kgf:.4f} mm/kgf, deflection table of "
               f"{len(res.calibration.table)} loads")
-    con.print(f"identified delays (samples of 4 ms, free air {IDENTIFY_CASE}): {d}")
+    i = res.identification
+    con.print(f"identified on {IDENTIFY_CASE} (seed {IDENTIFY_SEED}): EGM period "
+              f"{i.egm.period_s * 1e3:.4f} ms, box tick {1 / i.ft_tick.period_s:.1f} Hz, "
+              f"load-cell filter {i.filter.stages} section(s) −3 dB at {i.filter.cutoff_hz:.2f} "
+              f"Hz (box reports {i.filter.reported_hz:g} Hz), tool {i.tool_mass_kg:.3f} kg, "
+              f"arm mode {i.arm.f_hz:.2f} Hz ζ {i.arm.zeta:.3f} (free-air residual "
+              f"{i.arm.rms_n:.2f} N, rigid {i.arm.rms_rigid_n:.2f} N)")
+    con.print(f"identified delays (samples of {i.egm.period_s * 1e3:.3f} ms): {d}")
     verdict = "[green]met[/green]" if res.target_met() else "[red]NOT met[/red]"
     worst = max((abs(r["mean_dev_kgf"]) for r in res.rows
                  if r["estimator"] == res.best and r["correction"] is None
@@ -355,6 +377,6 @@ def plot_campaign(res: CampaignResult, out_dir: str, tol: float) -> list[str]:
 
 
 __all__ = ["CORRECTIONS", "CampaignResult", "best_causal", "estimator_configs",
-           "identify_delays", "plot_campaign", "print_campaign", "run_campaign"]
+           "identify_cell", "plot_campaign", "print_campaign", "run_campaign"]
 
 _ = KGF_N

@@ -30,7 +30,8 @@ class ForceFront:
     def __init__(self, st: NodeSettings) -> None:
         self.ft = StreamTimeline(st.ft_spec)
         self.cal = st.calibration
-        self._def = Defilter(st.calibration.filter_hz)
+        self._def = Defilter(st.calibration.filter_hz, st.calibration.filter_stages,
+                             st.calibration.regularise_hz)
         r = st.calibration.rate_hz
         self._want = None if r is None else round(FT_CLOCK_HZ / r)
         self._prev: int | None = None

@@ -4,14 +4,23 @@ Reading model (what the Net F/T reports on the compression axis, N; compression 
 
     y = LPF( G·(F_contact − m·(g + a)) + b ) + noise           G: static gain, b: offset
 
-The box's low-pass (``setuserfilter``) is modelled as first order with cutoff f_c and inverted
-sample by sample. The time between two records comes from the box's own clock, ``ft_sequence``
-(7 kHz ticks), so the inversion is exact whatever the RDT rate and across lost records
-(y_j = β_j·y_{j−1} + (1 − β_j)·x_j for an input held over the step)::
+The box's low-pass (``setuserfilter``) is modelled as ``stages`` identical first-order sections,
+the cascade −3 dB at the cutoff f_c (each section at f_s = f_c/√(2^{1/N} − 1); N = 1: f_s = f_c;
+the structure and cutoff come from the cell's identification,
+:func:`loadcomp.calibration.identify.loadcell_filter`), inverted section by section, sample by
+sample. The time between two records comes from the box's own clock, ``ft_sequence`` (7 kHz
+ticks), so each inversion is exact whatever the RDT rate and across lost records for an input held
+over the step (y_j = β_j·y_{j−1} + (1 − β_j)·x_j)::
 
-    β_j = exp(−2π·f_c·Δt_j),   Δt_j = (ft_sequence_j − ft_sequence_{j−1}) / 7000 Hz
+    β_j = exp(−2π·f_s·Δt_j),   Δt_j = (ft_sequence_j − ft_sequence_{j−1}) / 7000 Hz
     x_j = (y_j − β_j·y_{j−1}) / (1 − β_j)
     F_cal = (x − b) / G
+
+Each inverted section multiplies the noise at high frequency by ≈ 2/(2π·f_s·Δt) (≈ 25 for a
+12 Hz section at 1 kHz): with more than one section the inversion is regularised — every
+inverted section is followed by a first-order section at ``regularise_hz`` (same recursion,
+forward), so the net response is that faster, known low-pass (at 100 Hz: −0.02 % and a
+1.6 ms lag per section at 2 Hz; the delay identification takes the lag in).
 
 Without the inversion the 8 Hz filter alone takes 2–4 % off a 2 Hz peak (16 N at 730 N). After a
 restart of the box (its counter jumps back or far ahead) the first record is taken as it is.
@@ -40,10 +49,20 @@ class LoadCellCalibration:
     offset_n: float = 0.0
     filter_hz: float | None = None
     rate_hz: float | None = None
+    filter_stages: int = 1
+    regularise_hz: float | None = None
 
     def calibrate(self, x: FloatArray) -> FloatArray:
         """De-filtered reading → force on the reference scale, N."""
         return (x - self.offset_n) / self.gain
+
+
+def stage_hz(cutoff_hz: float, stages: int) -> float:
+    """Cutoff of each of ``stages`` identical first-order sections whose cascade is −3 dB at
+    ``cutoff_hz`` (Hz)."""
+    if stages < 1:
+        raise ValueError(f"stages must be ≥ 1, got {stages}")
+    return cutoff_hz / math.sqrt(2.0 ** (1.0 / stages) - 1.0)
 
 
 def step_ticks(ft_sequence: IntArray, previous: int | None) -> IntArray:
@@ -58,13 +77,17 @@ def step_ticks(ft_sequence: IntArray, previous: int | None) -> IntArray:
 
 
 class Defilter:
-    """Inverse of the first-order low-pass (module docstring) over successive chunks."""
+    """Inverse of the box's low-pass (module docstring) over successive chunks."""
 
-    __slots__ = ("_k", "_prev_seq", "_prev_y")
+    __slots__ = ("_inv", "_prev_seq", "_prev_y", "_reg")
 
-    def __init__(self, filter_hz: float | None) -> None:
-        self._k = None if filter_hz is None else -2.0 * math.pi * filter_hz / FT_CLOCK_HZ
-        self._prev_y: float | None = None
+    def __init__(self, filter_hz: float | None, stages: int = 1,
+                 regularise_hz: float | None = None) -> None:
+        k = -2.0 * math.pi / FT_CLOCK_HZ
+        self._inv = [] if filter_hz is None else [k * stage_hz(filter_hz, stages)] * stages
+        self._reg = [] if filter_hz is None or regularise_hz is None else \
+            [k * regularise_hz] * stages
+        self._prev_y: list[float] | None = None  # last value at each level of the chain
         self._prev_seq: int | None = None
 
     def run(self, y: FloatArray, ft_sequence: IntArray) -> FloatArray:
@@ -73,16 +96,50 @@ class Defilter:
         if len(y) == 0:
             return y.copy()
         ticks = step_ticks(ft_sequence, self._prev_seq)
-        before = np.empty(len(y))
-        before[1:] = y[:-1]
-        before[0] = y[0] if self._prev_y is None else self._prev_y
-        self._prev_y, self._prev_seq = float(y[-1]), int(ft_sequence[-1])
-        if self._k is None:
-            return y.copy()
-        beta = np.exp(self._k * ticks)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = (y - beta * before) / (1.0 - beta)
-        return np.where(ticks == 0, y, x)
+        self._prev_seq = int(ft_sequence[-1])
+        prev = self._prev_y
+        levels: list[float] = []
+        x = y.copy()
+        for i, k in enumerate(self._inv):
+            p = float(x[0]) if prev is None else prev[i]
+            levels.append(float(x[-1]))
+            x = _invert(x, p, np.exp(k * ticks), ticks)
+        for i, k in enumerate(self._reg):
+            out = None if prev is None else prev[len(self._inv) + i]
+            x = _forward(x, out, np.exp(k * ticks), ticks)
+            levels.append(float(x[-1]))
+        self._prev_y = levels
+        return x
 
 
-__all__ = ["Defilter", "LoadCellCalibration", "step_ticks"]
+def _invert(y: FloatArray, before0: float, beta: FloatArray, ticks: IntArray) -> FloatArray:
+    """One section's input x from its outputs y (y before them: ``before0``)."""
+    before = np.empty(len(y))
+    before[1:] = y[:-1]
+    before[0] = before0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = (y - beta * before) / (1.0 - beta)
+    return np.where(ticks == 0, y, x)
+
+
+def _forward(x: FloatArray, prev: float | None, beta: FloatArray, ticks: IntArray) -> FloatArray:
+    """One first-order section's outputs for inputs x held over each step (a restart, or no
+    previous output: the output starts at the input)."""
+    from scipy.linalg.lapack import dtbtrs
+
+    b = np.where(ticks == 0, 0.0, beta)
+    if prev is None:
+        b[0] = 0.0
+    rhs = (1.0 - b) * x
+    rhs[0] += b[0] * (0.0 if prev is None else prev)
+    ab = np.empty((2, len(x)))
+    ab[0] = 1.0
+    ab[1, :-1] = -b[1:]
+    ab[1, -1] = 0.0
+    out, info = dtbtrs(ab, rhs[:, None], uplo="L", diag="U")
+    if info != 0:
+        raise RuntimeError(f"dtbtrs failed ({info})")
+    return np.asarray(out[:, 0])
+
+
+__all__ = ["FT_CLOCK_HZ", "Defilter", "LoadCellCalibration", "stage_hz", "step_ticks"]

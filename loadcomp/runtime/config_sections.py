@@ -104,6 +104,12 @@ class CompensatorSettings(Strict):
     loadcell_filter_hz: float | None = Field(
         8.0, gt=0, description="Net F/T low-pass cutoff to invert (index 7 = 8 Hz); null: none"
     )
+    loadcell_filter_stages: int = Field(
+        1, ge=1, le=4, description="first-order sections of the box's low-pass (identified: "
+        "loadcomp.calibration.identify.loadcell_filter), the cascade −3 dB at loadcell_filter_hz")
+    loadcell_regularise_hz: float | None = Field(
+        None, gt=0, description="each inverted section is followed by a first-order section at "
+        "this cutoff, Hz (bounds the inversion's noise gain; null: exact inversion)")
     loadcell_rate_hz: float | None = Field(
         None, gt=0, description="the RDT rate the box must stream at, Hz (null: whatever it "
         "streams; a box at another rate is not compensated and the diag says so)")

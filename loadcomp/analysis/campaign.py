@@ -5,11 +5,13 @@ Steps (all deterministic; seeds fixed per case):
 1. **Static calibration** as the lab does it (:func:`loadcomp.analysis.lab.static_calibration`):
    the simulated cell's static spring test on TA22 → the load-cell gain; static tests at 5…85 mm
    → the arm's deflection table δ(F) (compliance), with the linear C of the 50 mm test beside it.
-2. **Identification** (:func:`identify_cell`): a free-air session (80 mm, 120 cpm, 20
-   compressions, its own seed, never a case) → the EGM period, the load cell's low-pass, the tool
-   mass and the arm's mode (:func:`loadcomp.calibration.cell.identify_free_air`); then, with
-   those, every estimator's lag D fitted to F_mes = −m·a on the same session with zero delays
-   (:func:`loadcomp.calibration.delay.fit_delays`).
+2. **Identification** (:func:`identify_cell`): the calibration procedure (``calibration``:
+   free-air compressions over 30–80 mm and 60–140 cpm, its own seed, never a case) → the EGM
+   period, the load cell's low-pass, the tool mass and the arm's mode
+   (:func:`loadcomp.calibration.cell.identify_free_air`); then, with those, every estimator's
+   lag D fitted to F_mes = −m·a with zero delays (:func:`loadcomp.calibration.delay.fit_delays`)
+   on a single-rate free-air session (80 mm, 120 cpm, 20 compressions, its own seed: the
+   harmonic estimators need one rate).
 3. **Cases**: free air 50/80 mm, TA22 50/80 mm, TA48 50 mm, each at 80/100/120 cpm, 60
    compressions, the last 30 counted; every case simulated (:mod:`loadcomp.analysis.simulate`:
    physics, stream latency and jitter, RWS polling) and run through the node with every
@@ -65,6 +67,7 @@ CORRECTIONS: dict[str, Callable[[NodeSettings], NodeSettings]] = {
 DEFAULT_ESTIMATORS = ("diff", "ldd", "fcfe", "kf", "kf_ss", "savgol", "harmonic", "harmonic_kf",
                       "arm", "rts")
 RATE_PARAM = ("harmonic", "harmonic_kf")
+CALIBRATION_CASE = "calibration"
 IDENTIFY_CASE = "free-80mm-120cpm-20x"
 IDENTIFY_SEED = 1000
 
@@ -97,9 +100,10 @@ def identify_cell(cfg: PipelineConfig, base: NodeSettings, names: Sequence[str]
                   ) -> tuple[CellIdentification, dict[str, float]]:
     """The cell identified on the free-air identification session, and the delay per
     estimator (samples) on it with the identified settings (step 2)."""
-    inp, params = _session(cfg, IDENTIFY_CASE, IDENTIFY_SEED)
-    ident = identify_free_air(inp, base,
+    cal_inp, _ = _session(cfg, CALIBRATION_CASE, IDENTIFY_SEED + 1)
+    ident = identify_free_air(cal_inp, base,
                               reported_filter_hz=cfg.compensator.loadcell_filter_hz or 8.0)
+    inp, params = _session(cfg, IDENTIFY_CASE, IDENTIFY_SEED)
     st = replace(ident.settings, delay_matching=False).with_estimators(
         estimator_configs(names, params.procedure[0].rate_cpm, arm=ident.arm_config().params))
     res = run_node(inp, st)
@@ -312,13 +316,14 @@ def print_campaign(res: CampaignResult, tol: float, console: Any = None) -> None
               f"{res.calibration.compliance_mm_per_kgf:.4f} mm/kgf, deflection table of "
               f"{len(res.calibration.table)} loads")
     i = res.identification
-    con.print(f"identified on {IDENTIFY_CASE} (seed {IDENTIFY_SEED}): EGM period "
+    con.print(f"identified on {CALIBRATION_CASE} (seed {IDENTIFY_SEED + 1}): EGM period "
               f"{i.egm.period_s * 1e3:.4f} ms, box tick {1 / i.ft_tick.period_s:.1f} Hz, "
               f"load-cell filter {i.filter.stages} section(s) −3 dB at {i.filter.cutoff_hz:.2f} "
               f"Hz (box reports {i.filter.reported_hz:g} Hz), tool {i.tool_mass_kg:.3f} kg, "
               f"arm mode {i.arm.f_hz:.2f} Hz ζ {i.arm.zeta:.3f} (free-air residual "
               f"{i.arm.rms_n:.2f} N, rigid {i.arm.rms_rigid_n:.2f} N)")
-    con.print(f"identified delays (samples of {i.egm.period_s * 1e3:.3f} ms): {d}")
+    con.print(f"identified delays on {IDENTIFY_CASE} (seed {IDENTIFY_SEED}; samples of "
+              f"{i.egm.period_s * 1e3:.3f} ms): {d}")
     verdict = "[green]met[/green]" if res.target_met() else "[red]NOT met[/red]"
     worst = max((abs(r["mean_dev_kgf"]) for r in res.rows
                  if r["estimator"] == res.best and r["correction"] is None

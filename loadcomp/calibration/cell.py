@@ -78,7 +78,8 @@ class CellIdentification:
 
 
 def identify_free_air(inp: NodeInputs, base: NodeSettings, *, reported_filter_hz: float,
-                      regularise_hz: float = REGULARISE_HZ) -> CellIdentification:
+                      regularise_hz: float = REGULARISE_HZ,
+                      bottom_window_ns: int = 100_000_000) -> CellIdentification:
     """Identify the cell from a free-air run (module docstring)."""
     p, w = inp.pose, inp.wrench
     egm = stream_period(p.seq, p.recv_time_ns)
@@ -98,8 +99,10 @@ def identify_free_air(inp: NodeInputs, base: NodeSettings, *, reported_filter_hz
     if tare is None or not cycles:
         raise ValueError("the free-air run has no tare or no compressions to identify from")
     fc, e = res.forces["diff"], res.estimates["diff"]
-    lo, hi = cycles[0].t_bottom - 200_000_000, cycles[-1].t_bottom + 200_000_000
-    use = (fc.time_ns >= lo) & (fc.time_ns <= hi) & fc.tared
+    bottoms = np.array([c.t_bottom for c in cycles], dtype=np.int64)
+    k = np.clip(np.searchsorted(bottoms, fc.time_ns), 1, len(bottoms) - 1)
+    near = np.minimum(np.abs(fc.time_ns - bottoms[k - 1]), np.abs(fc.time_ns - bottoms[k]))
+    use = (near <= bottom_window_ns) & fc.tared
     arm = fit_arm_mode(e.time_ns, e.z_corr_mm, fc.time_ns[use], fc.fz_mes_n[use], tare.m_tool_kg,
                        st.ts_s)
     return CellIdentification(egm, tick, (b - a) * 1e-9, filt, tare.m_tool_kg, arm, st)

@@ -14,7 +14,9 @@ well each figure is known.
   (aliased by the RDT decimation) over a white floor. Model: ``stages`` identical first-order
   sections on the box's 7 kHz ticks, the cascade −3 dB at ``cutoff_hz``. Grid over 1…4 stages
   and cutoffs 0.4…2.5 × the box's reported setting (the start, not the answer); least squares
-  of log-spectra.
+  of log-spectra. The spectrum pins the structure well but the cutoff only to tens of %, so the
+  reported setting is kept when it fits as well as the best cutoff (residual within 10 %: the
+  ``u_cutoff_hz`` band); a box whose filter is elsewhere gets the fitted cutoff.
 - :func:`stationary_stretch` — the longest stretch in which the pose stays still (the tare
   window, the calibration procedure's stationary holds).
 - :func:`fit_arm_mode` — the arm's dominant mode between the motor side and the tool, from a
@@ -150,9 +152,12 @@ def loadcell_filter(force_n: FloatArray, rate_hz: float, reported_hz: float, *,
     near = cutoffs[table[s_best] <= best * 1.1 + 1e-12]
     others = [float(table[s].min()) for s in range(max_stages) if s != s_best]
     to_db = 10.0 / math.log(10.0)
-    return FilterFit(int(s_best) + 1, float(cutoffs[i_best]),
-                     float(0.5 * (near.max() - near.min())), best * to_db,
-                     min(others) * to_db if others else math.nan, reported_hz, len(y))
+    cut = float(cutoffs[i_best])
+    if near.min() <= reported_hz <= near.max():
+        cut = reported_hz
+    return FilterFit(int(s_best) + 1, cut, float(0.5 * (near.max() - near.min())),
+                     best * to_db, min(others) * to_db if others else math.nan, reported_hz,
+                     len(y))
 
 
 def _log_fit(g: FloatArray, p: FloatArray, lp: FloatArray) -> float:

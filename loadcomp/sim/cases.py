@@ -3,7 +3,8 @@
 ``object`` is ``free`` (free air), ``TA22``, ``TA48`` or ``custom`` (the base params' custom
 spring), case-insensitive; depth in mm and rate in compressions/min may have decimals; the
 optional count defaults to 60 compressions. Examples: ``TA22-50mm-120cpm``, ``TA48-50mm-80cpm``,
-``free-80mm-100cpm``, ``custom-70mm-100cpm-10x``.
+``free-80mm-100cpm``, ``custom-70mm-100cpm-10x``. ``calibration``: the calibration procedure
+(:data:`CALIBRATION_STEPS`, free air).
 """
 
 from __future__ import annotations
@@ -21,11 +22,31 @@ DEFAULT_COUNT = 60
 """Compressions per case when the name gives no count."""
 
 
+CALIBRATION_CASE = "calibration"
+CALIBRATION_STEPS = (
+    ProcedureStep(depth_mm=30.0, rate_cpm=60.0, count=8, pause_s=20.0),
+    ProcedureStep(depth_mm=45.0, rate_cpm=140.0, count=12),
+    ProcedureStep(depth_mm=60.0, rate_cpm=90.0, count=10),
+    ProcedureStep(depth_mm=80.0, rate_cpm=70.0, count=8),
+    ProcedureStep(depth_mm=70.0, rate_cpm=130.0, count=12),
+    ProcedureStep(depth_mm=80.0, rate_cpm=120.0, count=10),
+)
+"""The calibration procedure's free-air compressions: the working range of depths (30–80 mm)
+and rates (60–140 cpm) in one RAPID table (six rows at most), none of them a validation case (the
+identification fits one linear arm mode over all of them, so no single rate dominates), and a
+stationary hold of 20 s after the first row (the load cell's noise spectrum: its filter)."""
+
+
 def case_params(name: str, base: CellParams | None = None) -> CellParams:
-    """Params for case ``name`` (one procedure step), other fields from ``base`` (or defaults).
+    """Params for case ``name`` (one procedure step; ``calibration``: the calibration
+    procedure in free air), other fields from ``base`` (or defaults).
 
     Raises ValueError for a malformed name.
     """
+    b0 = base if base is not None else CellParams()
+    if name.strip().lower() == CALIBRATION_CASE:
+        return CellParams.model_validate(
+            {**b0.model_dump(), "test_object": "free", "procedure": CALIBRATION_STEPS})
     m = _CASE.match(name.strip())
     if m is None:
         raise ValueError(f"bad case name {name!r}: expected e.g. 'TA22-50mm-120cpm', "

@@ -25,7 +25,8 @@ Cases run in parallel over ``jobs`` processes (default 2), each case simulated o
 run and its ablations. Rows: ``case``, ``estimator`` (``none``: uncompensated), ``causal``,
 ``correction`` (None: all on), ``n``, ``mean_dev_n``, ``mean_dev_kgf``, ``mean_dev_pct`` (null in
 free air), ``u95_kgf``, ``pass``, ``method`` (``loadcomp``; ``thesis`` for
-:func:`loadcomp.analysis.thesis.run_thesis_campaign`, the study's method).
+:func:`loadcomp.analysis.thesis.run_thesis_campaign`, the study's method), ``sensors``
+(``egm+ft``: EGM and the load cell only).
 """
 
 from __future__ import annotations
@@ -40,12 +41,13 @@ from typing import Any
 import numpy as np
 
 from loadcomp.analysis.lab import StaticCalibration, static_calibration
-from loadcomp.calibration.cell import CellIdentification, identify_free_air
-from loadcomp.calibration.delay import fit_delays
+from loadcomp.calibration.cell import CellIdentification
+from loadcomp.calibration.procedure import calibrate_cell, uncalibrated
 from loadcomp.processing.estimation import EstimatorConfig
 from loadcomp.processing.offline import NodeInputs, NodeResult, run_node
 from loadcomp.processing.peaks import KGF_N, summarize
 from loadcomp.processing.settings import NodeSettings
+from loadcomp.runtime.calibration_file import CalibrationFile
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.sim import CellParams, cell_params, validation_cases
 
@@ -96,18 +98,22 @@ def _session(cfg: PipelineConfig, case: str, seed: int) -> tuple[NodeInputs, Cel
     return simulate_session(params, cfg, with_raw=False).inputs, params
 
 
-def identify_cell(cfg: PipelineConfig, base: NodeSettings, names: Sequence[str]
-                  ) -> tuple[CellIdentification, dict[str, float]]:
-    """The cell identified on the free-air identification session, and the delay per
-    estimator (samples) on it with the identified settings (step 2)."""
-    cal_inp, _ = _session(cfg, CALIBRATION_CASE, IDENTIFY_SEED + 1)
-    ident = identify_free_air(cal_inp, base,
-                              reported_filter_hz=cfg.compensator.loadcell_filter_hz or 8.0)
-    inp, params = _session(cfg, IDENTIFY_CASE, IDENTIFY_SEED)
-    st = replace(ident.settings, delay_matching=False).with_estimators(
-        estimator_configs(names, params.procedure[0].rate_cpm, arm=ident.arm_config().params))
-    res = run_node(inp, st)
-    return ident, {f.estimator: f.delay_samples for f in fit_delays(res, inp.pose.z_mm)}
+def simulated_calibration(cfg: PipelineConfig, names: Sequence[str]
+                          ) -> tuple[CalibrationFile, CellIdentification]:
+    """The simulated cell calibrated as a lab would (steps 1–2): the static tests, the
+    calibration procedure's free-air run and the delay run, each with its own seed, none a case;
+    :func:`loadcomp.calibration.procedure.calibrate_cell` turns them into the calibration file."""
+    cfg0 = uncalibrated(cfg)
+    cal = static_calibration(cell_params(cfg0))
+    cal_inp, _ = _session(cfg0, CALIBRATION_CASE, IDENTIFY_SEED + 1)
+    inp, params = _session(cfg0, IDENTIFY_CASE, IDENTIFY_SEED)
+    return calibrate_cell(
+        NodeSettings.from_config(cfg0), cal.gain, cal.u_gain, cal.table, cal_inp,
+        estimator_configs(names, params.procedure[0].rate_cpm), delay_run=inp,
+        configured_filter_hz=cfg0.compensator.loadcell_filter_hz, cell=cfg0.cell,
+        sources={"static": "analysis.lab.static_calibration (simulated static tests, seed 7)",
+                 "free_air": f"simulated {CALIBRATION_CASE}, seed {IDENTIFY_SEED + 1}",
+                 "delay_run": f"simulated {IDENTIFY_CASE}, seed {IDENTIFY_SEED}"})
 
 
 # --------------------------------------------------------------------------- cases
@@ -138,7 +144,7 @@ def _row(case: str, est: str, causal: bool | None, correction: str | None, s: An
             "free_air": free, "n": s.n, "mean_dev_n": s.mean_dev_n,
             "mean_dev_kgf": s.mean_dev_kgf, "mean_dev_pct": s.mean_dev_pct,
             "u95_kgf": s.u95_kgf, "max_abs_dev_kgf": s.max_abs_dev_kgf, "pass": s.passed,
-            "method": "loadcomp"}
+            "method": "loadcomp", "sensors": "egm+ft"}
 
 
 @dataclass(frozen=True)
@@ -219,13 +225,11 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
     cases = list(cases) if cases is not None else validation_cases()
     corr = tuple(corrections) if corrections is not None else tuple(CORRECTIONS)
     tol = cfg.peaks.tolerance_kgf
-    cal = static_calibration(cell_params(cfg))
-    base = replace(NodeSettings.from_config(cfg),
-                   calibration=replace(NodeSettings.from_config(cfg).calibration, gain=cal.gain),
-                   compliance=cal.compliance())
     if progress:
-        progress("identifying the cell and the delays", 0, 1)
-    ident, delays = identify_cell(cfg, base, estimators)
+        progress("calibrating the cell (static tests, calibration procedure, delays)", 0, 1)
+    calfile, ident = simulated_calibration(cfg, estimators)
+    cal = static_calibration(cell_params(uncalibrated(cfg)))
+    delays = dict(calfile.delays_samples)
     base = ident.settings
     arm = ident.arm_config().params
     cfg_json = cfg.model_dump_json()
@@ -382,6 +386,6 @@ def plot_campaign(res: CampaignResult, out_dir: str, tol: float) -> list[str]:
 
 
 __all__ = ["CORRECTIONS", "CampaignResult", "best_causal", "estimator_configs",
-           "identify_cell", "plot_campaign", "print_campaign", "run_campaign"]
+           "plot_campaign", "print_campaign", "run_campaign", "simulated_calibration"]
 
 _ = KGF_N

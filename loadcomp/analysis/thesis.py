@@ -118,7 +118,7 @@ def _row(case: str, est: str, causal: bool | None, s: Any, free: bool) -> dict[s
             "free_air": free, "n": s.n, "mean_dev_n": s.mean_dev_n,
             "mean_dev_kgf": s.mean_dev_kgf, "mean_dev_pct": s.mean_dev_pct,
             "u95_kgf": s.u95_kgf, "max_abs_dev_kgf": s.max_abs_dev_kgf, "pass": s.passed,
-            "method": "thesis"}
+            "method": "thesis", "sensors": "egm+ft"}
 
 
 def evaluate_case(cfg: PipelineConfig, case: str, seed: int, rates: dict[str, SpringRate]

@@ -255,7 +255,7 @@ def info(
 
 
 COMMAND_MODULES = ("study", "springrate", "simcheck", "thesis", "analysis", "recording", "ops",
-                   "runs")
+                   "runs", "calibrate")
 """Modules of loadcomp.commands whose ``register(app, bench)`` adds their commands."""
 
 

@@ -38,6 +38,7 @@ class NodeSettings:
     match_filter_hz: float | None = None  # ablation: low-pass a_est like the load cell instead
     # of inverting the load cell's filter ("compensate like with like"); None: off
     tare_mode: str = "before-start"
+    calibration_source: str | None = None  # "path sha256:…" of the calibration file used
 
     def __post_init__(self) -> None:
         if self.tare_mode not in TARE_MODES:
@@ -78,7 +79,7 @@ class NodeSettings:
                 compliance = Compliance.linear(res.compliance_mm_per_kgf)
         ests = tuple(estimators) if estimators is not None else tuple(
             EstimatorConfig.from_spec(s) for s in cfg.estimator.estimators)
-        return cls(
+        st = cls(
             ts_s=cfg.estimator.ts_s,
             estimators=ests,
             align_clocks=c.align_clocks,
@@ -102,6 +103,39 @@ class NodeSettings:
                 skip_first=pk.skip_first, free_air_threshold_n=pk.free_air_threshold_n,
                 spring_rate_n_mm=pk.spring_rate_n_mm, preload_n=pk.preload_n),
         )
+        if c.calibration is not None:
+            path = c.calibration
+            if not path.is_absolute() and base_dir is not None:
+                path = base_dir / path
+            st = st.with_calibration_file(path)
+        return st
+
+    def with_calibration_file(self, path: Path) -> NodeSettings:
+        """These settings with what the cell's calibration file measured (EGM period, load-cell
+        gain and filter, compliance, expected tool mass, the ``arm`` mode, delays of estimators
+        that have none)."""
+        from loadcomp.runtime.calibration_file import file_sha256, load_calibration
+
+        f = load_calibration(path)
+        lc = f.loadcell
+        ests = []
+        for e in self.estimators:
+            if e.name == "arm":
+                given = dict(e.params)
+                e = replace(e, params=tuple(sorted({"f_hz": f.arm.f_hz, "zeta": f.arm.zeta,
+                                                    **given}.items())))
+            if e.delay_samples is None and e.label in f.delays_samples:
+                e = replace(e, delay_samples=f.delays_samples[e.label])
+            ests.append(e)
+        tare = self.tare if self.tare.expected_mass_kg is not None else replace(
+            self.tare, expected_mass_kg=f.tool_mass_kg)
+        return replace(
+            self, ts_s=f.egm_period_s, estimators=tuple(ests),
+            calibration=replace(self.calibration, gain=lc.gain, offset_n=lc.offset_n,
+                                filter_hz=lc.filter_hz, filter_stages=lc.filter_stages,
+                                regularise_hz=lc.regularise_hz),
+            compliance=Compliance.from_table(f.compliance_table), tare=tare,
+            calibration_source=f"{path} sha256:{file_sha256(path)}")
 
     def with_estimators(self, estimators: Sequence[EstimatorConfig]) -> NodeSettings:
         return replace(self, estimators=tuple(estimators))
@@ -135,6 +169,7 @@ class NodeSettings:
                       "free_air_threshold_n": pk.free_air_threshold_n,
                       "spring_rate_n_mm": pk.spring_rate_n_mm, "preload_n": pk.preload_n},
             "match_filter_hz": self.match_filter_hz, "tare_mode": self.tare_mode,
+            "calibration_source": self.calibration_source,
         }
 
     @classmethod
@@ -159,6 +194,7 @@ class NodeSettings:
             peaks=PeakParams(**pk),
             match_filter_hz=d.get("match_filter_hz"),
             tare_mode=str(d.get("tare_mode", "before-start")),
+            calibration_source=d.get("calibration_source"),
         )
 
 

@@ -101,6 +101,9 @@ class CompensatorSettings(Strict):
         None,
         description="static spring-rate CSV: gain and compliance from it (loadcomp spring-rate)",
     )
+    calibration: Path | None = Field(
+        None, description="the cell's calibration file (loadcomp calibrate): EGM period, "
+        "load-cell gain and filter, compliance, arm mode, delays; overrides those fields")
     loadcell_filter_hz: float | None = Field(
         8.0, gt=0, description="Net F/T low-pass cutoff to invert (index 7 = 8 Hz); null: none"
     )

@@ -22,13 +22,14 @@ DEVICES = (("robot", "robot_sim"), ("netft", "netft_sim"))  # device, the servic
 def calibration_gap(comp: CompensatorSettings) -> str | None:
     """What the compensator's static calibration lacks, or None when it has one.
 
-    Calibrated: a ``calibration_csv`` (gain and compliance from the lab's static test, ``loadcomp
-    spring-rate``), or a measured gain (not the default 1.0 exactly) *and* a compliance
+    Calibrated: a calibration file (``calibration``, ``loadcomp calibrate``: static test and
+    identification), a ``calibration_csv`` (gain and compliance from the lab's static test,
+    ``loadcomp spring-rate``), or a measured gain (not the default 1.0 exactly) *and* a compliance
     (``compliance_table`` or ``compliance_mm_per_kgf`` > 0). Either part missing is enough to fail
     the target: the gain error seen on the cell (+0.56 %) is 0.41 kgf at 73 kgf, the unmodelled arm
     deflection 0.3–0.9 mm of depth.
     """
-    if comp.calibration_csv is not None:
+    if comp.calibration is not None or comp.calibration_csv is not None:
         return None
     missing = []
     if comp.gain == 1.0:
@@ -37,7 +38,8 @@ def calibration_gap(comp: CompensatorSettings) -> str | None:
         missing.append("no compliance (compensator.compliance_table or compliance_mm_per_kgf)")
     if not missing:
         return None
-    return "; ".join(missing) + " (static calibration: `loadcomp spring-rate`, then "\
+    return "; ".join(missing) + " (calibrate the cell: `loadcomp calibrate`, then "\
+        "compensator.calibration; or the static test alone: `loadcomp spring-rate`, then "\
         "compensator.calibration_csv)"
 
 

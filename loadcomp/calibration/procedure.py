@@ -1,0 +1,80 @@
+"""The cell's calibration from its measurements → :class:`~loadcomp.runtime.calibration_file.
+CalibrationFile` (what ``loadcomp calibrate`` writes).
+
+Inputs, all things a user of the real cell has: the static test's evaluation (gain, deflection
+table; :func:`loadcomp.processing.static_test.spring_rate`), the calibration procedure's
+free-air recording (:func:`loadcomp.calibration.cell.identify_free_air`: EGM period, the load
+cell's low-pass, tool mass, arm mode) and a single-rate free-air recording for the estimators'
+matching delays (:func:`loadcomp.calibration.delay.fit_delays`; the calibration recording itself
+when none is given — then estimators fitted to one rate, like ``harmonic``, get a poor delay).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
+from loadcomp.calibration.cell import CellIdentification, identify_free_air
+from loadcomp.calibration.delay import fit_delays
+from loadcomp.processing.compliance import Compliance
+from loadcomp.processing.estimation import EstimatorConfig
+from loadcomp.processing.offline import NodeInputs, run_node
+from loadcomp.processing.settings import NodeSettings
+from loadcomp.runtime.calibration_file import ArmSection, CalibrationFile, LoadCellSection
+from loadcomp.runtime.config import PipelineConfig
+
+
+def uncalibrated(cfg: PipelineConfig) -> PipelineConfig:
+    """``cfg`` without its calibration file (what a calibration starts from)."""
+    comp = cfg.compensator.model_copy(update={"calibration": None})
+    return cfg.model_copy(update={"compensator": comp})
+
+
+def reported_filter_hz(inp: NodeInputs, configured_hz: float | None) -> float:
+    """The low-pass the box announced on ``ft/config`` (else the configured one, else 8 Hz)."""
+    for b in inp.boxes:
+        if b.filter_index and b.filter_cutoff_hz > 0:
+            return float(b.filter_cutoff_hz)
+    return configured_hz or 8.0
+
+
+def calibrate_cell(base: NodeSettings, gain: float, u_gain: float,
+                   compliance: Sequence[tuple[float, float]], free_air: NodeInputs,
+                   estimators: Sequence[EstimatorConfig], *, delay_run: NodeInputs | None = None,
+                   configured_filter_hz: float | None = 8.0, cell: str = "cell1",
+                   sources: dict[str, Any] | None = None
+                   ) -> tuple[CalibrationFile, CellIdentification]:
+    """The calibration file's content (module docstring) and the identification behind it.
+    ``estimators``: those whose delays to fit (``arm`` gets the identified mode)."""
+    st0 = replace(base, calibration=replace(base.calibration, gain=gain),
+                  compliance=Compliance.from_table(compliance))
+    ident = identify_free_air(free_air, st0,
+                              reported_filter_hz=reported_filter_hz(free_air,
+                                                                    configured_filter_hz))
+    arm = ident.arm_config().params
+    ests = [replace(e, params=arm) if e.name == "arm" and not e.params else e
+            for e in estimators]
+    run = delay_run if delay_run is not None else free_air
+    res = run_node(run, replace(ident.settings, delay_matching=False).with_estimators(ests))
+    delays = {f.estimator: round(float(f.delay_samples), 4) for f in fit_delays(res,
+                                                                                 run.pose.z_mm)}
+    cal = ident.settings.calibration
+    prov: dict[str, Any] = dict(sources or {})
+    prov["static_test"] = {"gain": gain, "u_gain": u_gain, "loads": len(compliance)}
+    prov["identification"] = ident.describe()
+    prov["delays"] = "fit_delays on the " + ("delay run" if delay_run is not None else
+                                             "calibration run") + " (zero delays, tared)"
+    out = CalibrationFile(
+        cell=cell, egm_period_s=round(ident.egm.period_s, 12),
+        loadcell=LoadCellSection(gain=gain, offset_n=cal.offset_n, filter_hz=cal.filter_hz,
+                                 filter_stages=cal.filter_stages,
+                                 regularise_hz=cal.regularise_hz),
+        compliance_table=[(float(f), float(d)) for f, d in compliance],
+        tool_mass_kg=round(ident.tool_mass_kg, 5),
+        arm=ArmSection(f_hz=round(ident.arm.f_hz, 5), zeta=round(ident.arm.zeta, 5)),
+        delays_samples=delays, provenance=prov)
+    return out, ident
+
+
+__all__ = ["calibrate_cell", "reported_filter_hz", "uncalibrated"]

@@ -1,0 +1,93 @@
+"""``loadcomp calibrate``: the cell's calibration file from its own measurements.
+
+``loadcomp calibrate --static STATIC.csv --free-air RUN.mcap [--delay-run RUN2.mcap] --out
+cell1.calibration.yaml``: the load-cell gain (and, unless ``pipeline.yaml`` has a deflection
+table, the linear compliance) from the static spring test; the EGM period, the load cell's
+low-pass, the tool mass and the arm's mode from the calibration procedure's free-air recording;
+the estimators' matching delays from ``--delay-run`` (a single-rate free-air run; default the
+free-air recording). Then point ``compensator.calibration`` at the file.
+(:mod:`loadcomp.calibration.procedure`).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+err = Console(stderr=True)
+
+
+def calibrate_command(
+    static: Annotated[Path, typer.Option("--static", help="static spring-rate test CSV")],
+    free_air: Annotated[Path, typer.Option("--free-air", help="the calibration procedure's "
+                                           "free-air recording (MCAP)")],
+    out: Annotated[Path, typer.Option("--out", help="calibration file to write (YAML)")],
+    delay_run: Annotated[Path | None, typer.Option("--delay-run", help="single-rate free-air "
+                                                   "recording for the delays")] = None,
+    config: Annotated[Path | None, typer.Option("--config", "-c", help="pipeline file "
+                                                "(default: ./pipeline.yaml)")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="print the file's content as JSON")]
+    = False,
+) -> None:
+    """Calibrate the cell from its measurements: static test + free-air identification."""
+    from loadcomp.calibration.procedure import calibrate_cell, uncalibrated
+    from loadcomp.processing.compliance import Compliance
+    from loadcomp.processing.settings import NodeSettings
+    from loadcomp.processing.static_data import load_static_csv
+    from loadcomp.processing.static_test import StaticDataError, spring_rate
+    from loadcomp.recording.reading import node_inputs
+    from loadcomp.runtime.calibration_file import dump_calibration, file_sha256
+    from loadcomp.runtime.config import ConfigError, PipelineConfig, load_config
+
+    for f in (static, free_air, delay_run):
+        if f is not None and not f.exists():
+            err.print(f"[red]{f}: no such file[/red]")
+            raise typer.Exit(1)
+    try:
+        path = config or Path("pipeline.yaml")
+        cfg = uncalibrated(load_config(path) if path.exists() else
+                           PipelineConfig.model_validate({}))
+        res = spring_rate(load_static_csv(static))
+    except (ConfigError, StaticDataError, ValueError) as e:
+        err.print(f"[red]{e}[/red]")
+        raise typer.Exit(1) from None
+    c = cfg.compensator
+    table = (c.compliance_table if c.compliance_table else
+             Compliance.linear(res.compliance_mm_per_kgf).table()[1:])
+    st = NodeSettings.from_config(cfg)
+    sources = {"static_csv": f"{static} sha256:{file_sha256(static)}",
+               "compliance": "pipeline.yaml compensator.compliance_table" if c.compliance_table
+               else "the static test's linear compliance",
+               "free_air": f"{free_air} sha256:{file_sha256(free_air)}"}
+    if delay_run is not None:
+        sources["delay_run"] = f"{delay_run} sha256:{file_sha256(delay_run)}"
+    try:
+        cal, _ = calibrate_cell(
+            st, res.loadcell_gain, res.u_loadcell_gain, table, node_inputs(free_air),
+            list(st.estimators), delay_run=node_inputs(delay_run) if delay_run else None,
+            configured_filter_hz=c.loadcell_filter_hz, cell=cfg.cell, sources=sources)
+    except ValueError as e:
+        err.print(f"[red]{e}[/red]")
+        raise typer.Exit(1) from None
+    dump_calibration(cal, out)
+    if as_json:
+        typer.echo(json.dumps(cal.model_dump(mode="json"), indent=1))
+        return
+    i = cal.provenance["identification"]
+    con = Console()
+    con.print(f"wrote {out}: EGM period {cal.egm_period_s * 1e3:.4f} ms, load-cell gain "
+              f"{cal.loadcell.gain:.5f}, filter {cal.loadcell.filter_stages} section(s) at "
+              f"{cal.loadcell.filter_hz} Hz (box: {i['filter']['reported_hz']:g} Hz), tool "
+              f"{cal.tool_mass_kg:.3f} kg, arm mode {cal.arm.f_hz:.2f} Hz ζ {cal.arm.zeta:.3f} "
+              f"(residual {i['arm']['rms_n']:.2f} N, rigid {i['arm']['rms_rigid_n']:.2f} N)")
+    con.print(f"delays (samples): {cal.delays_samples}")
+    con.print(f"set compensator.calibration: {out} in pipeline.yaml")
+
+
+def register(app: typer.Typer, bench: typer.Typer) -> None:
+    """Add ``calibrate`` to ``app``."""
+    app.command("calibrate")(calibrate_command)

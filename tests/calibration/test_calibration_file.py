@@ -1,0 +1,107 @@
+"""The calibration file: the simulated cell's default is the calibration procedure run on it
+(regenerated here, not pasted); settings take what it measured; preflight counts it."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from loadcomp.processing.settings import NodeSettings
+from loadcomp.runtime.calibration_file import load_calibration
+from loadcomp.runtime.config import load_config, parse_config
+from loadcomp.runtime.preflight import calibration_gap
+from tests.helpers import loadcomp
+
+ROOT = Path(__file__).resolve().parents[2]
+DEFAULT = ROOT / "cell1.calibration.yaml"
+
+
+def _close(a: Any, b: Any, path: str = "") -> None:
+    if isinstance(a, dict):
+        assert set(a) == set(b), path
+        for k in a:
+            _close(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _close(x, y, f"{path}[{i}]")
+    elif isinstance(a, float) and isinstance(b, (int, float)):
+        assert math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-9), f"{path}: {a} != {b}"
+    else:
+        assert a == b, path
+
+
+def test_the_default_calibration_file_is_the_procedure_run_on_the_simulated_cell() -> None:
+    from loadcomp.analysis.campaign import DEFAULT_ESTIMATORS, simulated_calibration
+
+    shipped = load_calibration(DEFAULT)
+    again, ident = simulated_calibration(load_config(ROOT / "pipeline.yaml"),
+                                         DEFAULT_ESTIMATORS)
+    _close(again.model_dump(mode="json"), shipped.model_dump(mode="json"))
+    # what it found on the simulated cell, told nothing but what the box reports
+    assert shipped.egm_period_s == pytest.approx(4.032e-3, rel=1e-3)
+    assert shipped.loadcell.filter_stages == 2
+    assert ident.arm.rms_n < 0.3 * ident.arm.rms_rigid_n
+
+
+def test_settings_take_the_calibration_file(tmp_path: Path) -> None:
+    data = yaml.safe_load((ROOT / "pipeline.yaml").read_text())
+    data["compensator"]["calibration"] = str(DEFAULT)
+    data["estimator"]["estimators"] = [{"name": "diff"}, {"name": "arm"},
+                                       {"name": "arm", "params": {"zeta": 0.5}}]
+    cfg = parse_config(data)
+    assert calibration_gap(cfg.compensator) is None
+    st = NodeSettings.from_config(cfg)
+    f = load_calibration(DEFAULT)
+    assert st.ts_s == f.egm_period_s
+    assert st.calibration.filter_stages == f.loadcell.filter_stages
+    assert st.calibration.regularise_hz == f.loadcell.regularise_hz
+    assert st.calibration.gain == f.loadcell.gain
+    arm = dict(st.estimators[1].params)
+    assert arm == {"f_hz": f.arm.f_hz, "zeta": f.arm.zeta}
+    assert dict(st.estimators[2].params)["zeta"] == 0.5  # a configured parameter wins
+    assert st.estimators[0].delay_samples == f.delays_samples["diff"]
+    assert st.tare.expected_mass_kg == f.tool_mass_kg
+    assert st.calibration_source is not None and "sha256:" in st.calibration_source
+    back = NodeSettings.from_description(json.loads(json.dumps(st.describe())))
+    assert back == st
+    # a recording made before calibration files replays with its own settings
+    old = st.describe()
+    for k in ("filter_stages", "regularise_hz"):
+        del old["calibration"][k]
+    del old["calibration_source"]
+    assert NodeSettings.from_description(old).calibration.filter_stages == 1
+
+
+def test_a_bad_calibration_file_names_itself(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.calibration.yaml"
+    bad.write_text("egm_period_s: -1\n")
+    with pytest.raises(ValueError, match="bad.calibration.yaml"):
+        NodeSettings().with_calibration_file(bad)
+
+
+@pytest.mark.slow
+def test_calibrate_command_on_recordings_of_the_procedure(tmp_path: Path) -> None:
+    cal_run = tmp_path / "calibration.mcap"
+    loadcomp("simulate", "--case", "calibration", "--seed", "2001", "--out", str(cal_run),
+             timeout=600)
+    out = tmp_path / "cell.calibration.yaml"
+    loadcomp("calibrate", "--static", str(ROOT / "tests/data/spring_rate_ta22.csv"),
+             "--free-air", str(cal_run), "--out", str(out), timeout=600)
+    f = load_calibration(out)
+    assert f.egm_period_s == pytest.approx(4.032e-3, rel=1e-3)
+    assert f.loadcell.filter_stages == 2 and f.loadcell.filter_hz == 8.0
+    assert 4.0 < f.arm.f_hz < 16.0
+    assert str(cal_run) in f.provenance["free_air"]
+    assert set(f.delays_samples) == {e.label for e in NodeSettings.from_config(
+        load_config(ROOT / "pipeline.yaml")).estimators}
+    missing = loadcomp("calibrate", "--static", str(tmp_path / "none.csv"), "--free-air",
+                       str(cal_run), "--out", str(out), check=False)
+    assert missing.returncode == 1 and "no such file" in " ".join(missing.stderr.split())
+
+

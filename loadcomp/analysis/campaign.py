@@ -268,6 +268,8 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
     if ablate is None:
         ablate = [best] + (["kf"] if "kf" in estimators and best != "kf" else [])
     abl_names = tuple(ablate)
+    if not abl_names or not corr:
+        return CampaignResult(rows, cal, ident, delays, best, cases, list(estimators), [])
     abl = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, arm, abl_names, corr, tol,
                 inputs.get(c)) for i, c in enumerate(cases)]
     rows += run(abl, f"ablations ({', '.join(abl_names)})")

@@ -273,8 +273,17 @@ def campaign_command(
         help="loadcomp (ours: every estimator, ablations) | thesis (the study's method: "
              "published estimators, tare at contact, no filter inversion, lab reference)")]
     = "loadcomp",
+    perturb: Annotated[bool, typer.Option(
+        "--perturb", help="move each dynamic parameter of the cell ±20 % (and the filter "
+        "structure), re-calibrate, rerun the cases: how far the deviations move")] = False,
+    perturb_only: Annotated[list[str] | None, typer.Option(
+        "--perturb-only", help="with --perturb: only these perturbations, e.g. "
+        "'backlash_mm×1.2' or 'ft_filter_stages=3'")] = None,
 ) -> None:
     """The lab's validation cases on the simulated cell, every estimator, and the ablations."""
+    if perturb:
+        _perturb(_config(config), case, estimator, perturb_only, jobs, as_json)
+        return
     from loadcomp.analysis.campaign import (
         DEFAULT_ESTIMATORS,
         plot_campaign,
@@ -312,6 +321,35 @@ def campaign_command(
     if plot is not None:
         for p in plot_campaign(res, str(plot), tol):
             err.print(f"wrote {p}")
+
+
+def _perturb(cfg: Any, cases: list[str] | None, estimators: list[str] | None,
+             only: list[str] | None, jobs: int, as_json: bool) -> None:
+    from loadcomp.analysis.perturb import PERTURB_CASES, run_perturb
+
+    with _progress() as prog:
+        rows = run_perturb(cfg, cases=cases or PERTURB_CASES,
+                           estimators=estimators or ("diff", "harmonic", "arm"), only=only,
+                           jobs=jobs, progress=_stage_progress(prog))
+    if as_json:
+        typer.echo(json.dumps(rows, indent=1))
+        return
+    from rich.table import Table
+
+    names = sorted({k for r in rows for k in r["worst_kgf"]})
+    t = Table(title="Perturbed cell, re-calibrated: worst |mean peak deviation| over the cases, "
+                    "kgf (shift from nominal)")
+    t.add_column("perturbation")
+    for n in names:
+        t.add_column(n, justify="right")
+    t.add_column("identified", justify="right")
+    for r in rows:
+        i = r["identified"]
+        t.add_row(r["perturbation"], *[f"{r['worst_kgf'][n]:.3f} ({r['shift_kgf'][n]:+.3f})"
+                                       if n in r["worst_kgf"] else "—" for n in names],
+                  f"{i['filter_stages']}×{i['filter_hz']:g} Hz, arm {i['arm_f_hz']:.2f} Hz "
+                  f"ζ {i['arm_zeta']:.3f}")
+    Console(width=max(Console().width, 160)).print(t)
 
 
 # --------------------------------------------------------------------------- identify-delay

@@ -328,9 +328,14 @@ def _perturb(cfg: Any, cases: list[str] | None, estimators: list[str] | None,
     from loadcomp.analysis.perturb import PERTURB_CASES, run_perturb
 
     with _progress() as prog:
+        task = prog.add_task("perturbations", total=1)
+
+        def cb(stage: str, done: int, total: int) -> None:
+            prog.update(task, description=stage, completed=done, total=max(total, 1))
+
         rows = run_perturb(cfg, cases=cases or PERTURB_CASES,
                            estimators=estimators or ("diff", "harmonic", "arm"), only=only,
-                           jobs=jobs, progress=_stage_progress(prog))
+                           jobs=jobs, progress=cb)
     if as_json:
         typer.echo(json.dumps(rows, indent=1))
         return

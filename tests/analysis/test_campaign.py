@@ -17,7 +17,8 @@ def test_campaign_rows_and_ablations() -> None:
     assert {"case", "estimator", "causal", "mean_dev_kgf", "mean_dev_pct", "u95_kgf",
             "correction"} <= set(rows[0])
     main = {(r["case"], r["estimator"]): r for r in rows if r["correction"] is None}
-    assert all(r["method"] == "loadcomp" for r in rows)
+    assert all(r["method"] == "loadcomp" and r["sensors"] == "egm+ft" for r in rows)
+    assert abs(res.identification.egm.period_s - 4.032e-3) < 4e-6  # calibrated, not nominal
     assert main[("TA22-80mm-120cpm-40x", "none")]["mean_dev_kgf"] < -1.0  # the inertia
     assert main[("TA22-80mm-120cpm-40x", "rts")]["causal"] is False
     assert res.best in ("diff", "kf")
@@ -39,3 +40,18 @@ def test_campaign_cli_json() -> None:
     rows = json.loads(out.stdout)
     assert any(r["estimator"] == "none" for r in rows)
     assert any(r["correction"] == "no-time-alignment" for r in rows)
+
+
+def test_perturbations_move_each_dynamic_parameter_both_ways() -> None:
+    from loadcomp.analysis.perturb import PERTURBED, perturbations
+    from loadcomp.sim import CellParams
+
+    base = CellParams()
+    pert = dict(perturbations(base))
+    assert pert.pop("nominal") == {}
+    for n in PERTURBED:
+        v = getattr(base, n)
+        assert pert.pop(f"{n}×0.8") == {n: type(v)(v * 0.8)}
+        assert pert.pop(f"{n}×1.2") == {n: type(v)(v * 1.2)}
+    s = base.ft_filter_stages
+    assert set(pert) == {f"ft_filter_stages={s - 1}", f"ft_filter_stages={s + 1}"}

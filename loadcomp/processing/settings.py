@@ -13,6 +13,7 @@ from loadcomp.processing.loadcell import LoadCellCalibration
 from loadcomp.processing.peaks import PeakParams
 from loadcomp.processing.tare import TareSettings
 from loadcomp.processing.timeline import TimelineSpec
+from loadcomp.runtime.calibration_file import CalibrationFile
 from loadcomp.runtime.config import PipelineConfig
 
 TARE_MODES = ("before-start", "contact-dwell")
@@ -111,12 +112,17 @@ class NodeSettings:
         return st
 
     def with_calibration_file(self, path: Path) -> NodeSettings:
-        """These settings with what the cell's calibration file measured (EGM period, load-cell
-        gain and filter, compliance, expected tool mass, the ``arm`` mode, delays of estimators
-        that have none)."""
+        """These settings with what the cell's calibration file at ``path`` measured
+        (:meth:`with_calibration`)."""
         from loadcomp.runtime.calibration_file import file_sha256, load_calibration
 
-        f = load_calibration(path)
+        return self.with_calibration(load_calibration(path),
+                                     f"{path} sha256:{file_sha256(path)}")
+
+    def with_calibration(self, f: CalibrationFile, source: str) -> NodeSettings:
+        """These settings with what a calibration file measured (EGM period, load-cell gain and
+        filter, compliance, expected tool mass, the ``arm`` mode, delays of estimators that have
+        none); ``source``: where it came from (recorded in the metadata)."""
         lc = f.loadcell
         ests = []
         for e in self.estimators:
@@ -135,7 +141,7 @@ class NodeSettings:
                                 filter_hz=lc.filter_hz, filter_stages=lc.filter_stages,
                                 regularise_hz=lc.regularise_hz),
             compliance=Compliance.from_table(f.compliance_table), tare=tare,
-            calibration_source=f"{path} sha256:{file_sha256(path)}")
+            calibration_source=source)
 
     def with_estimators(self, estimators: Sequence[EstimatorConfig]) -> NodeSettings:
         return replace(self, estimators=tuple(estimators))

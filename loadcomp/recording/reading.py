@@ -206,6 +206,15 @@ def settings_from_metadata(meta: dict[str, dict[str, str]]) -> NodeSettings:
         return NodeSettings.from_description(json.loads(meta["node"]["json"]))
     if "pipeline" in meta and "config_json" in meta["pipeline"]:
         cfg = PipelineConfig.model_validate_json(meta["pipeline"]["config_json"])
+        cal = meta.get("calibration", {})
+        if cfg.compensator.calibration is not None and "file_content" in cal:
+            # the calibration file as the run had it, not as the disk has it now
+            from loadcomp.runtime.calibration_file import parse_calibration
+
+            comp = cfg.compensator.model_copy(update={"calibration": None})
+            st = NodeSettings.from_config(cfg.model_copy(update={"compensator": comp}))
+            return st.with_calibration(parse_calibration(cal["file_content"], cal["file"]),
+                                       f"{cal['file']} sha256:{cal['file_sha256']}")
         return NodeSettings.from_config(cfg)
     return NodeSettings()
 

@@ -9,6 +9,7 @@ the files, the times and the crash behaviour.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import re
 import time
@@ -66,8 +67,19 @@ def calibration_metadata(cfg: PipelineConfig, *, run_uncalibrated: bool = False
     allowed = [name for name, on in (("compensator.allow_uncalibrated",
                                       cfg.compensator.allow_uncalibrated),
                                      ("--uncalibrated", run_uncalibrated)) if on]
-    return {"status": "uncalibrated" if gap else "calibrated", "gap": gap or "",
-            "real_devices": ",".join(real_devices(cfg)), "allowed_by": ",".join(allowed)}
+    out = {"status": "uncalibrated" if gap else "calibrated", "gap": gap or "",
+           "real_devices": ",".join(real_devices(cfg)), "allowed_by": ",".join(allowed)}
+    f = cfg.compensator.calibration
+    if f is not None:  # which calibration file the run used: path, sha256 and content
+        path = f if f.is_absolute() else Path.cwd() / f
+        try:
+            data = path.read_bytes()
+        except OSError as e:
+            out["file_error"] = str(e)
+        else:
+            out.update(file=str(f), file_sha256=hashlib.sha256(data).hexdigest(),
+                       file_content=data.decode("utf-8", "replace"))
+    return out
 
 
 def continuation(path: Path, k: int) -> Path:

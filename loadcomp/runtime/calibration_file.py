@@ -55,13 +55,21 @@ def file_sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def parse_calibration(text: str, source: str) -> CalibrationFile:
+    """A calibration file's content (ValueError naming ``source`` if it is bad)."""
+    try:
+        return CalibrationFile.model_validate(yaml.safe_load(text))
+    except (yaml.YAMLError, ValueError) as e:
+        raise ValueError(f"calibration file {source}: {e}") from e
+
+
 def load_calibration(path: Path) -> CalibrationFile:
     """The calibration file at ``path`` (ValueError with the file's name if it is bad)."""
     try:
-        data = yaml.safe_load(path.read_text())
-        return CalibrationFile.model_validate(data)
-    except (OSError, yaml.YAMLError, ValueError) as e:
+        text = path.read_text()
+    except OSError as e:
         raise ValueError(f"calibration file {path}: {e}") from e
+    return parse_calibration(text, str(path))
 
 
 def dump_calibration(cal: CalibrationFile, path: Path) -> None:
@@ -74,4 +82,4 @@ def dump_calibration(cal: CalibrationFile, path: Path) -> None:
 
 
 __all__ = ["ArmSection", "CalibrationFile", "LoadCellSection", "dump_calibration",
-           "file_sha256", "load_calibration"]
+           "file_sha256", "load_calibration", "parse_calibration"]

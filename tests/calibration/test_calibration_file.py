@@ -105,3 +105,23 @@ def test_calibrate_command_on_recordings_of_the_procedure(tmp_path: Path) -> Non
     assert missing.returncode == 1 and "no such file" in " ".join(missing.stderr.split())
 
 
+
+
+def test_a_recording_keeps_the_calibration_it_was_made_with(tmp_path: Path) -> None:
+    from loadcomp.recording.reading import settings_from_metadata
+    from loadcomp.recording.recorder import calibration_metadata
+    from loadcomp.runtime.redaction import recorded_config_json
+
+    f = tmp_path / "cell.calibration.yaml"
+    f.write_text(DEFAULT.read_text())
+    data = yaml.safe_load((ROOT / "pipeline.yaml").read_text())
+    data["compensator"]["calibration"] = str(f)
+    cfg = parse_config(data)
+    meta = {"pipeline": {"config_json": recorded_config_json(cfg)},
+            "calibration": calibration_metadata(cfg)}
+    assert meta["calibration"]["status"] == "calibrated"
+    assert meta["calibration"]["file_sha256"] in NodeSettings.from_config(cfg).calibration_source
+    f.write_text("egm_period_s: 0.004\n")  # the file changes (or goes) after the run
+    st = settings_from_metadata(meta)
+    assert st.ts_s == load_calibration(DEFAULT).egm_period_s
+    assert st.calibration.filter_stages == load_calibration(DEFAULT).loadcell.filter_stages

@@ -5,8 +5,9 @@ cell1.calibration.yaml``: the load-cell gain (and, unless ``pipeline.yaml`` has 
 table, the linear compliance) from the static spring test; the EGM period, the load cell's
 low-pass, the tool mass and the arm's mode from the calibration procedure's free-air recording;
 the estimators' matching delays from ``--delay-run`` (a single-rate free-air run; default the
-free-air recording). Then point ``compensator.calibration`` at the file.
-(:mod:`loadcomp.calibration.procedure`).
+free-air recording). Then point ``compensator.calibration`` at the file
+(:mod:`loadcomp.calibration.procedure`). :func:`procedure_pipeline` is ``loadcomp run
+--procedure calibration``'s pipeline (the simulated cell runs the calibration procedure).
 """
 
 from __future__ import annotations
@@ -86,6 +87,32 @@ def calibrate_command(
               f"(residual {i['arm']['rms_n']:.2f} N, rigid {i['arm']['rms_rigid_n']:.2f} N)")
     con.print(f"delays (samples): {cal.delays_samples}")
     con.print(f"set compensator.calibration: {out} in pipeline.yaml")
+
+
+def procedure_pipeline(config: Path, procedure: str, directory: Path) -> Path:
+    """A copy of the pipeline file ``config`` in ``directory`` whose simulated cell runs the
+    named procedure (``calibration``, or a case name such as ``free-80mm-120cpm-20x``): the
+    RAPID table and the test object go to ``sim`` (the simulated controller runs them; the
+    tests' parameters still go over RWS as for any test). ValueError for an unknown name or a
+    real robot (its RAPID program must be given the table: loadcomp does not write RAPID data).
+    """
+    import yaml
+
+    from loadcomp.runtime.config import load_config
+    from loadcomp.sim import CellParams
+    from loadcomp.sim.cases import case_params
+
+    cfg = load_config(config)
+    if not cfg.services["robot_sim"].enabled:
+        raise ValueError("--procedure drives the simulated controller; on a real IRC5 load the "
+                         "procedure's table into the RAPID program and run it as any test")
+    params = case_params(procedure, CellParams.model_validate(cfg.sim))
+    data = yaml.safe_load(config.read_text())
+    data["sim"] = {**(data.get("sim") or {}), "test_object": params.test_object,
+                   "procedure": [s.model_dump() for s in params.procedure]}
+    out = directory / f"pipeline.{procedure}.yaml"
+    out.write_text(yaml.safe_dump(data, sort_keys=False))
+    return out
 
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:

@@ -97,10 +97,25 @@ def run(
     uncalibrated: Annotated[bool, typer.Option(
         "--uncalibrated", help="start a real cell whose compensator is uncalibrated (e.g. to "
         "record the static test that calibrates it); warned loudly and recorded")] = False,
+    procedure: Annotated[str | None, typer.Option(
+        "--procedure", help="the simulated cell runs this procedure instead of the pipeline's: "
+        "calibration (loadcomp calibrate's free-air run) or a case name")] = None,
 ) -> None:
     """Run the cell: every service of the pipeline file as its own process; writes one recording."""
     with ExitStack() as stack:
-        _run(_pipeline_path(config, sim, stack), duration, output, only, quiet, uncalibrated)
+        path = _pipeline_path(config, sim, stack)
+        if procedure is not None:
+            import tempfile
+
+            from loadcomp.commands.calibrate import procedure_pipeline
+
+            tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="loadcomp-")))
+            try:
+                path = procedure_pipeline(path, procedure, tmp)
+            except ValueError as e:
+                err_console.print(f"[red]{e}[/red]")
+                raise typer.Exit(2) from None
+        _run(path, duration, output, only, quiet, uncalibrated)
 
 
 def _run(config: Path, duration: float | None, output: Path | None, only: list[str] | None,

@@ -22,13 +22,15 @@ from tests.helpers import ROOT, write_pipeline
 
 SHORT_SIM = {"idle_before_s": 2.0, "idle_after_s": 1.0,
              "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 10}]}
-ESTIMATORS = {"estimators": [{"name": "diff"}, {"name": "kf"}]}
+ESTIMATORS = {"estimators": [{"name": "diff"}, {"name": "kf"}, {"name": "arm"}]}
+CALIBRATION = {"calibration": str(ROOT / "cell1.calibration.yaml")}  # cascade de-filter, the
+# identified EGM period, the arm mode: what the replay must take from the recording
 
 
 @pytest.fixture(scope="module")
 def live(tmp_path_factory: pytest.TempPathFactory) -> Path:
     tmp = tmp_path_factory.mktemp("live")
-    cfg = write_pipeline(tmp, sim=SHORT_SIM, estimator=ESTIMATORS)
+    cfg = write_pipeline(tmp, sim=SHORT_SIM, estimator=ESTIMATORS, compensator=CALIBRATION)
     out = tmp / "run.mcap"
     proc = subprocess.run(
         [sys.executable, "-m", "loadcomp.commands.cli", "run", "--config", str(cfg),
@@ -45,13 +47,18 @@ def _decoded(path: Path, kind: str) -> dict[str, list[bytes]]:
 def test_replay_reproduces_the_live_estimates_forces_and_peaks(live: Path,
                                                                tmp_path: Path) -> None:
     forces = _decoded(live, "force")
-    assert set(forces) == {"cell1/force/diff", "cell1/force/kf"}
+    assert set(forces) == {"cell1/force/diff", "cell1/force/kf", "cell1/force/arm"}
     late = sum(pb.Force.FromString(b).late for v in forces.values() for b in v)
     assert late == 0, f"{late} force samples hit the bound on this machine"
     assert all(pb.Force.FromString(v[-1]).tared for v in forces.values())
+    from loadcomp.recording.reading import read_metadata, settings_from_metadata
+
+    meta = read_metadata(live)
+    assert meta["calibration"]["file_sha256"]  # which calibration the run used
+    assert settings_from_metadata(meta).calibration.filter_stages == 2
     out = tmp_path / "replayed.mcap"
     res = replay(live, out)
-    assert res.estimators == ["diff", "kf"]
+    assert res.estimators == ["diff", "kf", "arm"]
     for kind in ("estimate", "force", "peak"):
         rec, rep = _decoded(live, kind), _decoded(out, kind)
         assert rec.keys() == rep.keys(), kind

@@ -5,13 +5,14 @@ the node settings so far (the static calibration: gain, compliance) and identifi
 
 1. the EGM period on the host clock (:func:`~loadcomp.calibration.identify.stream_period`; the
    estimators' ``ts_s`` and the EGM timeline's cycle), and the box's tick rate;
-2. the load cell's low-pass from the stationary stretch before the test (the box's reported
-   ``setuserfilter`` cutoff is the start of the search, not the answer;
+2. the load cell's low-pass from the run's longest stationary stretch (the procedure's 20 s
+   hold; the box's reported ``setuserfilter`` cutoff is the start of the search, not the answer;
    :func:`~loadcomp.calibration.identify.loadcell_filter`), inverted from then on with the
    regularisation ``regularise_hz`` when it has more than one section;
 3. the tool mass (the tare of the run, with those settings);
 4. the arm's dominant mode (:func:`~loadcomp.calibration.identify.fit_arm_mode`), from the poses
-   and the tared free-air force over the run's compressions (± 0.2 s).
+   and the tared free-air force within ``bottom_window_ns`` of each compression's bottom (where
+   the peaks are taken).
 
 The matching delays of the estimators are identified afterwards on the same run, with these
 settings (:func:`loadcomp.calibration.delay.fit_delays`), by the caller.

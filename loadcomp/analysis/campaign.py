@@ -5,9 +5,13 @@ Steps (all deterministic; seeds fixed per case):
 1. **Static calibration** as the lab does it (:func:`loadcomp.analysis.lab.static_calibration`):
    the simulated cell's static spring test on TA22 → the load-cell gain; static tests at 5…85 mm
    → the arm's deflection table δ(F) (compliance), with the linear C of the 50 mm test beside it.
-2. **Delay identification** (:func:`identify_delays`): a free-air session (80 mm, 120 cpm, 20
-   compressions, its own seed) through the node with zero delays; every estimator's lag D fitted
-   to F_mes = −m·a (:func:`loadcomp.calibration.delay.fit_delays`).
+2. **Identification** (:func:`identify_cell`): the calibration procedure (``calibration``:
+   free-air compressions over 30–80 mm and 60–140 cpm, its own seed, never a case) → the EGM
+   period, the load cell's low-pass, the tool mass and the arm's mode
+   (:func:`loadcomp.calibration.cell.identify_free_air`); then, with those, every estimator's
+   lag D fitted to F_mes = −m·a with zero delays (:func:`loadcomp.calibration.delay.fit_delays`)
+   on a single-rate free-air session (80 mm, 120 cpm, 20 compressions, its own seed: the
+   harmonic estimators need one rate).
 3. **Cases**: free air 50/80 mm, TA22 50/80 mm, TA48 50 mm, each at 80/100/120 cpm, 60
    compressions, the last 30 counted; every case simulated (:mod:`loadcomp.analysis.simulate`:
    physics, stream latency and jitter, RWS polling) and run through the node with every
@@ -21,7 +25,8 @@ Cases run in parallel over ``jobs`` processes (default 2), each case simulated o
 run and its ablations. Rows: ``case``, ``estimator`` (``none``: uncompensated), ``causal``,
 ``correction`` (None: all on), ``n``, ``mean_dev_n``, ``mean_dev_kgf``, ``mean_dev_pct`` (null in
 free air), ``u95_kgf``, ``pass``, ``method`` (``loadcomp``; ``thesis`` for
-:func:`loadcomp.analysis.thesis.run_thesis_campaign`, the study's method).
+:func:`loadcomp.analysis.thesis.run_thesis_campaign`, the study's method), ``sensors``
+(``egm+ft``: EGM and the load cell only).
 """
 
 from __future__ import annotations
@@ -36,11 +41,13 @@ from typing import Any
 import numpy as np
 
 from loadcomp.analysis.lab import StaticCalibration, static_calibration
-from loadcomp.calibration.delay import fit_delays
+from loadcomp.calibration.cell import CellIdentification
+from loadcomp.calibration.procedure import calibrate_cell, uncalibrated
 from loadcomp.processing.estimation import EstimatorConfig
 from loadcomp.processing.offline import NodeInputs, NodeResult, run_node
 from loadcomp.processing.peaks import KGF_N, summarize
 from loadcomp.processing.settings import NodeSettings
+from loadcomp.runtime.calibration_file import CalibrationFile
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.sim import CellParams, cell_params, validation_cases
 
@@ -60,21 +67,26 @@ CORRECTIONS: dict[str, Callable[[NodeSettings], NodeSettings]] = {
 }
 
 DEFAULT_ESTIMATORS = ("diff", "ldd", "fcfe", "kf", "kf_ss", "savgol", "harmonic", "harmonic_kf",
-                      "rts")
+                      "arm", "rts")
 RATE_PARAM = ("harmonic", "harmonic_kf")
+CALIBRATION_CASE = "calibration"
 IDENTIFY_CASE = "free-80mm-120cpm-20x"
 IDENTIFY_SEED = 1000
 
 
 # --------------------------------------------------------------------------- estimators
 def estimator_configs(names: Sequence[str], rate_cpm: float | None,
-                      delays: dict[str, float] | None = None) -> list[EstimatorConfig]:
-    """Configs of ``names``; harmonic estimators get ``rate_cpm``; delays (samples) if given."""
+                      delays: dict[str, float] | None = None,
+                      arm: tuple[tuple[str, Any], ...] = ()) -> list[EstimatorConfig]:
+    """Configs of ``names``; harmonic estimators get ``rate_cpm``, ``arm`` the identified mode
+    (``arm``: its params); delays (samples) if given."""
     out = []
     for n in names:
         params: tuple[tuple[str, Any], ...] = ()
         if n in RATE_PARAM and rate_cpm is not None:
             params = (("rate_cpm", float(rate_cpm)),)
+        elif n == "arm":
+            params = arm
         out.append(EstimatorConfig(n, n, params, None if delays is None else delays.get(n)))
     return out
 
@@ -86,14 +98,22 @@ def _session(cfg: PipelineConfig, case: str, seed: int) -> tuple[NodeInputs, Cel
     return simulate_session(params, cfg, with_raw=False).inputs, params
 
 
-def identify_delays(cfg: PipelineConfig, base: NodeSettings, names: Sequence[str]
-                    ) -> dict[str, float]:
-    """Delay per estimator (samples) from the free-air identification session (step 2)."""
-    inp, params = _session(cfg, IDENTIFY_CASE, IDENTIFY_SEED)
-    st = replace(base, delay_matching=False).with_estimators(
-        estimator_configs(names, params.procedure[0].rate_cpm))
-    res = run_node(inp, st)
-    return {f.estimator: f.delay_samples for f in fit_delays(res, inp.pose.z_mm)}
+def simulated_calibration(cfg: PipelineConfig, names: Sequence[str]
+                          ) -> tuple[CalibrationFile, CellIdentification]:
+    """The simulated cell calibrated as a lab would (steps 1–2): the static tests, the
+    calibration procedure's free-air run and the delay run, each with its own seed, none a case;
+    :func:`loadcomp.calibration.procedure.calibrate_cell` turns them into the calibration file."""
+    cfg0 = uncalibrated(cfg)
+    cal = static_calibration(cell_params(cfg0))
+    cal_inp, _ = _session(cfg0, CALIBRATION_CASE, IDENTIFY_SEED + 1)
+    inp, params = _session(cfg0, IDENTIFY_CASE, IDENTIFY_SEED)
+    return calibrate_cell(
+        NodeSettings.from_config(cfg0), cal.gain, cal.u_gain, cal.table, cal_inp,
+        estimator_configs(names, params.procedure[0].rate_cpm), delay_run=inp,
+        configured_filter_hz=cfg0.compensator.loadcell_filter_hz, cell=cfg0.cell,
+        sources={"static": "analysis.lab.static_calibration (simulated static tests, seed 7)",
+                 "free_air": f"simulated {CALIBRATION_CASE}, seed {IDENTIFY_SEED + 1}",
+                 "delay_run": f"simulated {IDENTIFY_CASE}, seed {IDENTIFY_SEED}"})
 
 
 # --------------------------------------------------------------------------- cases
@@ -124,7 +144,7 @@ def _row(case: str, est: str, causal: bool | None, correction: str | None, s: An
             "free_air": free, "n": s.n, "mean_dev_n": s.mean_dev_n,
             "mean_dev_kgf": s.mean_dev_kgf, "mean_dev_pct": s.mean_dev_pct,
             "u95_kgf": s.u95_kgf, "max_abs_dev_kgf": s.max_abs_dev_kgf, "pass": s.passed,
-            "method": "loadcomp"}
+            "method": "loadcomp", "sensors": "egm+ft"}
 
 
 @dataclass(frozen=True)
@@ -135,6 +155,7 @@ class _Job:
     seed: int
     names: tuple[str, ...]
     delays: tuple[tuple[str, float], ...]
+    arm: tuple[tuple[str, Any], ...]
     ablate: tuple[str, ...]
     corrections: tuple[str, ...]
     tol: float
@@ -153,10 +174,10 @@ def _run_case(job: _Job) -> tuple[list[dict[str, Any]], NodeInputs]:
     delays = dict(job.delays)
     rows: list[dict[str, Any]] = []
     if not job.ablate:
-        st = job.settings.with_estimators(estimator_configs(job.names, rate, delays))
+        st = job.settings.with_estimators(estimator_configs(job.names, rate, delays, job.arm))
         rows += _rows_for(job.case, run_node(inp, st), None, None, job.tol)
     else:
-        st = job.settings.with_estimators(estimator_configs(job.ablate, rate, delays))
+        st = job.settings.with_estimators(estimator_configs(job.ablate, rate, delays, job.arm))
         for corr in job.corrections:
             res = run_node(inp, CORRECTIONS[corr](st))
             for name in job.ablate:
@@ -168,6 +189,7 @@ def _run_case(job: _Job) -> tuple[list[dict[str, Any]], NodeInputs]:
 class CampaignResult:
     rows: list[dict[str, Any]]
     calibration: StaticCalibration
+    identification: CellIdentification
     delays: dict[str, float]
     best: str
     cases: list[str]
@@ -203,13 +225,13 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
     cases = list(cases) if cases is not None else validation_cases()
     corr = tuple(corrections) if corrections is not None else tuple(CORRECTIONS)
     tol = cfg.peaks.tolerance_kgf
-    cal = static_calibration(cell_params(cfg))
-    base = replace(NodeSettings.from_config(cfg),
-                   calibration=replace(NodeSettings.from_config(cfg).calibration, gain=cal.gain),
-                   compliance=cal.compliance())
     if progress:
-        progress("identifying delays", 0, 1)
-    delays = identify_delays(cfg, base, estimators)
+        progress("calibrating the cell (static tests, calibration procedure, delays)", 0, 1)
+    calfile, ident = simulated_calibration(cfg, estimators)
+    cal = static_calibration(cell_params(uncalibrated(cfg)))
+    delays = dict(calfile.delays_samples)
+    base = ident.settings
+    arm = ident.arm_config().params
     cfg_json = cfg.model_dump_json()
     dl = tuple(sorted(delays.items()))
     total = len(cases) * 2
@@ -239,17 +261,20 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
                 take(j, r)
         return out
 
-    main = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, (), (), tol)
+    main = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, arm, (), (), tol)
             for i, c in enumerate(cases)]
     rows += run(main, "cases")
     best = best_causal(rows)
     if ablate is None:
         ablate = [best] + (["kf"] if "kf" in estimators and best != "kf" else [])
     abl_names = tuple(ablate)
-    abl = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, abl_names, corr, tol,
+    if not abl_names or not corr:
+        return CampaignResult(rows, cal, ident, delays, best, cases, list(estimators), [])
+    abl = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, arm, abl_names, corr, tol,
                 inputs.get(c)) for i, c in enumerate(cases)]
     rows += run(abl, f"ablations ({', '.join(abl_names)})")
-    return CampaignResult(rows, cal, delays, best, cases, list(estimators), list(abl_names))
+    return CampaignResult(rows, cal, ident, delays, best, cases, list(estimators),
+                          list(abl_names))
 
 
 # --------------------------------------------------------------------------- output
@@ -296,7 +321,15 @@ def print_campaign(res: CampaignResult, tol: float, console: Any = None) -> None
               f"(u {res.calibration.u_gain:.1e}), linear compliance "
               f"{res.calibration.compliance_mm_per_kgf:.4f} mm/kgf, deflection table of "
               f"{len(res.calibration.table)} loads")
-    con.print(f"identified delays (samples of 4 ms, free air {IDENTIFY_CASE}): {d}")
+    i = res.identification
+    con.print(f"identified on {CALIBRATION_CASE} (seed {IDENTIFY_SEED + 1}): EGM period "
+              f"{i.egm.period_s * 1e3:.4f} ms, box tick {1 / i.ft_tick.period_s:.1f} Hz, "
+              f"load-cell filter {i.filter.stages} section(s) −3 dB at {i.filter.cutoff_hz:.2f} "
+              f"Hz (box reports {i.filter.reported_hz:g} Hz), tool {i.tool_mass_kg:.3f} kg, "
+              f"arm mode {i.arm.f_hz:.2f} Hz ζ {i.arm.zeta:.3f} (free-air residual "
+              f"{i.arm.rms_n:.2f} N, rigid {i.arm.rms_rigid_n:.2f} N)")
+    con.print(f"identified delays on {IDENTIFY_CASE} (seed {IDENTIFY_SEED}; samples of "
+              f"{i.egm.period_s * 1e3:.3f} ms): {d}")
     verdict = "[green]met[/green]" if res.target_met() else "[red]NOT met[/red]"
     worst = max((abs(r["mean_dev_kgf"]) for r in res.rows
                  if r["estimator"] == res.best and r["correction"] is None
@@ -355,6 +388,6 @@ def plot_campaign(res: CampaignResult, out_dir: str, tol: float) -> list[str]:
 
 
 __all__ = ["CORRECTIONS", "CampaignResult", "best_causal", "estimator_configs",
-           "identify_delays", "plot_campaign", "print_campaign", "run_campaign"]
+           "plot_campaign", "print_campaign", "run_campaign", "simulated_calibration"]
 
 _ = KGF_N

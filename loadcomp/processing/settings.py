@@ -13,6 +13,7 @@ from loadcomp.processing.loadcell import LoadCellCalibration
 from loadcomp.processing.peaks import PeakParams
 from loadcomp.processing.tare import TareSettings
 from loadcomp.processing.timeline import TimelineSpec
+from loadcomp.runtime.calibration_file import CalibrationFile
 from loadcomp.runtime.config import PipelineConfig
 
 TARE_MODES = ("before-start", "contact-dwell")
@@ -38,6 +39,7 @@ class NodeSettings:
     match_filter_hz: float | None = None  # ablation: low-pass a_est like the load cell instead
     # of inverting the load cell's filter ("compensate like with like"); None: off
     tare_mode: str = "before-start"
+    calibration_source: str | None = None  # "path sha256:…" of the calibration file used
 
     def __post_init__(self) -> None:
         if self.tare_mode not in TARE_MODES:
@@ -78,7 +80,7 @@ class NodeSettings:
                 compliance = Compliance.linear(res.compliance_mm_per_kgf)
         ests = tuple(estimators) if estimators is not None else tuple(
             EstimatorConfig.from_spec(s) for s in cfg.estimator.estimators)
-        return cls(
+        st = cls(
             ts_s=cfg.estimator.ts_s,
             estimators=ests,
             align_clocks=c.align_clocks,
@@ -87,7 +89,8 @@ class NodeSettings:
             delay_matching=c.delay_matching,
             bound_ns=round(c.bound_ms * 1e6),
             calibration=LoadCellCalibration(gain, c.offset_n, c.loadcell_filter_hz,
-                                            c.loadcell_rate_hz),
+                                            c.loadcell_rate_hz, c.loadcell_filter_stages,
+                                            c.loadcell_regularise_hz),
             compliance=compliance,
             tare=TareSettings(
                 window_ns=round(c.tare_window_s * 1e9), margin_ns=round(c.tare_margin_s * 1e9),
@@ -101,6 +104,44 @@ class NodeSettings:
                 skip_first=pk.skip_first, free_air_threshold_n=pk.free_air_threshold_n,
                 spring_rate_n_mm=pk.spring_rate_n_mm, preload_n=pk.preload_n),
         )
+        if c.calibration is not None:
+            path = c.calibration
+            if not path.is_absolute() and base_dir is not None:
+                path = base_dir / path
+            st = st.with_calibration_file(path)
+        return st
+
+    def with_calibration_file(self, path: Path) -> NodeSettings:
+        """These settings with what the cell's calibration file at ``path`` measured
+        (:meth:`with_calibration`)."""
+        from loadcomp.runtime.calibration_file import file_sha256, load_calibration
+
+        return self.with_calibration(load_calibration(path),
+                                     f"{path} sha256:{file_sha256(path)}")
+
+    def with_calibration(self, f: CalibrationFile, source: str) -> NodeSettings:
+        """These settings with what a calibration file measured (EGM period, load-cell gain and
+        filter, compliance, expected tool mass, the ``arm`` mode, delays of estimators that have
+        none); ``source``: where it came from (recorded in the metadata)."""
+        lc = f.loadcell
+        ests = []
+        for e in self.estimators:
+            if e.name == "arm":
+                given = dict(e.params)
+                e = replace(e, params=tuple(sorted({"f_hz": f.arm.f_hz, "zeta": f.arm.zeta,
+                                                    **given}.items())))
+            if e.delay_samples is None and e.label in f.delays_samples:
+                e = replace(e, delay_samples=f.delays_samples[e.label])
+            ests.append(e)
+        tare = self.tare if self.tare.expected_mass_kg is not None else replace(
+            self.tare, expected_mass_kg=f.tool_mass_kg)
+        return replace(
+            self, ts_s=f.egm_period_s, estimators=tuple(ests),
+            calibration=replace(self.calibration, gain=lc.gain, offset_n=lc.offset_n,
+                                filter_hz=lc.filter_hz, filter_stages=lc.filter_stages,
+                                regularise_hz=lc.regularise_hz),
+            compliance=Compliance.from_table(f.compliance_table), tare=tare,
+            calibration_source=source)
 
     def with_estimators(self, estimators: Sequence[EstimatorConfig]) -> NodeSettings:
         return replace(self, estimators=tuple(estimators))
@@ -119,7 +160,9 @@ class NodeSettings:
             "clock_window_blocks": self.clock_window_blocks,
             "delay_matching": self.delay_matching, "bound_ns": self.bound_ns,
             "calibration": {"gain": cal.gain, "offset_n": cal.offset_n,
-                            "filter_hz": cal.filter_hz, "rate_hz": cal.rate_hz},
+                            "filter_hz": cal.filter_hz, "rate_hz": cal.rate_hz,
+                            "filter_stages": cal.filter_stages,
+                            "regularise_hz": cal.regularise_hz},
             "compliance_table": comp,
             "tare": {"window_ns": tr.window_ns, "margin_ns": tr.margin_ns,
                      "apply_after_ns": tr.apply_after_ns, "max_std_n": tr.max_std_n,
@@ -132,6 +175,7 @@ class NodeSettings:
                       "free_air_threshold_n": pk.free_air_threshold_n,
                       "spring_rate_n_mm": pk.spring_rate_n_mm, "preload_n": pk.preload_n},
             "match_filter_hz": self.match_filter_hz, "tare_mode": self.tare_mode,
+            "calibration_source": self.calibration_source,
         }
 
     @classmethod
@@ -148,13 +192,15 @@ class NodeSettings:
             clock_window_blocks=int(d["clock_window_blocks"]),
             delay_matching=bool(d["delay_matching"]), bound_ns=int(d["bound_ns"]),
             calibration=LoadCellCalibration(cal["gain"], cal["offset_n"], cal["filter_hz"],
-                                            cal["rate_hz"]),
+                                            cal["rate_hz"], int(cal.get("filter_stages", 1)),
+                                            cal.get("regularise_hz")),
             compliance=None if comp is None else Compliance(tuple(float(p[0]) for p in comp),
                                                             tuple(float(p[1]) for p in comp)),
             tare=TareSettings(**tr),
             peaks=PeakParams(**pk),
             match_filter_hz=d.get("match_filter_hz"),
             tare_mode=str(d.get("tare_mode", "before-start")),
+            calibration_source=d.get("calibration_source"),
         )
 
 

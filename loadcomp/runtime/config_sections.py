@@ -101,9 +101,18 @@ class CompensatorSettings(Strict):
         None,
         description="static spring-rate CSV: gain and compliance from it (loadcomp spring-rate)",
     )
+    calibration: Path | None = Field(
+        None, description="the cell's calibration file (loadcomp calibrate): EGM period, "
+        "load-cell gain and filter, compliance, arm mode, delays; overrides those fields")
     loadcell_filter_hz: float | None = Field(
         8.0, gt=0, description="Net F/T low-pass cutoff to invert (index 7 = 8 Hz); null: none"
     )
+    loadcell_filter_stages: int = Field(
+        1, ge=1, le=4, description="first-order sections of the box's low-pass (identified: "
+        "loadcomp.calibration.identify.loadcell_filter), the cascade −3 dB at loadcell_filter_hz")
+    loadcell_regularise_hz: float | None = Field(
+        None, gt=0, description="each inverted section is followed by a first-order section at "
+        "this cutoff, Hz (bounds the inversion's noise gain; null: exact inversion)")
     loadcell_rate_hz: float | None = Field(
         None, gt=0, description="the RDT rate the box must stream at, Hz (null: whatever it "
         "streams; a box at another rate is not compensated and the diag says so)")

@@ -21,7 +21,10 @@ Cases run in parallel over ``jobs`` processes (default 2), each case simulated o
 run and its ablations. Rows: ``case``, ``estimator`` (``none``: uncompensated), ``causal``,
 ``correction`` (None: all on), ``n``, ``mean_dev_n``, ``mean_dev_kgf``, ``mean_dev_pct`` (null in
 free air), ``u95_kgf``, ``pass``, ``method`` (``loadcomp``; ``thesis`` for
-:func:`loadcomp.analysis.thesis.run_thesis_campaign`, the study's method).
+:func:`loadcomp.analysis.thesis.run_thesis_campaign`, the study's method), ``sensors``
+(``egm+ft``; ``egm+ft+accel`` for an estimator that fuses the tool accelerometer, ``accel_kf``).
+The best causal estimator (ablations, the target) is chosen among the ``egm+ft`` ones; the best
+fused one is reported beside it.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ import numpy as np
 from loadcomp.analysis.lab import StaticCalibration, static_calibration
 from loadcomp.calibration.delay import fit_delays
 from loadcomp.processing.estimation import EstimatorConfig
+from loadcomp.processing.estimators import ESTIMATORS
 from loadcomp.processing.offline import NodeInputs, NodeResult, run_node
 from loadcomp.processing.peaks import KGF_N, summarize
 from loadcomp.processing.settings import NodeSettings
@@ -60,7 +64,9 @@ CORRECTIONS: dict[str, Callable[[NodeSettings], NodeSettings]] = {
 }
 
 DEFAULT_ESTIMATORS = ("diff", "ldd", "fcfe", "kf", "kf_ss", "savgol", "harmonic", "harmonic_kf",
-                      "rts")
+                      "rts", "accel_kf")
+EGM_FT, EGM_FT_ACCEL = "egm+ft", "egm+ft+accel"
+"""Sensor sets of a row: EGM + load cell only, or with the tool accelerometer fused."""
 RATE_PARAM = ("harmonic", "harmonic_kf")
 IDENTIFY_CASE = "free-80mm-120cpm-20x"
 IDENTIFY_SEED = 1000
@@ -101,6 +107,8 @@ def _rows_for(case: str, res: NodeResult, correction: str | None, only: str | No
               tol: float) -> list[dict[str, Any]]:
     rows = []
     raw_done = correction is not None
+    sensors = {e.label: EGM_FT_ACCEL if "accel" in ESTIMATORS[e.name].side_inputs else EGM_FT
+               for e in res.settings.estimators}
     for name, peaks in res.peaks.items():
         if only is not None and name != only:
             continue
@@ -111,20 +119,20 @@ def _rows_for(case: str, res: NodeResult, correction: str | None, only: str | No
         if not raw_done:
             s = summarize([p.raw_peak_force_n for p in use], refs, free_air=free,
                           tolerance_kgf=tol)
-            rows.append(_row(case, "none", None, None, s, free))
+            rows.append(_row(case, "none", None, None, s, free, EGM_FT))
             raw_done = True
         s = summarize([p.peak_force_n for p in use], refs, free_air=free, tolerance_kgf=tol)
-        rows.append(_row(case, name, causal, correction, s, free))
+        rows.append(_row(case, name, causal, correction, s, free, sensors[name]))
     return rows
 
 
 def _row(case: str, est: str, causal: bool | None, correction: str | None, s: Any,
-         free: bool) -> dict[str, Any]:
+         free: bool, sensors: str) -> dict[str, Any]:
     return {"case": case, "estimator": est, "causal": causal, "correction": correction,
             "free_air": free, "n": s.n, "mean_dev_n": s.mean_dev_n,
             "mean_dev_kgf": s.mean_dev_kgf, "mean_dev_pct": s.mean_dev_pct,
             "u95_kgf": s.u95_kgf, "max_abs_dev_kgf": s.max_abs_dev_kgf, "pass": s.passed,
-            "method": "loadcomp"}
+            "method": "loadcomp", "sensors": sensors}
 
 
 @dataclass(frozen=True)
@@ -184,11 +192,13 @@ class CampaignResult:
         return True
 
 
-def best_causal(rows: Sequence[dict[str, Any]]) -> str:
-    """The causal estimator with the smallest worst-case |mean deviation| over the cases."""
+def best_causal(rows: Sequence[dict[str, Any]], sensors: str = EGM_FT) -> str:
+    """The causal estimator with the smallest worst-case |mean deviation| over the cases, among
+    those using ``sensors`` only."""
     worst: dict[str, float] = {}
     for r in rows:
-        if r["correction"] is None and r["causal"] and r["mean_dev_kgf"] is not None:
+        if (r["correction"] is None and r["causal"] and r["mean_dev_kgf"] is not None
+                and r.get("sensors", EGM_FT) == sensors):
             worst[r["estimator"]] = max(worst.get(r["estimator"], 0.0), abs(r["mean_dev_kgf"]))
     if not worst:
         raise ValueError("no causal estimator produced counted peaks")
@@ -303,6 +313,17 @@ def print_campaign(res: CampaignResult, tol: float, console: Any = None) -> None
                  and r["mean_dev_kgf"] is not None), default=math.nan)
     con.print(f"target (best causal ≤ 0.4 kgf everywhere, ≤ 0.2 kgf in free air): {verdict} — "
               f"best causal estimator {res.best}, worst case |mean| {worst:.3f} kgf")
+    fused = [r for r in res.rows if r.get("sensors") == EGM_FT_ACCEL and r["causal"]
+             and r["correction"] is None and r["mean_dev_kgf"] is not None]
+    if fused:
+        try:
+            bf = best_causal(fused, EGM_FT_ACCEL)
+        except ValueError:
+            return
+        wf = max(abs(r["mean_dev_kgf"]) for r in fused if r["estimator"] == bf)
+        ok = "[green]met[/green]" if wf <= 0.1 else "[red]NOT met[/red]"
+        con.print(f"with the tool accelerometer ({EGM_FT_ACCEL}, moonshot ≤ 0.1 kgf everywhere): "
+                  f"{ok} — best {bf}, worst case |mean| {wf:.3f} kgf")
 
 
 def plot_campaign(res: CampaignResult, out_dir: str, tol: float) -> list[str]:
@@ -354,7 +375,8 @@ def plot_campaign(res: CampaignResult, out_dir: str, tol: float) -> list[str]:
     return files
 
 
-__all__ = ["CORRECTIONS", "CampaignResult", "best_causal", "estimator_configs",
-           "identify_delays", "plot_campaign", "print_campaign", "run_campaign"]
+__all__ = ["CORRECTIONS", "EGM_FT", "EGM_FT_ACCEL", "CampaignResult", "best_causal",
+           "estimator_configs", "identify_delays", "plot_campaign", "print_campaign",
+           "run_campaign"]
 
 _ = KGF_N

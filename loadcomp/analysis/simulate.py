@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from loadcomp.processing.accel import AccelChunk
 from loadcomp.processing.node import Output, ProcessingNode
 from loadcomp.processing.offline import (
     NodeInputs,
@@ -246,9 +247,10 @@ def simulate_session(params: CellParams, cfg: PipelineConfig, *, links: Links | 
     states = _test_states(model, cfg, epoch_ns, seed, links, dur)
     tr = egm.truth
     tt = links.host(epoch_ns + np.rint(tr.t_s * 1e9).astype(np.int64), epoch_ns)
-    inputs = NodeInputs(pose, wrench, states, Reference(tt, tr.contact_force_n))
     raw: list[Recorded] = []
     refs = _reference_messages(model, dur, epoch_ns, seed, links, cfg)
+    inputs = NodeInputs(pose, wrench, states, Reference(tt, tr.contact_force_n),
+                        accel=refs.accel_chunk())
     if with_raw:
         raw = _raw_messages(cfg, epoch_ns, round(params.egm_period_s * 1e9), egm, ft, cal, pose,
                             wrench, states, tt, status)
@@ -321,6 +323,12 @@ class _Refs:
     _accel_cols: tuple[Any, ...]
     key_depth: str
     key_accel: str
+
+    def accel_chunk(self) -> AccelChunk:
+        """The accelerometer's readings as the node takes them (what ``accel_ingest`` sends)."""
+        i, _, rr, ts, ax, ay, az = self._accel_cols
+        return AccelChunk(np.asarray(i, np.int64), np.asarray(ts, np.float64),
+                          np.asarray(rr, np.int64), np.column_stack((ax, ay, az)))
 
     def messages(self) -> list[Recorded]:
         out: list[Recorded] = []

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from loadcomp.processing.accel import AccelChunk, AccelFront, accel_spec
 from loadcomp.processing.arrays import Columns
 from loadcomp.processing.front import ForceFront
 from loadcomp.processing.loadcell import step_ticks
@@ -84,6 +85,8 @@ class EstimationNode:
         self.sides = SideFeed(self.bank)
         self.egm = StreamTimeline(st.egm_spec)
         self.force = ForceFront(st)
+        self.accel = AccelFront(accel_spec(align=st.align_clocks, block_s=st.clock_block_s,
+                                           window_blocks=st.clock_window_blocks))
         self.tare = _tare_keeper(st)
         self._w = Columns({"t": np.int64, "recv": np.int64, "f": np.float64})
         self._p = Columns({"seq": np.int64, "src": np.int64, "recv": np.int64, "tau": np.int64,
@@ -130,6 +133,12 @@ class EstimationNode:
         """Samples of a side stream other than the force (:mod:`~.sides`), on the timeline."""
         self.sides.add(name, t, recv, v)
         return self._process()
+
+    def on_accel(self, c: AccelChunk) -> list[EstimateChunk]:
+        """Tool accelerometer readings (:mod:`~.accel`) → the side stream ``accel``."""
+        if len(c) == 0 or "accel" not in self.sides.streams:
+            return []
+        return self.on_side("accel", *self.accel(c))
 
     def on_test_state(self, s: pb.TestState) -> None:
         self.tare.on_running(s.recv_time_ns, s.running, max(self._w_last, self._p_last))
@@ -422,6 +431,9 @@ class ProcessingNode:
     def on_wrenches(self, w: WrenchChunk) -> list[Output]:
         ests = self.est.on_wrenches(w)
         return self._then(ests, self.comp.on_wrenches(w))
+
+    def on_accel(self, c: AccelChunk) -> list[Output]:
+        return self._then(self.est.on_accel(c), [])
 
     def on_test_state(self, s: pb.TestState) -> list[Output]:
         self.est.on_test_state(s)

@@ -3,10 +3,11 @@
 Replay, ``simulate`` and the campaign feed the same
 :class:`~loadcomp.processing.node.ProcessingNode` the live services run. The streams (in log order,
 i.e. by host receive time) are cut into windows of ``window_ns`` of receive time; each window's
-test states, reference samples, wrenches and poses are fed in that order (the Net F/T's
-announcements right after the test states). Since the node's outputs depend on timestamps only (its
-docstring), the window length changes nothing as long as it stays below the wait bound (the stall
-rules compare receive times across 2·bound): :func:`window_ns` picks half the bound, at most 0.5 s.
+test states, reference samples, accelerometer readings, wrenches and poses are fed in that order
+(the Net F/T's announcements right after the test states). Since the node's outputs depend on
+timestamps only (its docstring), the window length changes nothing as long as it stays below the
+wait bound (the stall rules compare receive times across 2·bound): :func:`window_ns` picks half
+the bound, at most 0.5 s.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from loadcomp.processing.accel import AccelChunk
 from loadcomp.processing.node import NodeCounters, Output, ProcessingNode
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import (
@@ -64,6 +66,7 @@ class InputWindow:
     pose: PoseChunk | None
     end_ns: int = 0
     boxes: list[pb.NetFtConfig] = field(default_factory=list)
+    accel: AccelChunk | None = None
 
 
 @dataclass(frozen=True)
@@ -75,6 +78,7 @@ class NodeInputs:
     states: list[pb.TestState]
     reference: Reference | None = None
     boxes: list[pb.NetFtConfig] = field(default_factory=list)
+    accel: AccelChunk | None = None  # the tool accelerometer's readings (when recorded)
 
     def windows(self, width_ns: int) -> Iterator[InputWindow]:
         """The inputs cut into windows of receive time (module docstring)."""
@@ -82,25 +86,29 @@ class NodeInputs:
         sr = np.array([s.recv_time_ns for s in self.states], dtype=np.int64)
         br = np.array([b.recv_time_ns for b in self.boxes], dtype=np.int64)
         rr = self.reference.t_ns if self.reference is not None else np.zeros(0, np.int64)
-        firsts = [int(a[0]) for a in (pr, wr, sr, rr) if len(a)]
-        lasts = [int(a[-1]) for a in (pr, wr, sr, rr) if len(a)]
+        ar = self.accel.recv_time_ns if self.accel is not None else np.zeros(0, np.int64)
+        firsts = [int(a[0]) for a in (pr, wr, sr, rr, ar) if len(a)]
+        lasts = [int(a[-1]) for a in (pr, wr, sr, rr, ar) if len(a)]
         if not firsts:
             return
         t = min(firsts)
         end = max(lasts)
-        pos = {"p": 0, "w": 0, "s": 0, "r": 0, "b": 0}
+        pos = {"p": 0, "w": 0, "s": 0, "r": 0, "b": 0, "a": 0}
         while t <= end:
             hi = t + width_ns
             cut = {k: int(np.searchsorted(a, hi, side="left"))
-                   for k, a in (("p", pr), ("w", wr), ("s", sr), ("r", rr), ("b", br))}
+                   for k, a in (("p", pr), ("w", wr), ("s", sr), ("r", rr), ("b", br),
+                                ("a", ar))}
             ref = None
             if self.reference is not None and cut["r"] > pos["r"]:
                 sl = slice(pos["r"], cut["r"])
                 ref = Reference(self.reference.t_ns[sl], self.reference.force_n[sl])
             wch = slice_rows(self.wrench, pos["w"], cut["w"]) if cut["w"] > pos["w"] else None
             pch = slice_rows(self.pose, pos["p"], cut["p"]) if cut["p"] > pos["p"] else None
+            ach = (self.accel.rows(pos["a"], cut["a"])
+                   if self.accel is not None and cut["a"] > pos["a"] else None)
             yield InputWindow(self.states[pos["s"]:cut["s"]], ref, wch, pch, hi,
-                              self.boxes[pos["b"]:cut["b"]])
+                              self.boxes[pos["b"]:cut["b"]], ach)
             pos = cut
             t = hi
 
@@ -114,6 +122,8 @@ def feed(node: ProcessingNode, w: InputWindow) -> list[Output]:
         out.extend(node.on_box(b))
     if w.reference is not None:
         out.extend(node.on_reference(w.reference.t_ns, w.reference.force_n))
+    if w.accel is not None:
+        out.extend(node.on_accel(w.accel))
     if w.wrench is not None:
         out.extend(node.on_wrenches(w.wrench))
     if w.pose is not None:

@@ -26,6 +26,7 @@ from mcap.records import Chunk, Message, MessageIndex
 from mcap.stream_reader import get_chunk_data_stream
 from mcap.summary import Summary
 
+from loadcomp.processing.accel import AccelChunk
 from loadcomp.processing.offline import InputWindow, NodeInputs, Reference
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import PoseChunk, WrenchChunk, concat
@@ -37,6 +38,7 @@ from loadcomp.runtime.topics import (
     NETFT_CONFIG,
     PEAK,
     POSE,
+    REF_ACCEL,
     TEST_STATE,
     TRUTH,
     WRENCH,
@@ -45,7 +47,7 @@ from loadcomp.runtime.topics import (
 )
 
 DERIVED = (ESTIMATE + "/", FORCE + "/", PEAK + "/")
-NODE_INPUTS = (POSE, WRENCH, TEST_STATE, TRUTH, NETFT_CONFIG)
+NODE_INPUTS = (POSE, WRENCH, TEST_STATE, TRUTH, NETFT_CONFIG, REF_ACCEL)
 
 
 def is_derived(topic: str) -> bool:
@@ -169,6 +171,7 @@ def input_window(items: Sequence[Recorded]) -> InputWindow:
     states: list[pb.TestState] = []
     truth: list[pb.Truth] = []
     boxes: list[pb.NetFtConfig] = []
+    accel: list[pb.RefAccel] = []
     for r in items:
         rel = relative(r.topic)
         if rel == WRENCH:
@@ -181,12 +184,15 @@ def input_window(items: Sequence[Recorded]) -> InputWindow:
             truth.append(pb.Truth.FromString(r.data))
         elif rel == NETFT_CONFIG:
             boxes.append(pb.NetFtConfig.FromString(r.data))
+        elif rel == REF_ACCEL:
+            accel.append(pb.RefAccel.FromString(r.data))
     ref = None
     if truth:
         ref = Reference(np.array([m.recv_time_ns for m in truth], dtype=np.int64),
                         np.array([m.contact_force_n for m in truth]))
     return InputWindow(states, ref, WrenchChunk.from_messages(wrenches) if wrenches else None,
-                       PoseChunk.from_messages(poses) if poses else None, boxes=boxes)
+                       PoseChunk.from_messages(poses) if poses else None, boxes=boxes,
+                       accel=AccelChunk.of(accel) if accel else None)
 
 
 def node_inputs(path: str | Path) -> NodeInputs:
@@ -197,7 +203,7 @@ def node_inputs(path: str | Path) -> NodeInputs:
     empty_w = concat(WrenchChunk, [])
     return NodeInputs(w.pose if w.pose is not None else empty_p,
                       w.wrench if w.wrench is not None else empty_w, w.states, w.reference,
-                      w.boxes)
+                      w.boxes, w.accel)
 
 
 def settings_from_metadata(meta: dict[str, dict[str, str]]) -> NodeSettings:

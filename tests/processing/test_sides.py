@@ -68,7 +68,9 @@ def test_every_force_sample_is_observed_once_in_order_before_its_pose() -> None:
     log = logs[0]
     poses = [t for s, t, _ in log if s == "pose"]
     forces = [(t, v) for s, t, v in log if s == "force"]
-    assert not any(s == "accel" for s, _, _ in log)  # nobody fed an accelerometer
+    accels = [t for s, t, _ in log if s == "accel"]  # the simulated cell's accelerometer
+    assert accels == sorted(accels) and len(set(accels)) == len(accels) > 100
+    log = [x for x in log if x[0] != "accel"]
     # exactly the calibrated forces of the front with τ_first < t ≤ τ_last, each once
     t, f, _ = ForceFront(st)(sess.inputs.wrench)
     inside = (t > poses[0]) & (t <= poses[-1])

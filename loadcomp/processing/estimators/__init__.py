@@ -5,7 +5,8 @@ units and
 conventions). Published (the simulation study): ``diff``, ``ldd``, ``fcfe``, ``kf``. Beyond it:
 ``kf_ss`` (steady-state Kalman gain), ``savgol`` (causal Savitzky–Golay), ``harmonic``
 (sliding least-squares fit of the compression harmonics at ``rate_cpm``), ``harmonic_kf``
-(Kalman filter on the same periodic model) and ``rts`` (non-causal RTS smoother over the ``kf``
+(Kalman filter on the same periodic model), ``accel_kf`` (Kalman filter fusing the EGM with the
+tool accelerometer, side input ``accel``) and ``rts`` (non-causal RTS smoother over the ``kf``
 model, offline replay only). Usage::
 
     est = make_estimator("savgol", ts_s=0.004, window=21)
@@ -18,6 +19,7 @@ from __future__ import annotations
 import inspect
 from typing import Any
 
+from loadcomp.processing.estimators.accel_kf import AccelKalman
 from loadcomp.processing.estimators.base import Estimate, Estimator, FloatArray
 from loadcomp.processing.estimators.diff import Diff
 from loadcomp.processing.estimators.fcfe import FastCurveFitting
@@ -41,6 +43,7 @@ ESTIMATORS: dict[str, type[Estimator]] = {
         HarmonicFit,
         HarmonicKalman,
         RtsSmoother,
+        AccelKalman,
     )
 }
 

@@ -90,9 +90,10 @@ def test_empty_batch(name: str) -> None:
     assert [len(x) for x in out] == [0, 0, 0]
 
 
-@pytest.mark.parametrize("name", list(ESTIMATORS))
+@pytest.mark.parametrize("name", [n for n, c in ESTIMATORS.items() if not c.side_inputs])
 def test_delay_samples_is_the_measured_phase_lag(name: str) -> None:
-    """On a steady sinusoid at the reference frequency, â lags the true a by delay_samples."""
+    """On a steady sinusoid at the reference frequency, â lags the true a by delay_samples
+    (the estimators with side inputs: with them, tests/processing/test_accel.py)."""
     f = 2.5
     params = {"rate_cpm": 60.0 * f} if "rate_cpm" in estimator_params(name) else {}
     est = make_estimator(name, **params)

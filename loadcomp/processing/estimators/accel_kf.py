@@ -1,0 +1,128 @@
+r"""``accel_kf``: Kalman filter fusing the EGM position with the tool accelerometer (causal)."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from loadcomp.processing.accel import G_STANDARD_MM_S2 as G_MM_S2
+from loadcomp.processing.estimators.base import Estimate, Estimator
+
+_H_POS = np.array([1.0, 0.0, 0.0, 0.0])
+_H_ACC = np.array([0.0, 0.0, 1.0, 1.0])
+
+
+class AccelKalman(Estimator):
+    r"""EGM position + tool accelerometer → acceleration.
+
+    State x = [p (mm), v (mm/s), a (mm/s²), b (mm/s²)]: the tool's position, velocity and
+    acceleration (z up positive) and the accelerometer's bias. Between events (a pose, a reading)
+    the motion is a white-jerk process and the bias a random walk; each event is a measurement at
+    its own time on the common timeline::
+
+        x⁻ = F(Δt)·x,   P⁻ = F P Fᵀ + Q(Δt)
+        F(Δt) = [[1, Δt, Δt²/2, 0], [0, 1, Δt, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
+        Q(Δt) = q_j·[[Δt⁵/20, Δt⁴/8, Δt³/6], [Δt⁴/8, Δt³/3, Δt²/2], [Δt³/6, Δt²/2, Δt]] ⊕ q_b·Δt
+        pose (EGM, compliance-corrected):  y = p + n_p,         σ_p = ``sigma_pos_mm``
+        accelerometer (side input accel):  f − g = a + b + n_a,  σ_a = ``sigma_acc_mm_s2``
+
+    with q_j = ``jerk_mm_s3``² · 1 s (the jerk's spectral density), q_b = ``bias_walk_mm_s2``² / s,
+    g = 9806.65 mm/s² (the sensor's unit; the local gravity's difference is bias). The
+    accelerometer carries the fast motion the EGM cannot see (the wrist's ringing, the arm's
+    bending: the EGM reports the motor side, so σ_p is mm-sized); the EGM position pins the
+    velocity and the bias, so the estimate neither drifts nor needs the bias at rest. Defaults:
+    chosen on the free-air identification session (80 mm, 120 cpm, seed 1000, not a campaign
+    case) by the RMS error against the simulator's tool acceleration.
+
+    The estimate at τ lags the tool by ``lag_ms`` (``delay_samples``), which the compensator's
+    delay matching takes: the newest reading's mean age at a pose (measured at 2.5 Hz: 4.0 ms
+    with the MOT1100's 10 ms readings against 4 ms poses, 0 with 1 kHz readings), plus the
+    sensor's own lag (its low-pass, the link's latency beyond the clock fit), not modelled here
+    but identified in free air like every estimator's delay (:mod:`loadcomp.calibration.delay`).
+    ``update`` returns the posterior (p, v, a) at the pose (Joseph-form update; numpy 4×4).
+    """
+
+    name: ClassVar[str] = "accel_kf"
+    side_inputs: ClassVar[tuple[str, ...]] = ("accel",)
+    __slots__ = ("_eye", "_p", "_t", "_x", "bias_walk_mm_s2", "jerk_mm_s3", "lag_ms",
+                 "p0_bias_mm_s2", "sigma_acc_mm_s2", "sigma_pos_mm")
+
+    def __init__(self, ts_s: float = 0.004, jerk_mm_s3: float = 1.0e5,
+                 sigma_pos_mm: float = 1.0, sigma_acc_mm_s2: float = 30.0,
+                 bias_walk_mm_s2: float = 1.0, p0_bias_mm_s2: float = 300.0,
+                 lag_ms: float = 4.0) -> None:
+        super().__init__(ts_s)
+        for nm, val in (("jerk_mm_s3", jerk_mm_s3), ("sigma_pos_mm", sigma_pos_mm),
+                        ("sigma_acc_mm_s2", sigma_acc_mm_s2), ("p0_bias_mm_s2", p0_bias_mm_s2)):
+            if not val > 0:
+                raise ValueError(f"{nm} must be > 0, got {val}")
+        if bias_walk_mm_s2 < 0 or lag_ms < 0:
+            raise ValueError("bias_walk_mm_s2 and lag_ms must be ≥ 0")
+        self.jerk_mm_s3 = float(jerk_mm_s3)
+        self.sigma_pos_mm = float(sigma_pos_mm)
+        self.sigma_acc_mm_s2 = float(sigma_acc_mm_s2)
+        self.bias_walk_mm_s2 = float(bias_walk_mm_s2)
+        self.p0_bias_mm_s2 = float(p0_bias_mm_s2)
+        self.lag_ms = float(lag_ms)
+        self._eye = np.eye(4)
+        self.reset()
+
+    @property
+    def delay_samples(self) -> float:
+        return self.lag_ms * 1e-3 / self.ts_s
+
+    def reset(self) -> None:
+        self._x: NDArray[np.float64] | None = None
+        self._p = np.zeros((4, 4))
+        self._t = 0
+
+    def _predict(self, t_ns: int) -> None:
+        assert self._x is not None
+        dt = (t_ns - self._t) * 1e-9
+        if dt <= 0:
+            return
+        self._t = t_ns
+        f = np.array([[1.0, dt, dt * dt / 2, 0.0], [0.0, 1.0, dt, 0.0], [0.0, 0.0, 1.0, 0.0],
+                      [0.0, 0.0, 0.0, 1.0]])
+        qj = self.jerk_mm_s3 ** 2
+        d2, d3 = dt * dt, dt * dt * dt
+        q = np.zeros((4, 4))
+        q[:3, :3] = qj * np.array([[d3 * d2 / 20, d2 * d2 / 8, d3 / 6],
+                                   [d2 * d2 / 8, d3 / 3, d2 / 2],
+                                   [d3 / 6, d2 / 2, dt]])
+        q[3, 3] = self.bias_walk_mm_s2 ** 2 * dt
+        self._x = f @ self._x
+        self._p = f @ self._p @ f.T + q
+
+    def _correct(self, h: NDArray[np.float64], y: float, r: float) -> None:
+        assert self._x is not None
+        ph = self._p @ h
+        k = ph / (h @ ph + r)
+        self._x = self._x + k * (y - h @ self._x)
+        ikh = self._eye - np.outer(k, h)
+        self._p = ikh @ self._p @ ikh.T + r * np.outer(k, k)
+
+    def observe(self, stream: str, t_ns: int, value: float) -> None:
+        if stream != "accel":
+            raise NotImplementedError(f"{self.name} takes no side input {stream!r}")
+        if self._x is None:  # nothing before the first pose (the side streams start with it)
+            return
+        self._predict(t_ns)
+        self._correct(_H_ACC, value - G_MM_S2, self.sigma_acc_mm_s2 ** 2)
+
+    def update(self, t_ns: int, y_mm: float) -> Estimate:
+        if self._x is None:
+            self._x = np.array([y_mm, 0.0, 0.0, 0.0])
+            self._p = np.diag([self.sigma_pos_mm ** 2, 100.0 ** 2, 1000.0 ** 2,
+                               self.p0_bias_mm_s2 ** 2])
+            self._t = t_ns
+            return y_mm, 0.0, 0.0
+        self._predict(t_ns)
+        self._correct(_H_POS, y_mm, self.sigma_pos_mm ** 2)
+        x = self._x
+        return float(x[0]), float(x[1]), float(x[2])
+
+
+__all__ = ["AccelKalman"]

@@ -1,0 +1,135 @@
+"""The tool accelerometer as a side input: its readings on the timeline (projection, units,
+clock) and the fusion estimator ``accel_kf`` (EGM + accelerometer)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from loadcomp.analysis.campaign import EGM_FT, EGM_FT_ACCEL, _rows_for
+from loadcomp.processing.accel import G_STANDARD_MM_S2, AccelChunk, AccelFront, accel_spec
+from loadcomp.processing.estimators import make_estimator
+from loadcomp.processing.offline import NodeInputs, run_node
+from tests.processing.conftest import calibrated, estimators, session
+
+
+def _chunk(ts_ms: np.ndarray, recv: np.ndarray, g: np.ndarray) -> AccelChunk:
+    return AccelChunk(np.arange(len(ts_ms), dtype=np.int64), ts_ms, recv, g)
+
+
+def test_front_projects_on_the_axis_in_mm_s2_and_maps_the_device_clock() -> None:
+    n = 300
+    ts = np.arange(n) * 10.0  # ms, the MOT1100's 10 ms interval
+    epoch = 1_000_000_000_000
+    lat = 3_000_000 + (np.arange(n) % 7) * 400_000  # ns: a floor plus jitter
+    recv = epoch + (ts * 1e6).astype(np.int64) + lat
+    tilt = math.radians(2.0)
+    g = np.column_stack((np.full(n, math.sin(tilt)), np.zeros(n), np.full(n, math.cos(tilt))))
+    front = AccelFront(accel_spec(), axis=(math.sin(tilt), 0.0, math.cos(tilt)))
+    t, r, v = front(_chunk(ts, recv, g))
+    assert np.allclose(v, G_STANDARD_MM_S2)  # the tilt taken out: exactly 1 g
+    z_only = AccelFront(accel_spec())(_chunk(ts, recv, g))[2]
+    assert np.allclose(z_only, G_STANDARD_MM_S2 * math.cos(tilt))
+    assert np.all(np.diff(t) > 0) and np.array_equal(r, recv)
+    # after the first block the jitter is gone: t = device time + the minimum latency
+    late = ts > 1500
+    assert np.abs(t[late] - (epoch + (ts[late] * 1e6).astype(np.int64) + 3_000_000)).max() < 2000
+
+
+def test_front_refuses_a_zero_axis() -> None:
+    with pytest.raises(ValueError, match="non-zero"):
+        AccelFront(accel_spec(), axis=(0.0, 0.0, 0.0))
+
+
+def test_accel_kf_follows_what_the_egm_cannot_see_and_learns_the_bias() -> None:
+    """Motion at 2 Hz plus a 60 Hz ringing on the tool only: EGM sees the 2 Hz part (at 250
+    Hz), the accelerometer both (at 1 kHz, +150 mm/s² bias); the fused estimate tracks the
+    ringing the EGM-only filter misses."""
+    ts = 0.004
+    t_pose = np.arange(0, 6.0, ts)
+    w, wr = 2 * math.pi * 2.0, 2 * math.pi * 60.0
+    a_slow = lambda t: -40.0 * w * w * np.sin(w * t)  # noqa: E731
+    a_ring = lambda t: 2000.0 * np.sin(wr * t)  # noqa: E731
+    fused = make_estimator("accel_kf", ts, jerk_mm_s3=3e6)
+    egm_only = make_estimator("kf_ss", ts)
+    t_acc = np.arange(0, 6.0, 0.001)
+    f_acc = G_STANDARD_MM_S2 + a_slow(t_acc) + a_ring(t_acc) + 150.0
+    j = 0
+    est_f, est_e = [], []
+    for tp in t_pose:
+        tn = round(tp * 1e9)
+        while j < len(t_acc) and round(t_acc[j] * 1e9) <= tn:
+            if tp > 0:
+                fused.observe("accel", round(t_acc[j] * 1e9), float(f_acc[j]))
+            j += 1
+        y = 40.0 * math.sin(w * tp)
+        est_f.append(fused.update(tn, y)[2])
+        est_e.append(egm_only.update(tn, y)[2])
+    true = a_slow(t_pose) + a_ring(t_pose)
+    last = t_pose > 3.0
+    err_f = np.sqrt(np.mean((np.array(est_f)[last] - true[last]) ** 2))
+    err_e = np.sqrt(np.mean((np.array(est_e)[last] - true[last]) ** 2))
+    assert err_f < 0.25 * err_e, (err_f, err_e)
+    assert err_f < 500.0
+    with pytest.raises(NotImplementedError):
+        fused.observe("force", 0, 1.0)
+
+
+@pytest.mark.parametrize(("interval_ms", "lag_ms"), [(10, 4.0), (1, 0.0)])
+def test_accel_kf_lags_by_the_readings_mean_age(interval_ms: int, lag_ms: float) -> None:
+    """A steady 2.5 Hz sinusoid, exact readings every ``interval_ms``: â lags the true a by the
+    newest reading's mean age at the poses (its default ``lag_ms`` is the MOT1100's case)."""
+    f, ts, n = 2.5, 0.004, 6000
+    w = 2 * math.pi * f
+    est = make_estimator("accel_kf", ts, lag_ms=lag_ms)
+    t = np.arange(n) * ts
+    t_acc = np.arange(0, n * ts, interval_ms / 1000)
+    j, a = 0, []
+    for k in range(n):
+        tn = round(t[k] * 1e9)
+        while j < len(t_acc) and round(t_acc[j] * 1e9) <= tn:
+            if k > 0:
+                est.observe("accel", round(t_acc[j] * 1e9),
+                            G_STANDARD_MM_S2 - 10 * w * w * math.cos(w * t_acc[j]))
+            j += 1
+        a.append(est.update(tn, 10 * math.cos(w * t[k]))[2])
+    sl = slice(2000, 5000)
+    basis = np.column_stack([np.cos(w * t[sl]), np.sin(w * t[sl])])
+    c, s = np.linalg.lstsq(basis, np.array(a)[sl], rcond=None)[0]
+    phase = (math.atan2(s, c) - math.pi + math.pi) % (2 * math.pi) - math.pi
+    assert phase / (w * ts) == pytest.approx(est.delay_samples, abs=0.02)
+    assert math.hypot(c, s) / (10 * w * w) == pytest.approx(1.0, abs=0.002)
+    if interval_ms == 10:
+        assert make_estimator("accel_kf", ts).delay_samples == est.delay_samples
+
+
+def test_the_simulated_cell_feeds_the_accelerometer_to_the_fusion() -> None:
+    """Free air: F_mes = −m·a_tool, so the fused estimate must explain the measured force far
+    better than the EGM-only one (the arm's bending and ringing are on the tool only); the
+    campaign's rows say which sensors each estimator used."""
+    sess = session("free-50mm-120cpm-12x")
+    assert sess.inputs.accel is not None and len(sess.inputs.accel) > 500
+    st = calibrated().with_estimators(estimators("kf_ss", "accel_kf"))
+    res = run_node(sess.inputs, st)
+    tt = sess.truth_t_ns.astype(float)
+    errs = {}
+    for name in ("kf_ss", "accel_kf"):
+        e = res.estimates[name]
+        half = slice(len(e) // 3, None)
+        a_true = np.interp(e.time_ns[half].astype(float), tt, sess.truth.a_true_mm_s2)
+        lag = min(np.sqrt(np.mean((e.a_mm_s2[half] - np.interp(
+            e.time_ns[half].astype(float) - d, tt, sess.truth.a_true_mm_s2)) ** 2))
+            for d in np.arange(0, 30e6, 2e6))
+        errs[name] = lag
+        assert np.isfinite(a_true).all()
+    assert errs["accel_kf"] < 0.5 * errs["kf_ss"], errs
+    rows = _rows_for("free", res, None, None, 0.4)
+    by = {r["estimator"]: r["sensors"] for r in rows}
+    assert by == {"none": EGM_FT, "kf_ss": EGM_FT, "accel_kf": EGM_FT_ACCEL}
+    # without the accelerometer's stream the poses wait for it, then go on flagged late
+    bare = NodeInputs(sess.inputs.pose, sess.inputs.wrench, sess.inputs.states,
+                      sess.inputs.reference, sess.inputs.boxes)
+    e2 = run_node(bare, st).estimates["accel_kf"]
+    assert e2.late.mean() > 0.9 and not res.estimates["accel_kf"].late.any()

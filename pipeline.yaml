@@ -34,6 +34,13 @@ rws_supervisor:
   rapid: {task: T_ROB1, module: CPRTest, running: bTestRunning, depth: nDepth, rate: nRate,
           count: nCount, step: nStep}
 
+accel_ingest:                       # the tool accelerometer (services/accel_ingest.py)
+  source: sim                       # sim: the simulated cell's; phidget: a MOT1100 on a VINT hub
+  device_class: mot1100             # sim only: mot1100 (100 Hz) or lab1k (1 kHz ADXL355 class)
+
+services:
+  accel_ingest: {enabled: true}     # optional service; the simulated one costs ≈ 3 % of a core
+
 estimator:
   ts_s: 0.004
   estimators:

@@ -3,9 +3,10 @@
 Streams ``EgmRobot`` every EGM cycle to ``egm_ingest.bind_host:port`` (from ``robot.host``), serves
 the RAPID test variables over RWS 1.0 (digest) or 2.0 (``robot.rws_version: 2``: HTTPS with
 ``robot_sim.rws_tls_cert``/``rws_tls_key``, basic auth), publishes the ground truth on
-``<cell>/sim/truth`` and the lab's reference instruments on the tool — the interferometer on
-``<cell>/ref/depth`` and the accelerometer on ``<cell>/ref/accel`` (stamped with the
-instruments' own clocks; received now). The physics (and so every number) comes from
+``<cell>/sim/truth`` and the lab's interferometer on the tool on ``<cell>/ref/depth`` (stamped
+with the instrument's own clock; received now). The tool's accelerometer is a service of its own,
+as on the real cell (``services/accel_ingest.py``, ``accel_ingest.source: sim``). The physics
+(and so every number) comes from
 :class:`loadcomp.sim.CellModel` on the sim's true time ``t = now − epoch``; the EGM header times
 count the controller's own clock.
 
@@ -39,7 +40,7 @@ from loadcomp.protocols.rws_server import ControllerState, RwsServer, RwsServerC
 from loadcomp.protocols.udp import DropFilter
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.service import Service, run_service, wall_ns
-from loadcomp.runtime.topics import REF_ACCEL, REF_DEPTH, TRUTH
+from loadcomp.runtime.topics import REF_DEPTH, TRUTH
 from loadcomp.sim import CellModel, EgmSample, TestStatus, cell_params
 from loadcomp.sim.controller import TM_AT_CYCLE_0_MS
 from loadcomp.sim.model import RefStream
@@ -88,8 +89,8 @@ def truth_message(s: EgmSample, epoch_ns: int) -> pb.Truth:
     )
 
 
-def publish_references(streams: tuple[RefStream, RefStream], until_s: float, epoch_ns: int,
-                       pubs: tuple[Any, Any]) -> int:
+def publish_references(streams: tuple[RefStream, ...], until_s: float, epoch_ns: int,
+                       pubs: tuple[Any, ...]) -> int:
     """Publish every instrument sample taken up to true time ``until_s``; returns how many."""
     n = 0
     for st, pub in zip(streams, pubs, strict=True):
@@ -146,9 +147,8 @@ def body(svc: Service) -> None:
     sock.bind((cfg.robot.host, 0))
     drops = DropFilter(sim.faults.drop_fraction, sim.faults.seed)
     truth_pub = svc.publisher(TRUTH, type_name="loadcomp.Truth")
-    ref_pubs = (svc.publisher(REF_DEPTH, type_name="loadcomp.RefDepth"),
-                svc.publisher(REF_ACCEL, type_name="loadcomp.RefAccel"))
-    refs = (model.ref_stream("depth"), model.ref_stream("accel"))
+    ref_pubs = (svc.publisher(REF_DEPTH, type_name="loadcomp.RefDepth"),)
+    refs = (model.ref_stream("depth"),)
     egm.next()  # warm up (first block) before the timeline starts
     epoch_ns = svc.sim_epoch_ns()
     period_ns = round(cell.egm_period_s * 1e9)

@@ -19,7 +19,7 @@ err_console = Console(stderr=True)
 
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:
-    """Add ``recover`` and ``play`` to the ``loadcomp`` command line."""
+    """Add ``recover``, ``import-ref`` and ``play`` to the ``loadcomp`` command line."""
 
     @app.command()
     def recover(
@@ -47,6 +47,38 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
             return
         for line in report.lines():
             typer.echo(line)
+
+    @app.command("import-ref")
+    def import_ref(
+        file: Annotated[Path, typer.Argument(help="the IDS3010 standalone software's export "
+                                             "(text: Date:, Channels:, SampleInterval:, "
+                                             "SampleCount:, then the samples)")],
+        into: Annotated[Path, typer.Option("--into", help="the run's MCAP recording (read only)")],
+        out: Annotated[Path | None, typer.Option(
+            "--out", "-o", help="the copy to write (default: <run>.ref.mcap)")] = None,
+        replace: Annotated[bool, typer.Option(
+            help="drop the run's own ref/depth (e.g. the simulated interferometer)")] = False,
+        as_json: Annotated[bool, typer.Option("--json", help="machine-readable report")] = False,
+    ) -> None:
+        """Align the interferometer's export to the run's EGM stream (cross-correlation) and write
+        a copy of the run with it as ref/depth; report the alignment and its residual."""
+        from dataclasses import asdict
+
+        from loadcomp.recording.import_ref import ImportRefError
+        from loadcomp.recording.import_ref import import_ref as do_import
+
+        try:
+            dst, al = do_import(file, into, out, replace=replace)
+        except ImportRefError as err:
+            err_console.print(f"[red]{err}[/red]")
+            raise typer.Exit(1) from None
+        if as_json:
+            typer.echo(json.dumps({"output": str(dst), **asdict(al)}, indent=2, default=float))
+            return
+        typer.echo(f"wrote {dst}: {al.samples} interferometer samples inside the run, start at "
+                   f"{al.start_ns} ns, correlation {al.correlation:+.4f}, scale {al.scale:+.5f}, "
+                   f"alignment residual {al.residual_mm * 1000:.1f} µm RMS, drift between the "
+                   f"halves {al.drift_ns / 1e6:+.1f} ms")
 
     @app.command()
     def play(

@@ -12,11 +12,20 @@ from __future__ import annotations
 
 import numpy as np
 
+from loadcomp.processing.accel import AccelChunk
 from loadcomp.processing.node import CompensationNode, EstimationNode, Output
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import EstimateChunk, PoseChunk, WrenchBuffer
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.runtime.topics import ESTIMATE, NETFT_CONFIG, POSE, TEST_STATE, TRUTH, WRENCH
+from loadcomp.runtime.topics import (
+    ESTIMATE,
+    NETFT_CONFIG,
+    POSE,
+    REF_ACCEL,
+    TEST_STATE,
+    TRUTH,
+    WRENCH,
+)
 
 
 class UnknownTopic(ValueError):
@@ -24,13 +33,15 @@ class UnknownTopic(ValueError):
 
 
 class LiveEstimator:
-    """Poses, wrenches, test states → estimates (``services/estimator.py``)."""
-
-    topics = (POSE, WRENCH, TEST_STATE, NETFT_CONFIG)
+    """Poses, wrenches, test states (and the tool accelerometer, when an estimator takes it)
+    → estimates (``services/estimator.py``)."""
 
     def __init__(self, st: NodeSettings) -> None:
         self.node = EstimationNode(st, live=True)
         self._held = WrenchBuffer()
+        self.topics: tuple[str, ...] = (POSE, WRENCH, TEST_STATE, NETFT_CONFIG)
+        if "accel" in self.node.sides.streams:
+            self.topics += (REF_ACCEL,)
 
     def _wrenches(self) -> list[EstimateChunk]:
         chunk = self._held.take()
@@ -52,6 +63,9 @@ class LiveEstimator:
             out = self._wrenches()
             self.node.on_box(pb.NetFtConfig.FromString(payload))
             return out
+        if topic == REF_ACCEL and REF_ACCEL in self.topics:
+            out = self._wrenches()
+            return out + self.node.on_accel(AccelChunk.of([pb.RefAccel.FromString(payload)]))
         raise UnknownTopic(topic)
 
     def tick(self) -> list[EstimateChunk]:

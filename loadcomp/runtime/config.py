@@ -34,6 +34,7 @@ from loadcomp.runtime.config_base import (
     read_secret,
 )
 from loadcomp.runtime.config_devices import (
+    AccelIngestSettings,
     EgmIngestSettings,
     EgmLimits,
     NetFtEndpoint,
@@ -74,6 +75,8 @@ class PipelineConfig(Strict):
     netft: NetFtEndpoint = Field(default_factory=NetFtEndpoint)
     egm_ingest: EgmIngestSettings = Field(default_factory=EgmIngestSettings)
     netft_ingest: NetFtIngestSettings = Field(default_factory=NetFtIngestSettings)
+    accel_ingest: AccelIngestSettings = Field(
+        default_factory=lambda: AccelIngestSettings.model_validate({}))
     rws_supervisor: RwsSupervisorSettings = Field(default_factory=RwsSupervisorSettings)
     estimator: EstimatorSettings = Field(default_factory=EstimatorSettings)
     compensator: CompensatorSettings = Field(default_factory=CompensatorSettings)
@@ -233,6 +236,7 @@ __all__ = [
     "NetFtIngestSettings",
     "NetFtSimSettings",
     "OPTIONAL_SERVICES",
+    "AccelIngestSettings",
     "PeakSettings",
     "PipelineConfig",
     "RapidVariables",

@@ -206,6 +206,40 @@ class RwsSupervisorSettings(Strict):
     rapid: RapidVariables = Field(default_factory=RapidVariables)
 
 
+ACCEL_SOURCES = ("sim", "phidget")
+ACCEL_CLASSES = ("mot1100", "lab1k")
+
+
+class AccelIngestSettings(Strict):
+    """The tool accelerometer's ingest (services/accel_ingest.py) and its device."""
+
+    source: Literal["sim", "phidget"] = Field(
+        "sim", description="sim: the simulated cell's accelerometer; phidget: a Phidgets "
+        "accelerometer (MOT1100_0) on a VINT hub, through the phidget22 package",
+    )
+    device_class: Literal["mot1100", "lab1k"] = Field(
+        "mot1100", description="sim source: which accelerometer the simulated tool carries — "
+        "mot1100 (Phidgets MOT1100, 100 Hz) or lab1k (a 1 kHz DC-coupled MEMS accelerometer, "
+        "ADXL355 class; loadcomp.sim.instruments.ACCEL_CLASSES)",
+    )
+    data_interval_ms: int = Field(
+        10, ge=1, le=1000, description="phidget: the channel's DataInterval, ms (MOT1100: at "
+        "least 10 ms, checked against the device's MinDataInterval at attach)",
+    )
+    attach_timeout_ms: int = Field(5000, ge=1, description="phidget: openWaitForAttachment, ms")
+    serial_number: int = Field(-1, ge=-1, description="phidget: VINT hub serial (-1: any)")
+    hub_port: int = Field(-1, ge=-1, le=5, description="phidget: VINT hub port (-1: any)")
+    range_g: float = Field(
+        8.0, gt=0, description="readings beyond ±this on any axis are implausible, g (MOT1100: "
+        "±8 g full scale)",
+    )
+    max_ahead_ms: float = Field(
+        200.0, gt=0, description="a device timestamp further ahead of the arrival times than "
+        "this (since the last accepted reading) is implausible, ms",
+    )
+    stale_ms: float = Field(100.0, gt=0, description="silence after which the stream is stale")
+
+
 class SimFaults(Strict):
     """Fault injection of a simulator (tests): seeded datagram loss."""
 

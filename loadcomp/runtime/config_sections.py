@@ -244,13 +244,15 @@ SERVICE_NAMES = (
     "netft_sim",
     "egm_ingest",
     "netft_ingest",
+    "accel_ingest",
     "rws_supervisor",
     "estimator",
     "compensator",
     "recorder",
     "foxglove_bridge",
 )
-OPTIONAL_SERVICES = ("foxglove_bridge",)  # off unless `services.<name>` is given in the file
+OPTIONAL_SERVICES = ("foxglove_bridge", "accel_ingest")
+"""Off unless ``services.<name>`` is given in the file."""
 
 
 def _default_services() -> dict[str, ServiceSettings]:

@@ -44,10 +44,10 @@ START_GROUPS: tuple[tuple[str, ...], ...] = (
     ("router",),
     ("recorder", "foxglove_bridge"),
     ("egm_ingest", "netft_ingest", "rws_supervisor", "estimator", "compensator"),
-    ("robot_sim", "netft_sim"),
+    ("robot_sim", "netft_sim", "accel_ingest"),
 )
 STOP_GROUPS: tuple[tuple[str, ...], ...] = (
-    ("robot_sim", "netft_sim"),
+    ("robot_sim", "netft_sim", "accel_ingest"),
     ("rws_supervisor", "egm_ingest", "netft_ingest"),
     ("estimator",),
     ("compensator",),
@@ -185,7 +185,8 @@ class Launcher:
     # -- processes --------------------------------------------------------------------------------
     def _argv(self, name: str) -> list[str]:
         argv = [sys.executable, "-m", f"services.{name}", "--config", str(self.config_path)]
-        if name in SIM_SERVICES:
+        if name in SIM_SERVICES or (name == "accel_ingest"
+                                    and self.cfg.accel_ingest.source == "sim"):
             argv += ["--epoch-ns", "-1"]  # wait for the epoch published once both are up
         if name == "recorder":
             argv += ["--output", str(self.output), "--manifest", str(self.manifest)]

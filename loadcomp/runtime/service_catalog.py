@@ -44,6 +44,13 @@ CATALOG: dict[str, ServiceSpec] = {
             ("ft/wrench",),
         ),
         ServiceSpec(
+            "accel_ingest",
+            "tool accelerometer (Phidgets MOT1100 on a VINT hub, or the simulated cell's) → "
+            "readings (range, clock, stale checked)",
+            ("usb:phidget22 Accelerometer", "sim/epoch"),
+            ("ref/accel",),
+        ),
+        ServiceSpec(
             "rws_supervisor",
             "polls the RAPID test flag and parameters over RWS",
             ("http:RWS",),
@@ -52,7 +59,7 @@ CATALOG: dict[str, ServiceSpec] = {
         ServiceSpec(
             "estimator",
             "tool acceleration from the poses, every configured estimator",
-            ("robot/pose",),
+            ("robot/pose", "ft/wrench", "ref/accel"),
             ("estimate/<estimator>",),
         ),
         ServiceSpec(

@@ -18,6 +18,18 @@ axis (tilted by ``acc_tilt_deg``), reading specific force in g (at rest in free 
 internally sampled every 1 ms of its clock, low-passed (first order, ``acc_bandwidth_hz``),
 reported every ``acc_interval_ms`` with its timestamp in ms, plus noise, rounded to the
 resolution and clipped at ±range.
+
+**Accelerometer classes** (:data:`ACCEL_CLASSES`, :func:`with_accel_class`): the MOT1100 the
+study used (the default parameters) and the 1 kHz class a lab would add for this measurement
+(``lab1k``): a DC-coupled MEMS accelerometer of the Analog Devices ADXL355 class (purchasable as
+the EVAL-ADXL355-PMDZ board, read over SPI by a small microcontroller that stamps each sample on
+its crystal clock and sends it over USB). Why that class: a 2 Hz compression's acceleration has
+its harmonics up to ≈ 10 Hz and the wrist rings at ≈ 60 Hz, so the sensor must respond at DC
+(a piezoelectric ICP sensor's 0.5 Hz high-pass would shift the 2 Hz fundamental by ≈ 14°), have
+a bandwidth well above 60 Hz with little phase lag, and sample fast enough not to alias the
+ringing (the MOT1100's 100 Hz folds 60 Hz onto 40 Hz); ±8 g covers the ≈ ±1.5 g of the motion.
+The ``lab1k`` figures are the ADXL355 datasheet's as recalled here (not re-checked against the
+document in this session: unsure to the last digit).
 """
 
 from __future__ import annotations
@@ -36,6 +48,34 @@ FloatArray = NDArray[np.float64]
 
 ACC_INTERNAL_S = 0.001
 """The accelerometer's internal sample period (its clock), s."""
+
+ACCEL_CLASSES: dict[str, dict[str, float]] = {
+    "mot1100": {},  # the CellParams defaults (their descriptions give the sources)
+    "lab1k": {
+        # ADXL355 datasheet (Rev. B): output data rate up to 4 kHz; 1 kHz chosen (ODR setting)
+        "acc_interval_ms": 1,
+        # datasheet: ±2/±4/±8 g ranges
+        "acc_range_g": 8.0,
+        # datasheet: 20-bit output, 15.6 µg/LSB at ±8 g
+        "acc_resolution_g": 15.6e-6,
+        # datasheet: noise density 25 µg/√Hz; over the filter's ≈ 250 Hz band (× π/2 for a
+        # first order): 25e-6·√(250·1.57) ≈ 0.5 mg
+        "acc_noise_g": 0.0005,
+        # datasheet: the digital low-pass's corner is ODR/4 (250 Hz at 1 kHz); modelled first
+        # order (the real decimation filter is of higher order: assumed)
+        "acc_bandwidth_hz": 250.0,
+        # the microcontroller's crystal, ±50 ppm class: assumed
+        "acc_clock_ppm": 30.0,
+    },
+}
+"""The simulated tool's accelerometer classes: CellParams fields they set, with sources."""
+
+
+def with_accel_class(p: CellParams, name: str) -> CellParams:
+    """The cell's parameters with accelerometer class ``name`` (:data:`ACCEL_CLASSES`)."""
+    if name not in ACCEL_CLASSES:
+        raise ValueError(f"unknown accelerometer class {name!r}; known: {sorted(ACCEL_CLASSES)}")
+    return CellParams.model_validate({**p.model_dump(), **ACCEL_CLASSES[name]})
 
 
 class Interferometer:

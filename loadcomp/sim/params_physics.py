@@ -388,9 +388,10 @@ class InstrumentParams(BaseModel):
         description="Rate error of the interferometer's clock, ppm. Assumed.",
     )
     acc_interval_ms: int = Field(
-        default=10, ge=10, le=1000,
+        default=10, ge=1, le=1000,
         description=(
-            "Accelerometer data interval, ms (Phidgets MOT1100: ≥ 10 ms, i.e. at most 100 Hz)."
+            "Accelerometer data interval, ms (Phidgets MOT1100: ≥ 10 ms, i.e. at most 100 Hz; "
+            "the 1 kHz class of loadcomp.sim.instruments.ACCEL_CLASSES: 1 ms)."
         ),
     )
     acc_range_g: float = Field(

@@ -133,3 +133,25 @@ def test_the_simulated_cell_feeds_the_accelerometer_to_the_fusion() -> None:
                       sess.inputs.reference, sess.inputs.boxes)
     e2 = run_node(bare, st).estimates["accel_kf"]
     assert e2.late.mean() > 0.9 and not res.estimates["accel_kf"].late.any()
+
+
+def test_live_estimator_subscribes_the_accelerometer_only_for_an_estimator_that_takes_it() -> None:
+    """Message by message in log order (as the service gets them), the live estimator gives the
+    offline node's accel_kf estimates bit for bit."""
+    from loadcomp.processing.live import LiveEstimator
+    from loadcomp.runtime.topics import REF_ACCEL, relative
+
+    assert REF_ACCEL not in LiveEstimator(calibrated().with_estimators(estimators("kf"))).topics
+    sess = session("free-50mm-120cpm-12x")
+    st = calibrated().with_estimators(estimators("kf_ss", "accel_kf"))
+    live = LiveEstimator(st)
+    assert REF_ACCEL in live.topics
+    got: list[float] = []
+    for r in sess.raw:
+        rel = relative(r.topic)
+        if rel in live.topics:
+            got += [a for c in live.on_message(rel, r.data) if c.estimator == "accel_kf"
+                    for a in c.a_mm_s2.tolist()]
+    want = run_node(sess.inputs, st).estimates["accel_kf"].a_mm_s2
+    assert len(got) > 0.95 * len(want)
+    np.testing.assert_array_equal(np.array(got), want[:len(got)])

@@ -8,8 +8,10 @@ of the peak from the reference in N, kgf and % of the reference (null in free ai
 reference is 0 N), its expanded uncertainty U (k = 2) including the reference's own relative
 uncertainty (``peaks.reference_u_rel``), pass/fail against ``peaks.tolerance_kgf`` (both from the
 recording's pipeline unless given); the uncompensated (raw) peaks beside them; the compressions
-excluded because their data was incomplete, with the reason. ``--plot DIR`` writes PNG figures
-(matplotlib, Agg backend).
+excluded because their data was incomplete, with the reason; and what the study plotted from its
+reference instruments when the recording has them (``study``:
+:mod:`loadcomp.analysis.study_figures`, fig. 5.3 estimate vs accelerometer, fig. 6.2 robot vs
+interferometer depth). ``--plot DIR`` writes PNG figures (matplotlib, Agg backend).
 """
 
 from __future__ import annotations
@@ -69,6 +71,7 @@ class Report:
     tolerance_kgf: float
     reference_u_rel: float = 0.0
     excluded: list[Excluded] = field(default_factory=list)
+    study: dict[str, Any] | None = None  # the study's figures 5.3 and 6.2 (study_figures)
 
     def to_dict(self) -> dict[str, Any]:
         def one(r: StreamReport) -> dict[str, Any]:
@@ -81,7 +84,7 @@ class Report:
                 "reference_u_rel": self.reference_u_rel,
                 "uncompensated": one(self.uncompensated),
                 "estimators": {k: one(v) for k, v in self.estimators.items()},
-                "excluded": [asdict(e) for e in self.excluded]}
+                "excluded": [asdict(e) for e in self.excluded], "study": self.study}
 
 
 def build_report(peaks: Mapping[str, Sequence[pb.Peak]], *, source: str = "",
@@ -175,7 +178,11 @@ def report_file(path: str | Path, *, tolerance_kgf: float | None = None,
     peaks = read_peaks(path)
     if not any(peaks.values()):
         peaks = peaks_from_forces(path)
-    return build_report(peaks, source=str(path), tolerance_kgf=tol, reference_u_rel=u_rel)
+    rep = build_report(peaks, source=str(path), tolerance_kgf=tol, reference_u_rel=u_rel)
+    from loadcomp.analysis.study_figures import study_figures
+
+    rep.study = study_figures(path).to_dict()
+    return rep
 
 
 # --------------------------------------------------------------------------- printing
@@ -213,6 +220,16 @@ def print_report(rep: Report, console: Any = None) -> None:
         for (cycle, step, k), reasons in sorted(by_cycle.items()):
             why = "; ".join(sorted(set(reasons.values())))
             con.print(f"  compression {cycle} (step {step}, #{k} in step): {why}")
+    sd = rep.study or {}
+    if sd.get("accel_dev_mm_s2"):
+        dev = ", ".join(f"{k} {v / 1000:.3f}" for k, v in sd["accel_dev_mm_s2"].items())
+        con.print(f"estimate vs accelerometer at its peaks (fig. 5.3), mean |Δa| m/s²: {dev}")
+    if sd.get("depth_mean_dev_mm") is not None:
+        u = sd.get("depth_u95_mm")
+        con.print(f"robot − interferometer depth at the bottoms (fig. 6.2): "
+                  f"{sd['depth_mean_dev_mm']:+.3f} mm"
+                  + (f" (U95 {u:.3f} mm)" if u is not None else "")
+                  + f" over {len(sd['depth_dev_mm'])} compressions")
 
 
 def report_json(rep: Report) -> str:
@@ -300,6 +317,13 @@ def plot_report(path: str | Path, rep: Report, out_dir: str | Path,
         fig.savefig(f2, dpi=110)
         plt.close(fig)
         files.append(f2)
+    from loadcomp.analysis.study_figures import StudyFigures, plot_study, study_figures
+
+    sd = rep.study
+    fig_s = (study_figures(path) if sd is None else
+             StudyFigures(sd["accel_dev_mm_s2"], sd["accel_excess_mm_s2"], sd["depth_robot_mm"],
+                          sd["depth_dev_mm"]))
+    files += plot_study(fig_s, out, Path(path).name)
     return files
 
 

@@ -29,12 +29,13 @@ import numpy as np
 
 from loadcomp.analysis.lab import static_rows
 from loadcomp.analysis.reference import bottom_depths, case_reference, zero_offset
+from loadcomp.analysis.study_figures import accel_measures
 from loadcomp.processing.estimation import EstimatorConfig
 from loadcomp.processing.estimators import PUBLISHED, make_estimator
 from loadcomp.processing.loadcell import LoadCellCalibration
 from loadcomp.processing.offline import NodeInputs, NodeResult
 from loadcomp.processing.offline import run_node as _run_node
-from loadcomp.processing.peaks import KGF_N, detect_cycles, summarize
+from loadcomp.processing.peaks import detect_cycles, summarize
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.sim import CellModel, CellParams, cell_params, validation_cases
@@ -168,41 +169,10 @@ def evaluate_case(cfg: PipelineConfig, case: str, seed: int, rates: dict[str, Sp
     enc = np.array([c.z_ref - c.z_bottom for c in cycles
                     if any(c.t_top0 <= p.time_ns <= c.t_top1 for p in ref_peaks)])
     dyn = float(np.nanmean(enc - bottoms)) if len(enc) == len(bottoms) else math.nan
-    excess, dev = _accel_measures(sess.ref_accel, res, win, step.depth_mm, step.rate_cpm)
+    excess, dev = accel_measures(*sess.ref_accel, win, step.depth_mm, step.rate_cpm,
+                                 {n: (e.time_ns, e.a_mm_s2) for n, e in res.estimates.items()})
     return CaseOutcome(case, params.test_object, step.depth_mm, step.rate_cpm, rows, excess,
                        dev, dyn)
-
-
-def _accel_measures(ref_accel: tuple[Any, Any], res: NodeResult, win: list[tuple[int, int]],
-                    depth_mm: float, rate_cpm: float
-                    ) -> tuple[tuple[float, float], dict[str, float]]:
-    """Accelerometer peaks vs the generated profile; estimates vs the accelerometer."""
-    t_a, az = _sorted(*ref_accel)
-    rest = az[t_a < (win[0][0] if win else t_a[-1])][:100]
-    g0 = float(np.mean(rest)) if len(rest) else 1.0
-    acc = (az / g0 - 1.0) * KGF_N * 1000.0  # mm/s², up positive, gravity removed
-    gen = 4.0 * math.pi**2 * (rate_cpm / 60.0) ** 2 * depth_mm
-    ups, downs, at_up, at_dn = [], [], [], []
-    for lo, hi in win:
-        a0, a1 = np.searchsorted(t_a, [lo, hi])
-        if a1 - a0 < 3:
-            continue
-        seg = acc[a0:a1]
-        ups.append(float(seg.max()))
-        downs.append(float(seg.min()))
-        at_up.append(a0 + int(np.argmax(seg)))
-        at_dn.append(a0 + int(np.argmin(seg)))
-    excess = (float(np.mean(ups)) - gen, -float(np.mean(downs)) - 9.0 / 16.0 * gen) \
-        if ups else (math.nan, math.nan)
-    dev = {}
-    idx = np.array(at_up + at_dn, dtype=np.int64)
-    for name, e in res.estimates.items():
-        if not len(idx):
-            dev[name] = math.nan
-            continue
-        est = np.interp(t_a[idx].astype(np.float64), e.time_ns.astype(np.float64), e.a_mm_s2)
-        dev[name] = float(np.mean(np.abs(est - acc[idx])))
-    return excess, dev
 
 
 def idealised_accel_dev(depth_mm: float, rate_cpm: float, params: CellParams, seed: int = 5,

@@ -53,3 +53,22 @@ def test_incomplete_compressions_are_listed_with_their_reason() -> None:
     rep = build_report({"diff": [ok, bad]})
     assert rep.estimators["diff"].summary.n == 1  # the incomplete one is not counted
     assert [(e.cycle, e.reason) for e in rep.excluded] == [(6, "force gap")]
+
+
+def test_the_studys_figures_from_the_reference_instruments(tmp_path: Path) -> None:
+    """fig. 5.3: the fused estimate sits far closer to the accelerometer at its peaks than an
+    EGM-only one; fig. 6.2: the robot's depth differs from the interferometer's by the arm's
+    bending (sub-mm to mm), per counted compression; both in --json and as PNGs."""
+    cfg = PipelineConfig.model_validate({})
+    st = NodeSettings.from_config(cfg).with_estimators(
+        [EstimatorConfig("kf_ss", "kf_ss"), EstimatorConfig("accel_kf", "accel_kf")])
+    out = tmp_path / "sim.mcap"
+    simulate(case_session("TA22-80mm-120cpm-40x", 5, cfg), cfg, st, output=out)
+    doc = json.loads(loadcomp("report", str(out), "--json", "--plot", str(tmp_path / "p")).stdout)
+    sd = doc["study"]
+    dev = sd["accel_dev_mm_s2"]
+    assert dev["accel_kf"] < 0.5 * dev["kf_ss"], dev
+    assert len(sd["depth_dev_mm"]) == doc["estimators"]["kf_ss"]["n"]
+    assert 0.0 < abs(sd["depth_mean_dev_mm"]) < 3.0 and sd["depth_u95_mm"] < 0.5
+    assert (tmp_path / "p" / "fig5_3_accel_deviation.png").stat().st_size > 1000
+    assert (tmp_path / "p" / "fig6_2_depth_deviation.png").stat().st_size > 1000

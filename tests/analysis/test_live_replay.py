@@ -22,8 +22,7 @@ from tests.helpers import ROOT, write_pipeline
 
 SHORT_SIM = {"idle_before_s": 2.0, "idle_after_s": 1.0,
              "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 10}]}
-ESTIMATORS = {"estimators": [{"name": "diff"}, {"name": "kf"}, {"name": "accel_kf"}]}
-# accel_kf takes the tool accelerometer (accel_ingest, on in the default pipeline) live
+ESTIMATORS = {"estimators": [{"name": "diff"}, {"name": "kf"}]}
 
 
 @pytest.fixture(scope="module")
@@ -46,13 +45,13 @@ def _decoded(path: Path, kind: str) -> dict[str, list[bytes]]:
 def test_replay_reproduces_the_live_estimates_forces_and_peaks(live: Path,
                                                                tmp_path: Path) -> None:
     forces = _decoded(live, "force")
-    assert set(forces) == {"cell1/force/diff", "cell1/force/kf", "cell1/force/accel_kf"}
+    assert set(forces) == {"cell1/force/diff", "cell1/force/kf"}
     late = sum(pb.Force.FromString(b).late for v in forces.values() for b in v)
     assert late == 0, f"{late} force samples hit the bound on this machine"
     assert all(pb.Force.FromString(v[-1]).tared for v in forces.values())
     out = tmp_path / "replayed.mcap"
     res = replay(live, out)
-    assert res.estimators == ["diff", "kf", "accel_kf"]
+    assert res.estimators == ["diff", "kf"]
     for kind in ("estimate", "force", "peak"):
         rec, rep = _decoded(live, kind), _decoded(out, kind)
         assert rec.keys() == rep.keys(), kind

@@ -1,0 +1,45 @@
+"""A live `loadcomp run` with the fusion estimator: the tool accelerometer comes from its own
+service (accel_ingest, on in the default pipeline), the estimator takes it as a side input, and
+the recording replayed offline gives the live estimates, forces and peaks value for value."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from loadcomp.proto import loadcomp_pb2 as pb
+from loadcomp.recording.reading import payloads_by_topic
+from loadcomp.recording.replay import replay
+from tests.helpers import ROOT, write_pipeline
+
+pytestmark = pytest.mark.slow
+SHORT_SIM = {"idle_before_s": 2.0, "idle_after_s": 1.0,
+             "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 10}]}
+
+
+def test_live_fusion_is_replayed_value_for_value(tmp_path: Path) -> None:
+    cfg = write_pipeline(tmp_path, sim=SHORT_SIM,
+                         estimator={"estimators": [{"name": "accel_kf"}]})
+    live = tmp_path / "run.mcap"
+    proc = subprocess.run(
+        [sys.executable, "-m", "loadcomp.commands.cli", "run", "--config", str(cfg),
+         "--duration", "12", "--quiet", "--output", str(live)],
+        capture_output=True, text=True, timeout=180, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    rec = payloads_by_topic(live)
+    assert len(rec["cell1/ref/accel"]) > 800  # 100 Hz from accel_ingest, ~12 s
+    forces = [pb.Force.FromString(b) for b in rec["cell1/force/accel_kf"]]
+    late = sum(f.late for f in forces)
+    assert late == 0, f"{late} force samples hit the bound on this machine"
+    out = tmp_path / "replayed.mcap"
+    replay(live, out)
+    rep = payloads_by_topic(out)
+    for kind, cls in (("estimate", pb.Estimate), ("force", pb.Force), ("peak", pb.Peak)):
+        topic = f"cell1/{kind}/accel_kf"
+        a: list[Any] = [cls.FromString(b) for b in rec[topic]]
+        b: list[Any] = [cls.FromString(x) for x in rep[topic]]
+        assert len(a) == len(b) > 0 and a == b, topic

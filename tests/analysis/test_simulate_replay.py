@@ -94,5 +94,6 @@ def test_report_from_peaks_and_from_forces(simulated: Path, tmp_path: Path) -> N
 
 def test_report_plots(simulated: Path, tmp_path: Path) -> None:
     loadcomp("report", str(simulated), "--plot", str(tmp_path / "fig"))
-    assert {p.name for p in (tmp_path / "fig").iterdir()} == {"deviation.png",
-                                                             "force_vs_time.png"}
+    assert {p.name for p in (tmp_path / "fig").iterdir()} == {
+        "deviation.png", "force_vs_time.png",  # and the study's, from ref/accel and ref/depth:
+        "fig5_3_accel_deviation.png", "fig6_2_depth_deviation.png"}

@@ -74,6 +74,8 @@ class Report:
     study: dict[str, Any] | None = None  # the study's figures 5.3 and 6.2 (study_figures)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-able; ``study`` only when it was computed."""
+
         def one(r: StreamReport) -> dict[str, Any]:
             d = r.summary.to_dict()
             d["causal"] = r.causal
@@ -84,7 +86,8 @@ class Report:
                 "reference_u_rel": self.reference_u_rel,
                 "uncompensated": one(self.uncompensated),
                 "estimators": {k: one(v) for k, v in self.estimators.items()},
-                "excluded": [asdict(e) for e in self.excluded], "study": self.study}
+                "excluded": [asdict(e) for e in self.excluded],
+                **({"study": self.study} if self.study is not None else {})}
 
 
 def build_report(peaks: Mapping[str, Sequence[pb.Peak]], *, source: str = "",
@@ -164,7 +167,7 @@ def peaks_from_forces(path: str | Path) -> dict[str, list[pb.Peak]]:
 
 
 def report_file(path: str | Path, *, tolerance_kgf: float | None = None,
-                reference_u_rel: float | None = None) -> Report:
+                reference_u_rel: float | None = None, study: bool = False) -> Report:
     """The report of a recording; tolerance and the reference's relative uncertainty from its
     pipeline (``peaks.tolerance_kgf``, ``peaks.reference_u_rel``) unless given."""
     meta = read_metadata(path)
@@ -179,9 +182,10 @@ def report_file(path: str | Path, *, tolerance_kgf: float | None = None,
     if not any(peaks.values()):
         peaks = peaks_from_forces(path)
     rep = build_report(peaks, source=str(path), tolerance_kgf=tol, reference_u_rel=u_rel)
-    from loadcomp.analysis.study_figures import study_figures
+    if study:  # the study's figures (``--study``; the run catalog keeps the peak report only)
+        from loadcomp.analysis.study_figures import study_figures
 
-    rep.study = study_figures(path).to_dict()
+        rep.study = study_figures(path).to_dict()
     return rep
 
 

@@ -241,6 +241,10 @@ def report_command(
     = None,
     tolerance_kgf: Annotated[float | None, typer.Option(
         help="pass/fail limit, kgf (default: the recording's peaks.tolerance_kgf)")] = None,
+    study: Annotated[bool, typer.Option(
+        help="add the study's figures from the reference instruments: estimate vs "
+             "accelerometer (fig. 5.3), robot vs interferometer depth (fig. 6.2); --plot "
+             "always draws them")] = False,
 ) -> None:
     """Per-estimator mean peak deviation from the reference, with U95 and pass/fail."""
     from loadcomp.analysis.report import plot_report, print_report, report_file, report_json
@@ -248,7 +252,7 @@ def report_command(
     if not file.exists():
         err.print(f"[red]{file}: no such file[/red]")
         raise typer.Exit(1)
-    rep = report_file(file, tolerance_kgf=tolerance_kgf)
+    rep = report_file(file, tolerance_kgf=tolerance_kgf, study=study)
     if as_json:
         typer.echo(report_json(rep))
     else:

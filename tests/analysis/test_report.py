@@ -64,7 +64,8 @@ def test_the_studys_figures_from_the_reference_instruments(tmp_path: Path) -> No
         [EstimatorConfig("kf_ss", "kf_ss"), EstimatorConfig("accel_kf", "accel_kf")])
     out = tmp_path / "sim.mcap"
     simulate(case_session("TA22-80mm-120cpm-40x", 5, cfg), cfg, st, output=out)
-    doc = json.loads(loadcomp("report", str(out), "--json", "--plot", str(tmp_path / "p")).stdout)
+    doc = json.loads(loadcomp("report", str(out), "--json", "--study", "--plot",
+                              str(tmp_path / "p")).stdout)
     sd = doc["study"]
     dev = sd["accel_dev_mm_s2"]
     assert dev["accel_kf"] < 0.5 * dev["kf_ss"], dev
@@ -72,3 +73,4 @@ def test_the_studys_figures_from_the_reference_instruments(tmp_path: Path) -> No
     assert 0.0 < abs(sd["depth_mean_dev_mm"]) < 3.0 and sd["depth_u95_mm"] < 0.5
     assert (tmp_path / "p" / "fig5_3_accel_deviation.png").stat().st_size > 1000
     assert (tmp_path / "p" / "fig6_2_depth_deviation.png").stat().st_size > 1000
+    assert "study" not in json.loads(loadcomp("report", str(out), "--json").stdout)

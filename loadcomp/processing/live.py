@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from loadcomp.processing.accel import AccelChunk
 from loadcomp.processing.node import CompensationNode, EstimationNode, Output
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import EstimateChunk, PoseChunk, WrenchBuffer
@@ -23,6 +24,7 @@ from loadcomp.runtime.topics import (
     ESTIMATES,
     NETFT_CONFIG,
     POSE,
+    REF_ACCEL,
     TEST_STATE,
     TRUTH,
     WRENCH,
@@ -35,13 +37,15 @@ class UnknownTopic(ValueError):
 
 
 class LiveEstimator:
-    """Poses, wrenches, test states → estimates (``services/estimator.py``)."""
-
-    topics = (POSE, WRENCHES, WRENCH, TEST_STATE, NETFT_CONFIG)
+    """Poses, wrenches, test states (and the tool accelerometer, when an estimator takes it)
+    → estimates (``services/estimator.py``)."""
 
     def __init__(self, st: NodeSettings) -> None:
         self.node = EstimationNode(st, live=True)
         self._held = WrenchBuffer()
+        self.topics: tuple[str, ...] = (POSE, WRENCHES, WRENCH, TEST_STATE, NETFT_CONFIG)
+        if "accel" in self.node.sides.streams:
+            self.topics += (REF_ACCEL,)
 
     def _wrenches(self) -> list[EstimateChunk]:
         chunk = self._held.take()
@@ -66,6 +70,9 @@ class LiveEstimator:
             out = self._wrenches()
             self.node.on_box(pb.NetFtConfig.FromString(payload))
             return out
+        if topic == REF_ACCEL and REF_ACCEL in self.topics:
+            out = self._wrenches()
+            return out + self.node.on_accel(AccelChunk.of([pb.RefAccel.FromString(payload)]))
         raise UnknownTopic(topic)
 
     def tick(self) -> list[EstimateChunk]:

@@ -6,7 +6,8 @@ conventions). Published (the simulation study): ``diff``, ``ldd``, ``fcfe``, ``k
 ``kf_ss`` (steady-state Kalman gain), ``savgol`` (causal Savitzky–Golay), ``harmonic``
 (sliding least-squares fit of the compression harmonics at ``rate_cpm``), ``harmonic_kf``
 (Kalman filter on the same periodic model), ``arm`` (the tool behind the identified arm mode,
-model-based) and ``rts`` (non-causal RTS smoother over the ``kf``
+model-based), ``accel_kf`` (Kalman filter fusing the EGM with the tool accelerometer, side input
+``accel``) and ``rts`` (non-causal RTS smoother over the ``kf``
 model, offline replay only). Usage::
 
     est = make_estimator("savgol", ts_s=0.004, window=21)
@@ -19,6 +20,7 @@ from __future__ import annotations
 import inspect
 from typing import Any
 
+from loadcomp.processing.estimators.accel_kf import AccelKalman
 from loadcomp.processing.estimators.arm import ArmModel
 from loadcomp.processing.estimators.base import Estimate, Estimator, FloatArray
 from loadcomp.processing.estimators.diff import Diff
@@ -44,6 +46,7 @@ ESTIMATORS: dict[str, type[Estimator]] = {
         HarmonicKalman,
         RtsSmoother,
         ArmModel,
+        AccelKalman,
     )
 }
 

@@ -45,19 +45,20 @@ compliance_table:
   - 1.2609999999999957
 tool_mass_kg: 6.30087
 arm:
-  f_hz: 8.4197
-  zeta: 0.06098
+  f_hz: 8.41512
+  zeta: 0.05954
 delays_samples:
-  diff: -0.2499
-  ldd: 1.2454
-  fcfe: -1.2719
-  kf: 10.2469
-  kf_ss: 10.2469
-  savgol: 8.719
-  harmonic: -0.9153
-  harmonic_kf: 1.2097
-  arm: -0.7856
-  rts: -1.2813
+  diff: -0.2072
+  ldd: 1.2699
+  fcfe: -1.1681
+  kf: 10.1892
+  kf_ss: 10.1892
+  savgol: 8.7527
+  harmonic: -0.9221
+  harmonic_kf: 0.5421
+  arm: -0.8026
+  rts: -1.2475
+  accel_kf: 1.1855
 provenance:
   static: analysis.lab.static_calibration (simulated static tests, seed 7)
   free_air: simulated calibration, seed 1001
@@ -82,10 +83,10 @@ provenance:
       samples: 20027
     tool_mass_kg: 6.300869820051918
     arm:
-      f_hz: 8.41970368215335
-      zeta: 0.06097623581164298
-      delay_s: -0.002107631694725943
-      rms_n: 3.1286242127186608
-      rms_rigid_n: 17.990220276726266
+      f_hz: 8.415116108217633
+      zeta: 0.059541369511625974
+      delay_s: -0.0022461157684622534
+      rms_n: 3.079292045129183
+      rms_rigid_n: 15.37869169922649
       samples: 11974
   delays: fit_delays on the delay run (zero delays, tared)

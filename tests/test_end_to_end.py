@@ -25,6 +25,21 @@ def _assert_contiguous(seqs: list[int], what: str) -> None:
     assert not gaps, f"{what}: sequence gaps {gaps[:5]}"
 
 
+def _assert_wrenches_contiguous(rec: dict[str, list]) -> None:
+    """The RDT sequence restarts at 1 only where the box was restarted: netft_ingest saw the
+    stream silent (a stale event) and re-sent start (a loaded machine can stall the simulated box
+    that long now and then: at most once per run here); within each streaming session, no gap."""
+    wrenches = rec["cell1/ft/wrench"]
+    seqs = [m.seq for _, _, m in wrenches]
+    cuts = [i for i in range(1, len(seqs)) if seqs[i] < seqs[i - 1]]
+    stale = [lt for lt, _, m in rec.get("cell1/stream/rdt", []) if m.stale]
+    assert len(cuts) <= 1 and len(stale) >= len(cuts), (cuts, stale)
+    for i in cuts:
+        assert seqs[i] == 1 and any(lt <= wrenches[i][0] for lt in stale), (i, seqs[i], stale)
+    for a, b in zip([0, *cuts], [*cuts, len(seqs)], strict=True):
+        _assert_contiguous(seqs[a:b], "wrench")
+
+
 def _rate(samples: list[tuple[int, int, object]]) -> float:
     t = [s[0] for s in samples]
     return (len(t) - 1) / ((t[-1] - t[0]) / 1e9)
@@ -47,7 +62,7 @@ def test_rates_and_no_gaps(recording: dict[str, list]) -> None:
     assert 225 <= _rate(poses) <= 275, _rate(poses)
     assert 900 <= _rate(wrenches) <= 1100, _rate(wrenches)
     _assert_contiguous([m.seq for _, _, m in poses], "pose")
-    _assert_contiguous([m.seq for _, _, m in wrenches], "wrench")
+    _assert_wrenches_contiguous(recording)
     # log_time is the receive time carried in the message
     assert all(lt == m.recv_time_ns for lt, _, m in poses[:100])
 
@@ -103,4 +118,4 @@ def test_garbage_datagrams_are_counted_and_nothing_is_lost(tmp_path: Path) -> No
     netft_diag = rec["cell1/diag/netft_ingest"][-1][2]  # its socket is connected to the box's port:
     assert (netft_diag.malformed, netft_diag.rejected) == (0, 0)  # the kernel drops the rest
     _assert_contiguous([m.seq for _, _, m in rec["cell1/robot/pose"]], "pose")
-    _assert_contiguous([m.seq for _, _, m in rec["cell1/ft/wrench"]], "wrench")
+    _assert_wrenches_contiguous(rec)

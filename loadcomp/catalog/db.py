@@ -15,10 +15,13 @@
 
 from __future__ import annotations
 
+import sqlite3
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import sqlalchemy as sa
 from alembic import command
@@ -91,7 +94,7 @@ def make_engine(url: URL) -> Engine:
             # implicit BEGIN off, ours in "begin" below
             dbapi_conn.isolation_level = None  # type: ignore[attr-defined]
             cur = dbapi_conn.cursor()  # type: ignore[attr-defined]
-            cur.execute("PRAGMA journal_mode=WAL")
+            _wal(cur)
             cur.execute("PRAGMA foreign_keys=ON")
             cur.close()
 
@@ -101,6 +104,20 @@ def make_engine(url: URL) -> Engine:
 
         return engine
     return sa.create_engine(url, pool_pre_ping=True)
+
+
+def _wal(cur: Any) -> None:
+    """Switch a fresh file to WAL. The switch needs the file to itself and SQLite does not wait
+    for it with the busy timeout: two writers opening a new catalog at once retry for as long."""
+    deadline = time.monotonic() + BUSY_TIMEOUT_S
+    while True:
+        try:
+            cur.execute("PRAGMA journal_mode=WAL")
+            return
+        except sqlite3.OperationalError as err:
+            if "locked" not in str(err) or time.monotonic() > deadline:
+                raise
+            time.sleep(0.05)
 
 
 _BEGIN = "loadcomp_sqlite_begin"

@@ -16,6 +16,7 @@ compression positive; accelerations mm/s² up positive.
 from __future__ import annotations
 
 import math
+from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -51,6 +52,10 @@ bits), and a live simulator computes one block at a time without stalling its st
 (netft_ingest re-sends its start after 100 ms of silence)."""
 FT_BLOCK = 256
 """RDT records per generation block (≈ 0.26 s at 1 kHz)."""
+PREFETCH_BLOCKS = 2
+"""Blocks a live stream keeps computed ahead: a block whose computation is held up (a loaded
+machine) still never makes the simulated box fall silent (at one block ahead, the e2e runs saw
+≈ 100 ms silences at a block boundary, enough for netft_ingest to re-send start)."""
 REF_BLOCK = 1024
 """Interferometer samples / accelerometer readings per generation block."""
 BLOCK = FT_BLOCK
@@ -398,7 +403,7 @@ class FtStream:
         self._b = -1
         self._d: _FtBlock | None = None
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="ft-prefetch") if prefetch else None
-        self._next: Future[_FtBlock] | None = None
+        self._ahead: deque[Future[_FtBlock]] = deque()  # blocks being computed, in order
         self._bias = np.zeros(6, dtype=np.int64)
         self._last = np.zeros(6, dtype=np.int64)
         self._have_last = False
@@ -421,13 +426,16 @@ class FtStream:
     def _load(self, b: int) -> _FtBlock:
         while self._d is None or self._b < b:  # the filter state needs the blocks in order
             nb = self._b + 1
-            if self._next is not None:
-                self._d, self._next = self._next.result(), None
+            if self._ahead:
+                self._d = self._ahead.popleft().result()
             else:
                 self._d = self._m._ft_block(nb, self._box)
             self._b = nb
-            if self._pool is not None:  # the box's state is now at the end of block nb
-                self._next = self._pool.submit(self._m._ft_block, nb + 1, self._box)
+            if self._pool is not None:  # one worker: the blocks are computed in order
+                queued = nb + len(self._ahead)
+                while len(self._ahead) < PREFETCH_BLOCKS:
+                    queued += 1
+                    self._ahead.append(self._pool.submit(self._m._ft_block, queued, self._box))
         return self._d
 
     def next(self) -> FtSample:

@@ -305,11 +305,11 @@ def body(svc: Service) -> None:
             if settings.follow(link):
                 last_start = now
             settings.announce()
-            if core.monitor.events:
-                _publish_events(core, events, svc)
-            with outbox.lock:  # received = published + held + dropped, at any diag
+            with outbox.lock:  # received = published + held + dropped, at every diag
                 core.diag.extra["batches"] = outbox.batches  # samples the records went out in
                 core.diag.extra["held"] = outbox.held
+                if core.monitor.events:
+                    _publish_events(core, events, svc)
                 svc.publish_diag()
         link.send(CMD_STOP)
         log.info("stop command sent")

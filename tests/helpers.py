@@ -22,6 +22,10 @@ def free_port(kind: int = socket.SOCK_STREAM) -> int:
 def pipeline_dict(tmp: Path, **overrides: Any) -> dict[str, Any]:
     """The default pipeline with every port picked free now and recordings under ``tmp``."""
     base = loopback_pipeline(tmp)
+    # the simulated box shares this machine with the test and the pipeline: on a loaded 2-core
+    # machine it is held up ≈ 100 ms now and then (a real box is not), which at the default
+    # 100 ms made netft_ingest re-send start and the RDT sequence restart in the middle of a test
+    base.setdefault("netft_ingest", {}).setdefault("restart_after_ms", 400.0)
     for key, value in overrides.items():
         if isinstance(value, dict) and isinstance(base.get(key), dict):
             base[key].update(value)

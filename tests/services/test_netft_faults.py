@@ -32,7 +32,8 @@ def test_loss_bias_crash_restart_and_stop(tmp_path: Path) -> None:
     # a long free-air idle: the box is killed and restarted while the tool hangs at rest, however
     # slowly this machine starts processes
     cell = Cell(tmp_path, netft_sim={"faults": {"drop_fraction": 0.05, "seed": SEED}},
-                sim={"idle_before_s": 60.0})
+                sim={"idle_before_s": 60.0},
+                netft_ingest={"restart_after_ms": 100.0})  # the box's own restart rule
     out = tmp_path / "netft.mcap"
     wkey, skey = cell.key("ft", "wrench"), cell.key("stream", "rdt")
     dkey, simkey = cell.key("diag", "netft_ingest"), cell.key("diag", "netft_sim")

@@ -30,7 +30,7 @@ import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
-import scipy.signal  # noqa: F401 - the load-cell filter's; imported now, not at the first sample
+import scipy.linalg  # noqa: F401 - the sim's solvers: imported now, not at the first sample
 
 from loadcomp.protocols.netft_xml import NetFtCalibration, render_netftapi2
 from loadcomp.protocols.rdt import (
@@ -70,7 +70,8 @@ def xml_server(host: str, port: int, page: str) -> ThreadingHTTPServer:
 
     httpd = ThreadingHTTPServer((host, port), Handler)
     httpd.daemon_threads = True
-    threading.Thread(target=httpd.serve_forever, name="netftapi2", daemon=True).start()
+    threading.Thread(target=httpd.serve_forever, args=(0.05,), name="netftapi2",
+                     daemon=True).start()  # polls for shutdown every 50 ms (not 0.5 s)
     return httpd
 
 

@@ -5,12 +5,14 @@ publishes what comes back; tests and the pipeline benchmark drive them the same 
 Wrenches come in pose-aligned batches (``ft/wrenches``; single ``ft/wrench`` records, as ``loadcomp
 play`` sends them, work too) and are held until the node needs them
 (:class:`~.streams.WrenchBuffer`): the estimator needs them when a pose arrives or waits for the
-force at its time, the compensator when an estimate arrives; :meth:`tick` (every 0.1 s) hands over
-the rest, so the tare and the stall rule never wait longer. Outputs depend on timestamps only, so
-holding changes no number.
+force at its time, the compensator when an estimate arrives; :meth:`_LiveNode.tick` (every 0.1 s)
+hands over the rest, so the tare and the stall rule never wait longer. Outputs depend on
+timestamps only, so holding changes no number.
 """
 
 from __future__ import annotations
+
+from typing import Generic, TypeVar
 
 import numpy as np
 
@@ -31,37 +33,37 @@ from loadcomp.runtime.topics import (
     WRENCHES,
 )
 
+N = TypeVar("N", EstimationNode, CompensationNode)
+Out = TypeVar("Out", EstimateChunk, Output)
+
 
 class UnknownTopic(ValueError):
     """A message on a topic the service does not consume."""
 
 
-class LiveEstimator:
-    """Poses, wrenches, test states (and the tool accelerometer, when an estimator takes it)
-    → estimates (``services/estimator.py``)."""
+class _LiveNode(Generic[N, Out]):
+    """What both services share: the held wrenches and the test-state and box messages."""
 
-    def __init__(self, st: NodeSettings) -> None:
-        self.node = EstimationNode(st, live=True)
+    node: N
+
+    def __init__(self) -> None:
         self._held = WrenchBuffer()
-        self.topics: tuple[str, ...] = (POSE, WRENCHES, WRENCH, TEST_STATE, NETFT_CONFIG)
-        if "accel" in self.node.sides.streams:
-            self.topics += (REF_ACCEL,)
 
-    def _wrenches(self) -> list[EstimateChunk]:
+    def _wrenches(self) -> list[Out]:
         chunk = self._held.take()
-        return self.node.on_wrenches(chunk) if chunk is not None else []
+        return self.node.on_wrenches(chunk) if chunk is not None else []  # type: ignore[return-value]
 
-    def on_message(self, topic: str, payload: bytes) -> list[EstimateChunk]:
-        """One sample (``topic`` relative to the cell); raises on a bad payload or topic."""
+    def _hold(self, topic: str, payload: bytes) -> bool | None:
+        """Hold a wrench message: True when the buffer is full; None when ``topic`` is not one."""
         if topic == WRENCHES:
-            full = self._held.extend(pb.WrenchBatch.FromString(payload).wrenches)
-            return self._wrenches() if full or self.node.waiting else []
+            return self._held.extend(pb.WrenchBatch.FromString(payload).wrenches)
         if topic == WRENCH:  # one record per sample: `loadcomp play` of a recording
-            full = self._held.add(pb.Wrench.FromString(payload))
-            return self._wrenches() if full or self.node.waiting else []
-        if topic == POSE:
-            out = self._wrenches()
-            return out + self.node.on_poses(PoseChunk.from_messages([pb.Pose.FromString(payload)]))
+            return self._held.add(pb.Wrench.FromString(payload))
+        return None
+
+    def _state(self, topic: str, payload: bytes) -> list[Out] | None:
+        """A test state or the box's configuration (the held wrenches first, they come before
+        it); None when ``topic`` is neither."""
         if topic == TEST_STATE:
             out = self._wrenches()
             self.node.on_test_state(pb.TestState.FromString(payload))
@@ -70,16 +72,42 @@ class LiveEstimator:
             out = self._wrenches()
             self.node.on_box(pb.NetFtConfig.FromString(payload))
             return out
-        if topic == REF_ACCEL and REF_ACCEL in self.topics:
-            out = self._wrenches()
-            return out + self.node.on_accel(AccelChunk.of([pb.RefAccel.FromString(payload)]))
-        raise UnknownTopic(topic)
+        return None
 
-    def tick(self) -> list[EstimateChunk]:
+    def tick(self) -> list[Out]:
+        """Hand over the wrenches held (the service calls this every 0.1 s)."""
         return self._wrenches()
 
 
-class LiveCompensator:
+class LiveEstimator(_LiveNode[EstimationNode, EstimateChunk]):
+    """Poses, wrenches, test states (and the tool accelerometer, when an estimator takes it)
+    → estimates (``services/estimator.py``)."""
+
+    def __init__(self, st: NodeSettings) -> None:
+        super().__init__()
+        self.node = EstimationNode(st, live=True)
+        self.topics: tuple[str, ...] = (POSE, WRENCHES, WRENCH, TEST_STATE, NETFT_CONFIG)
+        if "accel" in self.node.sides.streams:
+            self.topics += (REF_ACCEL,)
+
+    def on_message(self, topic: str, payload: bytes) -> list[EstimateChunk]:
+        """One sample (``topic`` relative to the cell); raises on a bad payload or topic."""
+        full = self._hold(topic, payload)
+        if full is not None:
+            return self._wrenches() if full or self.node.waiting else []
+        if topic == POSE:
+            out = self._wrenches()
+            return out + self.node.on_poses(PoseChunk.from_messages([pb.Pose.FromString(payload)]))
+        if topic == REF_ACCEL and REF_ACCEL in self.topics:
+            out = self._wrenches()
+            return out + self.node.on_accel(AccelChunk.of([pb.RefAccel.FromString(payload)]))
+        state = self._state(topic, payload)
+        if state is None:
+            raise UnknownTopic(topic)
+        return state
+
+
+class LiveCompensator(_LiveNode[CompensationNode, Output]):
     """Wrenches, estimates, poses, test states, truth → forces and peaks
     (``services/compensator.py``)."""
 
@@ -87,52 +115,40 @@ class LiveCompensator:
               NETFT_CONFIG)
 
     def __init__(self, st: NodeSettings) -> None:
+        super().__init__()
         self.node = CompensationNode(st, live=True)
-        self._held = WrenchBuffer()
 
-    def _wrenches(self) -> list[Output]:
-        chunk = self._held.take()
-        return self.node.on_wrenches(chunk) if chunk is not None else []
+    def _estimates(self, ms: list[pb.Estimate]) -> list[Output]:
+        """This compensator's estimates among ``ms`` (not another compensator's estimators),
+        after the held wrenches, each estimator's as one chunk."""
+        by_estimator: dict[str, list[pb.Estimate]] = {}
+        for m in ms:
+            if m.estimator in self.node.matchers:
+                by_estimator.setdefault(m.estimator, []).append(m)
+        out = self._wrenches() if by_estimator else []
+        for mine in by_estimator.values():
+            out += self.node.on_estimates(EstimateChunk.from_messages(mine))
+        return out
 
     def on_message(self, topic: str, payload: bytes) -> list[Output]:
         """One sample (``topic`` relative to the cell); raises on a bad payload or topic."""
-        if topic == WRENCHES:
-            full = self._held.extend(pb.WrenchBatch.FromString(payload).wrenches)
+        full = self._hold(topic, payload)
+        if full is not None:
             return self._wrenches() if full else []
-        if topic == WRENCH:
-            return self._wrenches() if self._held.add(pb.Wrench.FromString(payload)) else []
         if topic == ESTIMATES:
-            by_estimator: dict[str, list[pb.Estimate]] = {}
-            for m in pb.EstimateBatch.FromString(payload).estimates:
-                if m.estimator in self.node.matchers:  # not another compensator's estimator
-                    by_estimator.setdefault(m.estimator, []).append(m)
-            out = self._wrenches() if by_estimator else []
-            for ms in by_estimator.values():
-                out += self.node.on_estimates(EstimateChunk.from_messages(ms))
-            return out
+            return self._estimates(list(pb.EstimateBatch.FromString(payload).estimates))
         if topic.startswith(ESTIMATE + "/"):  # one estimate per sample: `loadcomp play`
-            m = pb.Estimate.FromString(payload)
-            if m.estimator not in self.node.matchers:
-                return []  # another compensator's estimator
-            return self._wrenches() + self.node.on_estimates(EstimateChunk.from_messages([m]))
+            return self._estimates([pb.Estimate.FromString(payload)])
         if topic == POSE:
             return self.node.on_poses(PoseChunk.from_messages([pb.Pose.FromString(payload)]))
-        if topic == TEST_STATE:
-            out = self._wrenches()
-            self.node.on_test_state(pb.TestState.FromString(payload))
-            return out
-        if topic == NETFT_CONFIG:
-            out = self._wrenches()
-            self.node.on_box(pb.NetFtConfig.FromString(payload))
-            return out
         if topic == TRUTH:
             m = pb.Truth.FromString(payload)
             return self.node.on_reference(np.array([m.recv_time_ns], dtype=np.int64),
                                           np.array([m.contact_force_n]))
-        raise UnknownTopic(topic)
-
-    def tick(self) -> list[Output]:
-        return self._wrenches()
+        state = self._state(topic, payload)
+        if state is None:
+            raise UnknownTopic(topic)
+        return state
 
 
 __all__ = ["LiveCompensator", "LiveEstimator", "UnknownTopic"]

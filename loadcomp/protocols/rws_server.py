@@ -44,6 +44,9 @@ from urllib.parse import parse_qs, urlsplit
 REALM = "validusers@robapi.abb"
 MAX_NONCES = 1024
 SESSION_LIMIT_MSG = "Too many sessions: the controller's session pool is full"
+POLL_S = 0.05
+"""How often the server thread checks for :meth:`RwsServer.stop`, s (``serve_forever``'s 0.5 s
+default would hold every stop that long)."""
 
 
 def _md5(text: str) -> str:
@@ -259,7 +262,8 @@ class RwsServer:
             ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
             ctx.load_cert_chain(str(cfg.tls[0]), str(cfg.tls[1]))
             self.httpd.socket = ctx.wrap_socket(self.httpd.socket, server_side=True)
-        self._thread = threading.Thread(target=self.httpd.serve_forever, name="rws", daemon=True)
+        self._thread = threading.Thread(target=self.httpd.serve_forever, args=(POLL_S,),
+                                        name="rws", daemon=True)
 
     @property
     def port(self) -> int:

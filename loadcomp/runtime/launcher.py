@@ -5,9 +5,11 @@ without calibration or RWS password); its warnings (an uncalibrated real cell al
 the console, the live view and the launcher's diag (``state: uncalibrated``).
 
 Start order (each group waits for the liveliness tokens ``<cell>/alive/<service>`` of the previous
-one): router → recorder → ingest, supervision, estimation → simulators. Stop order is the reverse of
-the data flow (simulators first, recorder and router last) so the recording holds everything the
-other services published. Children run in their own process group: Ctrl-C reaches only the
+one): router → recorder → ingest, supervision, estimation and the simulators together (these wait
+for the time zero the launcher publishes once the whole group is up, so no simulated datum flows
+before its consumers listen; the processes' imports and set-up overlap). Stop order is the reverse
+of the data flow (simulators first, recorder and router last) so the recording holds everything
+the other services published. Children run in their own process group: Ctrl-C reaches only the
 launcher, which then stops them in order with SIGTERM. A child that dies is restarted with backoff
 when its policy says ``on-failure``; the recorder lists every file it opens in
 ``<logs>/recorder.files``, so a run that restarted it reports all of them (:attr:`RunResult.files`).
@@ -43,8 +45,8 @@ from loadcomp.runtime.topics import SIM_EPOCH
 START_GROUPS: tuple[tuple[str, ...], ...] = (
     ("router",),
     ("recorder", "foxglove_bridge"),
-    ("egm_ingest", "netft_ingest", "rws_supervisor", "estimator", "compensator"),
-    ("robot_sim", "netft_sim", "accel_ingest"),
+    ("egm_ingest", "netft_ingest", "rws_supervisor", "estimator", "compensator", "accel_ingest",
+     "robot_sim", "netft_sim"),
 )
 STOP_GROUPS: tuple[tuple[str, ...], ...] = (
     ("robot_sim", "netft_sim", "accel_ingest"),
@@ -279,7 +281,7 @@ class Launcher:
                 raise RuntimeError(
                     f"service(s) {missing} did not come up; see {self.log_dir}/<service>.log"
                 )
-            if names[0] in SIM_SERVICES:
+            if any(n in SIM_SERVICES for n in names):
                 self._send_epoch()
         self.up_ns = time.monotonic_ns()
 

@@ -112,14 +112,19 @@ def doctor() -> Path:
     return exe
 
 
-def doctor_summary(doctor: Path, path: Path) -> dict[str, object]:
-    out = subprocess.run([str(doctor), "doctor", str(path), "--format", "jsonl"],
-                         capture_output=True, text=True, timeout=600).stdout
-    lines = [json.loads(x) for x in out.splitlines() if x.strip()]
-    problems = [x for x in lines if x.get("type") == "finding"
-                and x.get("severity") in ("error", "warning")]
-    summary = next(x for x in lines if x.get("type") == "summary")
-    return {"summary": summary, "problems": problems[:5]}
+def doctor_summaries(doctor: Path, paths: list[Path]) -> list[dict[str, object]]:
+    """pymcap-cli doctor's summary and first problems of each file (run side by side)."""
+    procs = [subprocess.Popen([str(doctor), "doctor", str(p), "--format", "jsonl"],
+                              stdout=subprocess.PIPE, text=True) for p in paths]
+    out = []
+    for proc in procs:
+        text, _ = proc.communicate(timeout=600)
+        lines = [json.loads(x) for x in text.splitlines() if x.strip()]
+        problems = [x for x in lines if x.get("type") == "finding"
+                    and x.get("severity") in ("error", "warning")]
+        summary = next(x for x in lines if x.get("type") == "summary")
+        out.append({"summary": summary, "problems": problems[:5]})
+    return out
 
 
 @pytest.mark.slow
@@ -132,8 +137,8 @@ def test_recordings_pass_a_third_party_mcap_doctor(doctor: Path, tmp_path: Path)
     cut = tmp_path / "cut.mcap"
     _write(cut, finish=False)
     loadcomp("recover", str(cut), "--out", str(rec))
-    for path in (sim, rep, rec):
-        d = doctor_summary(doctor, path)
+    paths = [sim, rep, rec]
+    for path, d in zip(paths, doctor_summaries(doctor, paths), strict=True):
         s = d["summary"]
         assert isinstance(s, dict)
         assert s["errors"] == 0 and s["warnings"] == 0, (path.name, d["problems"])

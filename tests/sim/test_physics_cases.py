@@ -85,9 +85,20 @@ def test_simcheck_with_a_light_tool_misses_the_low_end() -> None:
     assert not rep.ok
 
 
-def test_simcheck_command_json() -> None:
+def test_simcheck_command_json(report: SimCheckReport, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The command prints the check's report (the one computed above: the command's own
+    computation is :func:`run_simcheck` with the seed it was given)."""
+    import loadcomp.analysis.simcheck as simcheck
     from loadcomp.commands.simcheck import register
 
+    seeds: list[int] = []
+
+    def computed(base: CellParams | None = None) -> SimCheckReport:
+        assert base is not None and base == CellParams(seed=base.seed)
+        seeds.append(base.seed)
+        return report
+
+    monkeypatch.setattr(simcheck, "run_simcheck", computed)
     app, bench = typer.Typer(), typer.Typer()
 
     @app.callback()
@@ -101,6 +112,8 @@ def test_simcheck_command_json() -> None:
     assert data["ok"] is True
     assert all({"name", "value", "unit", "target", "lo", "hi", "ok"} <= set(f)
                for f in data["figures"])
-    res2 = CliRunner().invoke(app, ["sim-check"])
+    assert data == json.loads(json.dumps(report.to_dict()))
+    res2 = CliRunner().invoke(app, ["sim-check", "--seed", "4"])
     assert res2.exit_code == 0
     assert "TA48-50mm-100cpm" in res2.output
+    assert seeds == [0, 4]

@@ -49,14 +49,12 @@ estimator:
 compensator:
   tare_window_s: 1.0
   bound_ms: 1000                    # longest wait for the matching estimate (only a stall reaches it)
-  # Static calibration of this (simulated) cell: the lab's static test (`loadcomp spring-rate`),
-  # here run on the simulator as `loadcomp campaign` does (analysis.lab.static_calibration;
-  # tests/sim/test_blindness.py regenerates and compares it). A real cell takes its own figures.
-  gain: 1.00560                     # load-cell reading / reference scale
-  compliance_table: [[78, 0.0580], [151, 0.1173], [224, 0.1793], [297, 0.2403], [370, 0.2983],
-                     [443, 0.3597], [516, 0.4317], [589, 0.6413], [662, 0.7803], [735, 0.8543],
-                     [808, 0.9157], [881, 0.9787], [954, 1.0303], [1027, 1.0927],
-                     [1100, 1.1450], [1173, 1.2053], [1246, 1.2610]]   # (force N, arm deflection mm)
+  # This (simulated) cell's calibration, measured as a lab does it (`loadcomp calibrate`: the
+  # static spring test, the calibration procedure's free-air run, a delay run) and named relative
+  # to this file: load-cell gain and filter, deflection table, EGM period, tool mass, arm mode,
+  # estimator delays. tests/calibration/test_calibration_file.py regenerates and compares it. A
+  # real cell takes its own (`loadcomp calibrate ... --out cellN.calibration.yaml`).
+  calibration: cell1.calibration.yaml
 
 recorder:
   directory: recordings

@@ -49,7 +49,7 @@ import zenoh
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.mcapio import iter_messages
 from loadcomp.runtime.bus import open_session, publish_stamp
-from loadcomp.runtime.config import load_config
+from loadcomp.runtime.config import load_config, resolve_files
 from loadcomp.runtime.launcher import Launcher
 from loadcomp.runtime.testbed import loopback_pipeline
 from loadcomp.runtime.topics import ESTIMATES, FORCES, POSE, WRENCHES, message_class, unbatched
@@ -186,7 +186,9 @@ def run_bench(
     every figure."""
     tmp = Path(workdir or tempfile.mkdtemp(prefix="loadcomp-bench-"))
     tmp.mkdir(parents=True, exist_ok=True)
-    raw = loopback_pipeline(tmp, yaml.safe_load(base_config.read_text()) if base_config else None)
+    raw = loopback_pipeline(tmp, resolve_files(yaml.safe_load(base_config.read_text()),
+                                               base_config.absolute().parent)
+                            if base_config else None)
     raw.setdefault("estimator", {})["estimators"] = [{"name": n} for n in estimators]
     per = 60.0 / 100.0
     raw["sim"].update(

@@ -37,14 +37,12 @@ def _median_s(fn: Callable[[], Any], repeat: int) -> float:
 
 def sample_recording(directory: Path) -> Path:
     """A simulated session of the repo pipeline's procedure (TA22, 60 compressions)."""
-    import yaml
-
     from loadcomp.analysis.simulate import simulate
     from loadcomp.processing.settings import NodeSettings
-    from loadcomp.runtime.config import default_pipeline_text, parse_config
+    from loadcomp.runtime.config import default_pipeline_data, parse_config
     from loadcomp.sim import cell_params
 
-    cfg = parse_config(yaml.safe_load(default_pipeline_text()))
+    cfg = parse_config(default_pipeline_data())
     out = directory / "sample.mcap"
     simulate(cell_params(cfg), cfg, NodeSettings.from_config(cfg), output=out, case="sample")
     return out

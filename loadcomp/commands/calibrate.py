@@ -98,7 +98,7 @@ def procedure_pipeline(config: Path, procedure: str, directory: Path) -> Path:
     """
     import yaml
 
-    from loadcomp.runtime.config import load_config
+    from loadcomp.runtime.config import load_config, resolve_files
     from loadcomp.sim import CellParams
     from loadcomp.sim.cases import case_params
 
@@ -107,7 +107,7 @@ def procedure_pipeline(config: Path, procedure: str, directory: Path) -> Path:
         raise ValueError("--procedure drives the simulated controller; on a real IRC5 load the "
                          "procedure's table into the RAPID program and run it as any test")
     params = case_params(procedure, CellParams.model_validate(cfg.sim))
-    data = yaml.safe_load(config.read_text())
+    data = resolve_files(yaml.safe_load(config.read_text()), config.absolute().parent)
     data["sim"] = {**(data.get("sim") or {}), "test_object": params.test_object,
                    "procedure": [s.model_dump() for s in params.procedure]}
     out = directory / f"pipeline.{procedure}.yaml"

@@ -197,6 +197,31 @@ def format_validation_error(err: ValidationError, source: str) -> str:
     return "\n".join(lines)
 
 
+FILE_KEYS = (("compensator", "calibration"), ("compensator", "calibration_csv"))
+"""The settings that name a file: a relative name is relative to the pipeline file's folder."""
+
+
+def resolve_files(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
+    """``data`` (a parsed pipeline file) with the relative file names of :data:`FILE_KEYS`
+    made absolute against ``base_dir`` (the pipeline file's folder): the services, started
+    from any folder, read the files the pipeline file names."""
+    for section, key in FILE_KEYS:
+        sec = data.get(section)
+        if isinstance(sec, dict) and isinstance(sec.get(key), str):
+            path = Path(sec[key]).expanduser()
+            if not path.is_absolute():
+                sec[key] = str((base_dir / path).resolve())
+    return data
+
+
+def default_pipeline_data() -> dict[str, Any]:
+    """The default pipeline file (the simulated cell) parsed, its file names absolute (the
+    calibration file shipped beside it)."""
+    with default_pipeline_file() as path:
+        data = yaml.safe_load(path.read_text())
+        return resolve_files(data, path.absolute().parent)
+
+
 def parse_config(data: dict[str, Any] | None, source: str = "pipeline.yaml") -> PipelineConfig:
     try:
         return PipelineConfig.model_validate(data or {})
@@ -215,11 +240,12 @@ def load_config(path: Path | str) -> PipelineConfig:
         raise ConfigError(f"{p}: not valid YAML: {err}") from None
     if data is not None and not isinstance(data, dict):
         raise ConfigError(f"{p}: the top level must be a mapping of sections")
-    return parse_config(data, str(p))
+    return parse_config(resolve_files(data or {}, p.absolute().parent), str(p))
 
 
 __all__ = [
     "ABB_DEFAULT_RWS_PASSWORD",
+    "FILE_KEYS",
     "CatalogSettings",
     "CompensatorSettings",
     "ConfigError",
@@ -251,10 +277,12 @@ __all__ = [
     "SimFaults",
     "Strict",
     "ZenohSettings",
+    "default_pipeline_data",
     "default_pipeline_file",
     "default_pipeline_text",
     "format_validation_error",
     "load_config",
+    "resolve_files",
     "parse_config",
     "read_secret",
 ]

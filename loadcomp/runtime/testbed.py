@@ -6,9 +6,7 @@ import socket
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from loadcomp.runtime.config import default_pipeline_text
+from loadcomp.runtime.config import default_pipeline_data
 
 
 def free_ports(n: int, kind: int = socket.SOCK_STREAM) -> list[int]:
@@ -23,7 +21,7 @@ def free_ports(n: int, kind: int = socket.SOCK_STREAM) -> list[int]:
 
 def loopback_pipeline(directory: Path, base: dict[str, Any] | None = None) -> dict[str, Any]:
     """The default pipeline (or ``base``) with free ports and recordings under ``directory``."""
-    cfg = base if base is not None else yaml.safe_load(default_pipeline_text())
+    cfg = base if base is not None else default_pipeline_data()
     zport, rws, http = free_ports(3)
     egm, rdt, ft_local = free_ports(3, socket.SOCK_DGRAM)
     cfg["zenoh"]["router_listen"] = [f"tcp/127.0.0.1:{zport}"]

@@ -10,9 +10,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-import yaml
 
-from loadcomp.runtime.config import default_pipeline_text
+from loadcomp.runtime.config import default_pipeline_data
 
 SHORT = "TA22-50mm-100cpm-36x"  # 36 compressions: 6 settling, 30 counted
 
@@ -27,7 +26,7 @@ def simulated(path: Path, *, case: str = SHORT, seed: int = 1, cell: str = "cell
     from loadcomp.processing.node import NodeSettings
     from loadcomp.sim.params import ProcedureStep
 
-    data = yaml.safe_load(default_pipeline_text())
+    data = default_pipeline_data()
     data["cell"] = cell
     sections = {"peaks": {"tolerance_kgf": 5.0}, **sections}
     for k, v in sections.items():

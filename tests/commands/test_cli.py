@@ -92,7 +92,7 @@ def test_an_installed_wheel_runs_the_simulated_cell_from_anywhere(tmp_path: Path
     the default pipeline inside the installed package, from a folder with no pipeline.yaml."""
     src = tmp_path / "src"
     src.mkdir()
-    for name in ("pyproject.toml", "README.md", "pipeline.yaml"):
+    for name in ("pyproject.toml", "README.md", "pipeline.yaml", "cell1.calibration.yaml"):
         shutil.copy2(ROOT / name, src / name)
     ignore = shutil.ignore_patterns("__pycache__", "*.egg-info")
     for pkg in ("loadcomp", "services"):
@@ -121,6 +121,8 @@ def test_an_installed_wheel_runs_the_simulated_cell_from_anywhere(tmp_path: Path
     installed = site / "loadcomp" / "runtime" / "pipeline.yaml"
     assert check.stderr.startswith(f"{installed}: valid; services: router, robot_sim")
     assert installed.read_text() == (ROOT / "pipeline.yaml").read_text()
+    calibration = installed.with_name("cell1.calibration.yaml")  # the file it names, beside it
+    assert calibration.read_text() == (ROOT / "cell1.calibration.yaml").read_text()
     run = cli("run", "--sim", "--only", "no_such_service")  # loads the pipeline, starts nothing
     assert run.returncode == 2 and "--only: unknown service(s) ['no_such_service']" in run.stderr
     both = cli("run", "--sim", "--config", "x.yaml")

@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from loadcomp.analysis.lab import static_calibration
+from loadcomp.runtime.calibration_file import load_calibration
 from loadcomp.sim import CellParams, cell_params
 from loadcomp.sim.params import CellParams as _CellParams
 
@@ -37,13 +38,18 @@ def test_no_processing_module_imports_the_physics(layer: str) -> None:
 
 
 def test_the_default_calibration_is_the_simulated_cells_static_tests() -> None:
-    """pipeline.yaml's compensator gain and deflection table are what the lab's static tests
-    give on the simulated cell (lab.static_calibration), not values copied from sim:."""
+    """pipeline.yaml names its calibration file and holds no static figures of its own; the
+    file's gain and deflection table are what the lab's static tests give on the simulated cell
+    (lab.static_calibration), not values copied from sim: (the whole file is regenerated and
+    compared in tests/calibration/test_calibration_file.py)."""
     cfg = yaml.safe_load((ROOT / "pipeline.yaml").read_text())
-    cal = static_calibration(cell_params(cfg["sim"]))
     comp = cfg["compensator"]
-    assert comp["gain"] == pytest.approx(cal.gain, abs=5e-5)
-    table = comp["compliance_table"]
+    assert comp["calibration"] == "cell1.calibration.yaml"
+    assert not {"gain", "compliance_table", "compliance_mm_per_kgf"} & set(comp)
+    shipped = load_calibration(ROOT / comp["calibration"])
+    cal = static_calibration(cell_params(cfg["sim"]))
+    assert shipped.loadcell.gain == pytest.approx(cal.gain, abs=5e-5)
+    table = shipped.compliance_table
     assert len(table) == len(cal.table)
     for (f, d), (f2, d2) in zip(table, cal.table, strict=True):
         assert f == pytest.approx(f2, abs=0.5) and d == pytest.approx(d2, abs=5e-4)

@@ -1,0 +1,1 @@
+../../cell1.calibration.yaml

@@ -120,15 +120,16 @@ class LiveCompensator(_LiveNode[CompensationNode, Output]):
 
     def _estimates(self, ms: list[pb.Estimate]) -> list[Output]:
         """This compensator's estimates among ``ms`` (not another compensator's estimators),
-        after the held wrenches, each estimator's as one chunk."""
+        after the held wrenches: each estimator's as one chunk, released together."""
         by_estimator: dict[str, list[pb.Estimate]] = {}
         for m in ms:
             if m.estimator in self.node.matchers:
                 by_estimator.setdefault(m.estimator, []).append(m)
-        out = self._wrenches() if by_estimator else []
-        for mine in by_estimator.values():
-            out += self.node.on_estimates(EstimateChunk.from_messages(mine))
-        return out
+        if not by_estimator:
+            return []
+        out = self._wrenches()
+        return out + self.node.on_estimates(*(EstimateChunk.from_messages(mine)
+                                              for mine in by_estimator.values()))
 
     def on_message(self, topic: str, payload: bytes) -> list[Output]:
         """One sample (``topic`` relative to the cell); raises on a bad payload or topic."""

@@ -304,12 +304,18 @@ class CompensationNode:
         self._ft_prev = int(w.ft_sequence[-1])
         return self._release(self.names)
 
-    def on_estimates(self, e: EstimateChunk) -> list[Output]:
-        m = self.matchers.get(e.estimator)
-        if m is None or len(e) == 0:
-            return []
-        m.add_estimates(e.time_ns, e.a_mm_s2, e.recv_time_ns, e.late)
-        return self._release([e.estimator])
+    def on_estimates(self, *chunks: EstimateChunk) -> list[Output]:
+        """Estimates of one or several estimators (one chunk each, as one message carries them):
+        all taken, then the forces they decide released in the chunks' order — the same
+        outputs as one call per chunk, with the release's fixed cost paid once."""
+        names = []
+        for e in chunks:
+            m = self.matchers.get(e.estimator)
+            if m is None or len(e) == 0:
+                continue
+            m.add_estimates(e.time_ns, e.a_mm_s2, e.recv_time_ns, e.late)
+            names.append(e.estimator)
+        return self._release(names) if names else []
 
     def on_poses(self, p: PoseChunk) -> list[Output]:
         if len(p) == 0:

@@ -4,7 +4,8 @@
 spring), case-insensitive; depth in mm and rate in compressions/min may have decimals; the
 optional count defaults to 60 compressions. Examples: ``TA22-50mm-120cpm``, ``TA48-50mm-80cpm``,
 ``free-80mm-100cpm``, ``custom-70mm-100cpm-10x``. ``calibration``: the calibration procedure
-(:data:`CALIBRATION_STEPS`, free air).
+(:data:`CALIBRATION_STEPS`, free air); ``calibration-step``: its step against the calibration
+spring (:data:`CALIBRATION_STEP`, TA22).
 """
 
 from __future__ import annotations
@@ -37,9 +38,25 @@ identification fits one linear arm mode over all of them, so no single rate domi
 stationary hold of 20 s after the first row (the load cell's noise spectrum: its filter)."""
 
 
+CALIBRATION_STEP_CASE = "calibration-step"
+CALIBRATION_STEP_OBJECT = "TA22"
+CALIBRATION_STEP = (
+    ProcedureStep(depth_mm=50.0, rate_cpm=120.0, count=1, hold_s=18.0, pause_s=8.0),
+)
+"""The calibration procedure's step against the spring of the static test (TA22, 50 mm: the
+static test's load, ≈ 730 N): one press in 0.25 s, a hold of 18 s, the release in 0.25 s and
+8 s at the contact zero point. The hold is what the load cell's settling is identified from
+(:mod:`loadcomp.calibration.settling`): §6.2.4 saw the reading respond at once and settle 3 N
+below, with no time given; 18 s is ≥ 4 time constants for any settling up to ≈ 4 s (what an
+operator calls "settled" by eye), and short against the static test's hold and the gauges' slow
+creep (minutes), which it does not resolve. The pause after the release gives the opposite step,
+a check of the same fit."""
+
+
 def case_params(name: str, base: CellParams | None = None) -> CellParams:
     """Params for case ``name`` (one procedure step; ``calibration``: the calibration
-    procedure in free air), other fields from ``base`` (or defaults).
+    procedure in free air; ``calibration-step``: its spring step), other fields from ``base``
+    (or defaults).
 
     Raises ValueError for a malformed name.
     """
@@ -47,6 +64,10 @@ def case_params(name: str, base: CellParams | None = None) -> CellParams:
     if name.strip().lower() == CALIBRATION_CASE:
         return CellParams.model_validate(
             {**b0.model_dump(), "test_object": "free", "procedure": CALIBRATION_STEPS})
+    if name.strip().lower() == CALIBRATION_STEP_CASE:
+        return CellParams.model_validate(
+            {**b0.model_dump(), "test_object": CALIBRATION_STEP_OBJECT,
+             "procedure": CALIBRATION_STEP})
     m = _CASE.match(name.strip())
     if m is None:
         raise ValueError(f"bad case name {name!r}: expected e.g. 'TA22-50mm-120cpm', "

@@ -84,6 +84,8 @@ class Controller:
         steps = [(i, st) for _ in range(p.loops) for i, st in enumerate(p.procedure)]
         plan: list[tuple[float, float, bool, bool]] = []  # target, rate, ramp in, ramp out
         for si, (_, st) in enumerate(steps):
+            if st.hold_s > 0:  # press-and-hold rows: no compressions, no regulation
+                continue
             for c in range(st.count):
                 first = c == 0 and (si == 0 or steps[si - 1][1].pause_s > 0)
                 last = c == st.count - 1 and (si == len(steps) - 1 or st.pause_s > 0)
@@ -96,7 +98,10 @@ class Controller:
         n = 0
         for i, st in steps:
             per = 60.0 / st.rate_cpm
-            for _ in range(st.count):
+            if st.hold_s > 0:
+                t = self._press_and_hold(segs, t, i, st.depth_mm, 0.5 * per, st.hold_s,
+                                         st.count)
+            for _ in range(st.count if st.hold_s == 0 else 0):
                 target, rate, r_in, r_out = plan[n]
                 cmd = factors[n] * target
                 d = cmd * float(jitter[n])  # executed (and reached: the encoder side) depth
@@ -115,6 +120,24 @@ class Controller:
         t_end = t + p.retract_s
         segs.append(Segment(t_end, HOLD, zs))
         return segs, t_end
+
+    def _press_and_hold(self, segs: list[Segment], t: float, step: int, depth_mm: float,
+                        move_s: float, hold_s: float, count: int) -> float:
+        """``count`` press-and-hold rows from plan time ``t`` (s) on (``ProcedureStep.hold_s``):
+        a quintic to ``depth_mm`` below the zero point in ``move_s``, a hold of ``hold_s``, a
+        quintic back in ``move_s``; returns the plan time after them."""
+        z0 = self.z_zero
+        zb = z0 - depth_mm
+        for _ in range(count):
+            segs.append(Segment(t, QUINTIC, z0, coef=quintic(z0, 0.0, 0.0, zb, move_s),
+                                period_s=move_s, step=step))
+            t += move_s
+            segs.append(Segment(t, HOLD, zb, step=step))
+            t += hold_s
+            segs.append(Segment(t, QUINTIC, zb, coef=quintic(zb, 0.0, 0.0, z0, move_s),
+                                period_s=move_s, step=step))
+            t += move_s
+        return t
 
     def _set(self, segs: list[Segment], t_off: float) -> None:
         self.segs = segs

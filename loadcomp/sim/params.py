@@ -69,6 +69,17 @@ class ProcedureStep(BaseModel):
             "Pause at the contact zero point after the step, s. Assumed."
         ),
     )
+    hold_s: float = Field(
+        default=0.0, ge=0, le=600,
+        description=(
+            "0: the step's rows are compressions (eq. 4.1). > 0: each of its ``count`` rows is a "
+            "press-and-hold instead: a quintic move from the contact zero point to ``depth_mm`` "
+            "in half a period of ``rate_cpm`` (rapid: 0.25 s at 120 cpm), a hold there of "
+            "``hold_s`` s (the RAPID program's WaitTime at the bottom; the load cell's settling, "
+            "§6.2.4), the same move back. No depth regulation (a MoveL to the depth). The "
+            "calibration procedure's spring step."
+        ),
+    )
 
 
 class CellParams(InstrumentParams, NetFtParams, ArmParams, ControllerParams):

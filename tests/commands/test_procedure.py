@@ -39,3 +39,12 @@ def test_a_real_robot_or_an_unknown_procedure_is_refused(tmp_path: Path) -> None
     r = loadcomp("run", "--config", str(write_pipeline(tmp_path)), "--procedure", "warmup",
                  "--quiet", check=False)
     assert r.returncode == 2 and "bad case name" in " ".join(r.stderr.split())
+
+
+def test_the_procedure_pipeline_runs_the_spring_step(tmp_path: Path) -> None:
+    from loadcomp.sim.cases import CALIBRATION_STEP
+
+    out = procedure_pipeline(write_pipeline(tmp_path), "calibration-step", tmp_path)
+    p = cell_params(load_config(out))
+    assert p.test_object == "TA22" and p.procedure == CALIBRATION_STEP
+    assert p.procedure[0].hold_s > 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 import typer
 from typer.testing import CliRunner
@@ -104,3 +105,26 @@ def test_simcheck_command_json() -> None:
     res2 = CliRunner().invoke(app, ["sim-check"])
     assert res2.exit_code == 0
     assert "TA48-50mm-100cpm" in res2.output
+
+
+def test_the_calibration_step_presses_holds_and_releases() -> None:
+    from loadcomp.sim import CellModel
+    from loadcomp.sim.cases import CALIBRATION_STEP
+
+    p = case_params("calibration-step", CellParams(seed=3))
+    assert p.test_object == "TA22" and p.procedure == CALIBRATION_STEP and p.seed == 3
+    (step,) = p.procedure
+    m = CellModel(p)
+    assert m.n_compressions == 0  # a press-and-hold row is no compression
+    press = [s for s in m.ctrl.segs if s.step == 0]
+    assert [s.kind for s in press] == [1, 0, 1, 0]  # quintic, hold, quintic, the pause
+    t0 = press[1].t0_s
+    assert press[0].period_s == pytest.approx(0.25)  # half a period at 120 cpm
+    assert press[2].t0_s - t0 == pytest.approx(step.hold_s)
+    t = np.linspace(t0 + 0.01, t0 + step.hold_s - 0.01, 400) + p.servo_delay_s
+    z, v, a = m.ctrl.motor(t)
+    assert np.allclose(z, p.contact_zero_z_mm - step.depth_mm) and not v.any() and not a.any()
+    st = m.ctrl.test_status(t0 + 1.0)
+    assert st.running and st.step == 0 and st.depth_mm == 50.0
+    tr = m.truth(t0 + step.hold_s - 1.0)  # the spring carries the tool: ≈ 730 N
+    assert 600.0 < tr.contact_force_n < 850.0

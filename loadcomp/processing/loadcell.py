@@ -24,6 +24,26 @@ forward), so the net response is that faster, known low-pass (at 100 Hz: −0.02
 
 Without the inversion the 8 Hz filter alone takes 2–4 % off a 2 Hz peak (16 N at 730 N). After a
 restart of the box (its counter jumps back or far ahead) the first record is taken as it is.
+
+**Settling** (:class:`Settle`, after the filter inversion, before the gain): the gauges respond
+to a load change at once and then lose the fraction ρ of it with the time constant τ (a
+first-order anelastic relaxation, as strain-gauge datasheets describe creep/relaxation; §6.2.4:
+the reading settled 3 N below after a rapid step against a spring)::
+
+    x = G_i·(F − R),   τ·dR/dt = ρ·F − R          (F the load, R the part lost, N)
+
+The static gain G (the static test: a settled reading) is G_i·(1 − ρ), so a fast load reads up
+to 1/(1 − ρ) too high. In reading units (r = G_i·R, N) the recursion per record j for a load
+held over the step (exact then, whatever the number of box ticks n_j between records)::
+
+    β_j = exp(−n_j / (7000 Hz · τ))
+    r_j = (β_j·r_{j−1} + (1 − β_j)·ρ·x_j) / (1 − (1 − β_j)·ρ)
+    s_j = (1 − ρ)·(x_j + r_j)                      (= G·F_j: the settled-equivalent reading)
+
+so F_cal = (s − b)/G is the load on the reference scale. A held load gives s = x once settled
+(DC gain 1, so a constant offset passes unchanged); the first record and a restart are taken as
+settled (r = ρ·x/(1 − ρ)). ρ and τ come from the calibration procedure's spring step
+(:func:`loadcomp.calibration.settling.identify_settling`).
 """
 
 from __future__ import annotations
@@ -42,8 +62,10 @@ IntArray = NDArray[np.int64]
 
 @dataclass(frozen=True, slots=True)
 class LoadCellCalibration:
-    """Static gain/offset, the box's low-pass to invert (``filter_hz`` None: none) and the RDT
-    rate the configuration expects (``rate_hz`` None: whatever the box streams)."""
+    """Static gain/offset, the box's low-pass to invert (``filter_hz`` None: none), the RDT
+    rate the configuration expects (``rate_hz`` None: whatever the box streams) and the gauges'
+    settling to invert (fraction ρ ``settle_fraction``, time constant ``settle_time_s`` s;
+    ρ = 0 or no time: none)."""
 
     gain: float = 1.0
     offset_n: float = 0.0
@@ -51,6 +73,8 @@ class LoadCellCalibration:
     rate_hz: float | None = None
     filter_stages: int = 1
     regularise_hz: float | None = None
+    settle_fraction: float = 0.0
+    settle_time_s: float | None = None
 
     def calibrate(self, x: FloatArray) -> FloatArray:
         """De-filtered reading → force on the reference scale, N."""
@@ -112,6 +136,47 @@ class Defilter:
         return x
 
 
+class Settle:
+    """Inverse of the gauges' settling (module docstring): readings → the settled-equivalent
+    readings (N) over successive chunks, on the box's ticks (``ft_sequence``)."""
+
+    __slots__ = ("_k", "_prev_r", "_prev_seq", "_rho")
+
+    def __init__(self, fraction: float, time_s: float | None) -> None:
+        if not 0.0 <= fraction < 1.0:
+            raise ValueError(f"settling fraction must be in [0, 1), got {fraction}")
+        if time_s is not None and time_s <= 0:
+            raise ValueError(f"settling time must be > 0 s, got {time_s}")
+        self._rho = fraction if time_s is not None else 0.0
+        self._k = 0.0 if time_s is None else -1.0 / (FT_CLOCK_HZ * time_s)
+        self._prev_r: float | None = None  # the lost part r at the last record, N
+        self._prev_seq: int | None = None
+
+    @property
+    def active(self) -> bool:
+        return self._rho > 0.0
+
+    def run(self, x: FloatArray, ft_sequence: IntArray) -> FloatArray:
+        """The settled-equivalent readings for de-filtered readings ``x`` (N) at box ticks
+        ``ft_sequence``."""
+        x = np.asarray(x, dtype=np.float64)
+        if not self.active or len(x) == 0:
+            return x.copy()
+        ticks = step_ticks(ft_sequence, self._prev_seq)
+        self._prev_seq = int(ft_sequence[-1])
+        rho = self._rho
+        beta = np.exp(self._k * ticks)
+        fresh = ticks == 0
+        if self._prev_r is None:
+            fresh[0] = True
+        d = 1.0 - (1.0 - beta) * rho
+        a = np.where(fresh, 0.0, beta / d)
+        c = np.where(fresh, rho / (1.0 - rho), (1.0 - beta) * rho / d) * x
+        r = _recursion(a, c, 0.0 if self._prev_r is None else self._prev_r)
+        self._prev_r = float(r[-1])
+        return (1.0 - rho) * (x + r)
+
+
 def _invert(y: FloatArray, before0: float, beta: FloatArray, ticks: IntArray) -> FloatArray:
     """One section's input x from its outputs y (y before them: ``before0``)."""
     before = np.empty(len(y))
@@ -125,16 +190,22 @@ def _invert(y: FloatArray, before0: float, beta: FloatArray, ticks: IntArray) ->
 def _forward(x: FloatArray, prev: float | None, beta: FloatArray, ticks: IntArray) -> FloatArray:
     """One first-order section's outputs for inputs x held over each step (a restart, or no
     previous output: the output starts at the input)."""
-    from scipy.linalg.lapack import dtbtrs
-
     b = np.where(ticks == 0, 0.0, beta)
     if prev is None:
         b[0] = 0.0
-    rhs = (1.0 - b) * x
-    rhs[0] += b[0] * (0.0 if prev is None else prev)
-    ab = np.empty((2, len(x)))
+    return _recursion(b, (1.0 - b) * x, 0.0 if prev is None else prev)
+
+
+def _recursion(a: FloatArray, c: FloatArray, prev: float) -> FloatArray:
+    """u_j = a_j·u_{j−1} + c_j from u_{−1} = ``prev``: one banded triangular solve (LAPACK
+    ``dtbtrs``; the same bits in any chunk split)."""
+    from scipy.linalg.lapack import dtbtrs
+
+    rhs = c.copy()
+    rhs[0] += a[0] * prev
+    ab = np.empty((2, len(c)))
     ab[0] = 1.0
-    ab[1, :-1] = -b[1:]
+    ab[1, :-1] = -a[1:]
     ab[1, -1] = 0.0
     out, info = dtbtrs(ab, rhs[:, None], uplo="L", diag="U")
     if info != 0:
@@ -142,4 +213,4 @@ def _forward(x: FloatArray, prev: float | None, beta: FloatArray, ticks: IntArra
     return np.asarray(out[:, 0])
 
 
-__all__ = ["FT_CLOCK_HZ", "Defilter", "LoadCellCalibration", "stage_hz", "step_ticks"]
+__all__ = ["FT_CLOCK_HZ", "Defilter", "LoadCellCalibration", "Settle", "stage_hz", "step_ticks"]

@@ -1,0 +1,125 @@
+"""The inverse of the gauges' settling (``Settle``) against an independent forward model: exact
+for a load held over each step, close for a smooth one, the same however the samples come in
+chunks, and in its place in the force front (after the filter inversion, before the gain)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from loadcomp.processing.loadcell import Settle
+
+RHO, TAU = 0.0032, 1.5
+G_I = 1.0056 / (1.0 - RHO)  # immediate gain; the settled (static) one is 1.0056
+
+
+def _gauges(f: np.ndarray, rho: float = RHO, tau: float = TAU, g_i: float = G_I
+            ) -> np.ndarray:
+    """Forward model at 7 kHz ticks, written out sample by sample: R relaxes towards ρ·F with
+    τ (the load held over each tick), the gauges read G_i·(F − R); settled at the start."""
+    a = 1.0 - math.exp(-1.0 / (7000.0 * tau))
+    r = rho * f[0]
+    out = np.empty(len(f))
+    for m, fm in enumerate(f):
+        if m:
+            r = r + a * (rho * fm - r)
+        out[m] = g_i * (fm - r)
+    return out
+
+
+def _step_load(n_records: int, every: int) -> np.ndarray:
+    """A load held over each record's ``every`` ticks: free air, a rapid press, a hold."""
+    f = np.full(n_records, -60.0)
+    f[300:550] = np.linspace(-60.0, 730.0, 250)
+    f[550:] = 730.0
+    return np.repeat(f, every)
+
+
+@pytest.mark.parametrize("every", [7, 1])  # 1 kHz and 7 kHz records
+def test_settle_gives_the_settled_reading_of_a_held_load_exactly(every: int) -> None:
+    f_tick = _step_load(6000, every)
+    g = _gauges(f_tick)
+    pick = np.arange(every - 1, len(f_tick), every)  # the record at the end of its ticks
+    seq = (123 + pick).astype(np.int64)
+    s = Settle(RHO, TAU).run(g[pick], seq)
+    settled = (1.0 - RHO) * G_I * f_tick[pick]
+    assert np.max(np.abs(s - settled)) < 1e-9
+    # what the inversion removes: right after the 0.25 s press the reading is nearly ρ·step
+    # too high (a little has settled during the press)
+    assert 0.85 < (g[pick][560] - settled[560]) / (RHO * G_I * 790.0) < 1.0
+
+
+def test_settle_is_close_for_a_load_that_moves_within_a_record() -> None:
+    t = np.arange(7 * 6000) / 7000.0
+    f = 365.0 * (1.0 - np.cos(2 * np.pi * 2.0 * t))  # 120 cpm, 730 N peaks, per tick
+    g = _gauges(f)
+    pick = np.arange(6, len(f), 7)
+    s = Settle(RHO, TAU).run(g[pick], pick.astype(np.int64))
+    settled = (1.0 - RHO) * G_I * f[pick]
+    raw_err = np.max(np.abs(g[pick] - settled)[3000:])
+    assert raw_err > 1.0  # the settling costs ≈ 1 N at the peaks
+    assert np.max(np.abs(s - settled)[3000:]) < 0.01
+
+
+def test_settle_in_chunks_over_lost_records_and_restarts() -> None:
+    f_tick = _step_load(3000, 7)
+    g = _gauges(f_tick)
+    pick = np.arange(6, len(f_tick), 7)
+    keep = np.r_[0:1000, 1020:3000]  # 20 records of the hold lost: the box clock says how long
+    seq = pick[keep].astype(np.int64)
+    whole = Settle(RHO, TAU).run(g[pick][keep], seq)
+    assert np.max(np.abs(whole - (1 - RHO) * G_I * f_tick[pick][keep])) < 1e-9
+    st = Settle(RHO, TAU)
+    chunked = np.concatenate([st.run(g[pick][keep][a:a + 29], seq[a:a + 29])
+                              for a in range(0, len(seq), 29)])
+    assert np.array_equal(chunked, whole)
+    # a restart of the box (its counter jumps back): that record is taken as settled
+    again = Settle(RHO, TAU)
+    again.run(g[pick][:700], seq[:700])
+    assert again.run(np.array([500.0]), np.array([5], dtype=np.int64))[0] == 500.0
+
+
+def test_settle_passes_a_constant_and_is_off_without_a_fraction() -> None:
+    seq = np.arange(0, 7000, 7, dtype=np.int64)
+    x = np.full(len(seq), -61.5)
+    assert np.allclose(Settle(RHO, TAU).run(x, seq), x, rtol=0, atol=1e-12)
+    y = np.linspace(0.0, 700.0, len(seq))
+    assert np.array_equal(Settle(0.0, TAU).run(y, seq), y)
+    assert np.array_equal(Settle(RHO, None).run(y, seq), y)
+    with pytest.raises(ValueError):
+        Settle(1.0, TAU)
+    with pytest.raises(ValueError):
+        Settle(RHO, 0.0)
+
+
+def test_the_force_front_inverts_the_filter_then_the_settling_then_the_gain() -> None:
+    from dataclasses import replace
+
+    from loadcomp.processing.front import ForceFront
+    from loadcomp.processing.loadcell import LoadCellCalibration
+    from loadcomp.processing.settings import NodeSettings
+    from loadcomp.processing.streams import WrenchChunk
+
+    f_tick = _step_load(4000, 7)
+    g = _gauges(f_tick)
+    a = 1.0 - math.exp(-2 * np.pi * 8.0 / 7000.0)  # the box's first-order 8 Hz, per tick
+    y = np.empty(len(g))
+    y[0] = g[0]
+    for m in range(1, len(g)):
+        y[m] = y[m - 1] + a * (g[m] - y[m - 1])
+    pick = np.arange(6, len(g), 7)
+    seq = (pick + 70).astype(np.int64)
+    n = len(pick)
+    w = WrenchChunk(np.arange(1, n + 1, dtype=np.int64), seq * 1_000_000_000 // 7000,
+                    seq * 1_000_000_000 // 7000, seq, y[pick], np.zeros(n, np.int64),
+                    np.zeros(n, np.int64))
+    st = replace(NodeSettings(), calibration=LoadCellCalibration(
+        1.0056, 0.0, 8.0, settle_fraction=RHO, settle_time_s=TAU))
+    _, f_cal, _ = ForceFront(st)(w)
+    # the filter inversion is exact for a held input only: compare after the press
+    assert np.max(np.abs(f_cal - f_tick[pick])[600:]) < 0.01
+    plain = replace(st, calibration=replace(st.calibration, settle_fraction=0.0))
+    _, f_plain, _ = ForceFront(plain)(w)
+    assert f_plain[600] - f_tick[pick][600] > 1.5  # without it: ρ·790 N too high, decaying

@@ -18,7 +18,8 @@ well each figure is known.
   reported setting is kept when it fits as well as the best cutoff (residual within 10 %: the
   ``u_cutoff_hz`` band); a box whose filter is elsewhere gets the fitted cutoff.
 - :func:`stationary_stretch` — the longest stretch in which the pose stays still (the tare
-  window, the calibration procedure's stationary holds).
+  window, the calibration procedure's stationary holds); :func:`stationary_stretches` — all
+  of them (the spring step's hold, :mod:`loadcomp.calibration.settling`).
 - :func:`fit_arm_mode` — the arm's dominant mode between the motor side and the tool, from a
   free-air run: there F_mes = −m·a_tool, so the mode (f, ζ) and the matching delay D that make
   −m·a_model(t + D) fit the tared force best are the arm's. Nelder–Mead from a coarse grid.
@@ -75,12 +76,12 @@ def stream_period(counter: IntArray, recv_ns: IntArray) -> PeriodFit:
                      float(np.sqrt(np.mean(res * res))) * 1e-9, int(len(x)))
 
 
-def stationary_stretch(t_ns: IntArray, z_mm: FloatArray, *, max_range_mm: float = 0.05,
-                       min_s: float = 0.5) -> tuple[int, int]:
-    """(t_start, t_end) ns of the longest run of poses whose z stays within ``max_range_mm``
-    of its start (at least ``min_s`` long; ValueError if none)."""
+def stationary_stretches(t_ns: IntArray, z_mm: FloatArray, *, max_range_mm: float = 0.05,
+                         min_s: float = 0.5) -> list[tuple[int, int]]:
+    """(t_start, t_end) ns of every run of poses, in time order, whose z stays within
+    ``max_range_mm`` of its start, at least ``min_s`` long."""
     z = np.asarray(z_mm, dtype=np.float64)
-    best = (0, 0)
+    out: list[tuple[int, int]] = []
     i = 0
     n = len(z)
     while i < n:
@@ -91,11 +92,23 @@ def stationary_stretch(t_ns: IntArray, z_mm: FloatArray, *, max_range_mm: float 
             if hi - lo > max_range_mm:
                 break
             j += 1
-        if int(t_ns[j]) - int(t_ns[i]) > best[1] - best[0]:
-            best = (int(t_ns[i]), int(t_ns[j]))
+        if int(t_ns[j]) - int(t_ns[i]) >= min_s * 1e9:
+            out.append((int(t_ns[i]), int(t_ns[j])))
         i = j + 1
-    if best[1] - best[0] < min_s * 1e9:
+    return out
+
+
+def stationary_stretch(t_ns: IntArray, z_mm: FloatArray, *, max_range_mm: float = 0.05,
+                       min_s: float = 0.5) -> tuple[int, int]:
+    """(t_start, t_end) ns of the longest run of poses whose z stays within ``max_range_mm``
+    of its start (at least ``min_s`` long; ValueError if none)."""
+    runs = stationary_stretches(t_ns, z_mm, max_range_mm=max_range_mm, min_s=min_s)
+    if not runs:
         raise ValueError(f"no stationary stretch of {min_s:g} s in the poses")
+    best = runs[0]
+    for r in runs[1:]:
+        if r[1] - r[0] > best[1] - best[0]:
+            best = r
     return best
 
 
@@ -234,4 +247,4 @@ def _best_delay(c: Callable[[float], float], ts_s: float) -> float:
 
 
 __all__ = ["ArmFit", "FilterFit", "PeriodFit", "fit_arm_mode", "loadcell_filter",
-           "stationary_stretch", "stream_period"]
+           "stationary_stretch", "stationary_stretches", "stream_period"]

@@ -8,6 +8,9 @@ loadcell:
   filter_hz: 8.0
   filter_stages: 2
   regularise_hz: 100.0
+  settling:
+    fraction: 0.0032911
+    time_s: 1.4458
 compliance_table:
 - - 77.9895
   - 0.05799999999999894
@@ -45,24 +48,25 @@ compliance_table:
   - 1.2609999999999957
 tool_mass_kg: 6.30087
 arm:
-  f_hz: 8.41512
-  zeta: 0.05954
+  f_hz: 8.42034
+  zeta: 0.05976
 delays_samples:
-  diff: -0.2072
-  ldd: 1.2699
-  fcfe: -1.1681
-  kf: 10.1892
-  kf_ss: 10.1892
-  savgol: 8.7527
-  harmonic: -0.9221
-  harmonic_kf: 0.5421
-  arm: -0.8026
-  rts: -1.2475
-  accel_kf: 1.1855
+  diff: -0.2084
+  ldd: 1.2689
+  fcfe: -1.1697
+  kf: 10.1881
+  kf_ss: 10.1881
+  savgol: 8.7516
+  harmonic: -0.9231
+  harmonic_kf: 0.5402
+  arm: -0.8035
+  rts: -1.2486
+  accel_kf: 1.1848
 provenance:
   static: analysis.lab.static_calibration (simulated static tests, seed 7)
   free_air: simulated calibration, seed 1001
   delay_run: simulated free-80mm-120cpm-20x, seed 1000
+  step: simulated calibration-step, seed 1002
   static_test:
     gain: 1.0056007901972823
     u_gain: 0.00017611215394495853
@@ -81,12 +85,64 @@ provenance:
       other_stages_residual_db: 0.8262066135838292
       reported_hz: 8.0
       samples: 20027
-    tool_mass_kg: 6.300869820051918
+    tool_mass_kg: 6.300869092965038
     arm:
-      f_hz: 8.415116108217633
-      zeta: 0.059541369511625974
-      delay_s: -0.0022461157684622534
-      rms_n: 3.079292045129183
-      rms_rigid_n: 15.37869169922649
+      f_hz: 8.420341641777807
+      zeta: 0.059758995135572465
+      delay_s: -0.002255891554271053
+      rms_n: 3.041613302682902
+      rms_rigid_n: 15.294738869020673
       samples: 11974
+    settling:
+      fraction: 0.003291070825258845
+      u_fraction: 0.0001274566816946016
+      time_s: 1.4458044127343843
+      u_time_s: 0.04964204783590418
+      step_n: 727.0365050249751
+      depth_mm: 69.99977981633788
+      hold:
+        fraction: 0.003291070825258845
+        u_fraction: 6.299446597319722e-05
+        time_s: 1.4458044127343843
+        u_time_s: 0.030283385577841933
+        drift_n_s: -0.004307525125656785
+        rms_n: 0.021422819705851383
+        rms_none_n: 0.17339882507079007
+        blocks: 170
+        start_s: 0.9
+        end_s: 17.982
+      later_starts:
+      - fraction: 0.0031802696385984544
+        u_fraction: 7.812467959974478e-05
+        time_s: 1.485139504844178
+        u_time_s: 0.03546110759118492
+        drift_n_s: -0.003979415514144932
+        rms_n: 0.020122595664623433
+        rms_none_n: 0.14501138419726933
+        blocks: 168
+        start_s: 1.15
+        end_s: 17.982
+      - fraction: 0.003263470801130632
+        u_fraction: 0.00011294201112109267
+        time_s: 1.4597834637336808
+        u_time_s: 0.04222758409231416
+        drift_n_s: -0.004153879824451841
+        rms_n: 0.020583309776775593
+        rms_none_n: 0.12412146648920148
+        blocks: 165
+        start_s: 1.4
+        end_s: 17.982
+      release_check:
+        fraction: 0.0033738391902579396
+        u_fraction: 7.476688183783967e-05
+        time_s: 1.3068736053196466
+        u_time_s: 0.0566221775191844
+        drift_n_s: 0.010952472810690518
+        rms_n: 0.018659078452656325
+        rms_none_n: 0.15125170034046706
+        blocks: 71
+        start_s: 0.9
+        end_s: 8.030000000000001
+      method: 'calibration.settling.identify_settling: the Settle inverse made constant over the hold
+        (0.1 s blocks, c + d·t), arm settling excluded'
   delays: fit_delays on the delay run (zero delays, tared)

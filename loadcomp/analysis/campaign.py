@@ -11,7 +11,9 @@ Steps (all deterministic; seeds fixed per case):
    (:func:`loadcomp.calibration.cell.identify_free_air`); then, with those, every estimator's
    lag D fitted to F_mes = −m·a with zero delays (:func:`loadcomp.calibration.delay.fit_delays`)
    on a single-rate free-air session (80 mm, 120 cpm, 20 compressions, its own seed: the
-   harmonic estimators need one rate).
+   harmonic estimators need one rate); the load cell's settling from the procedure's spring
+   step (``calibration-step``: TA22, a rapid 50 mm press and an 18 s hold, its own seed;
+   :func:`loadcomp.calibration.settling.identify_settling`), inverted in every case.
 3. **Cases**: free air 50/80 mm, TA22 50/80 mm, TA48 50 mm, each at 80/100/120 cpm, 60
    compressions, the last 30 counted; every case simulated (:mod:`loadcomp.analysis.simulate`:
    physics, stream latency and jitter, RWS polling) and run through the node with every
@@ -53,6 +55,7 @@ from loadcomp.processing.settings import NodeSettings
 from loadcomp.runtime.calibration_file import CalibrationFile
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.sim import CellParams, cell_params, validation_cases
+from loadcomp.sim.cases import CALIBRATION_STEP_CASE
 
 #: What each ablation switches off (name → settings transform).
 CORRECTIONS: dict[str, Callable[[NodeSettings], NodeSettings]] = {
@@ -61,6 +64,8 @@ CORRECTIONS: dict[str, Callable[[NodeSettings], NodeSettings]] = {
         s, calibration=replace(s.calibration, gain=1.0, offset_n=0.0)),
     "no-filter-inversion": lambda s: replace(s, calibration=replace(s.calibration,
                                                                     filter_hz=None)),
+    "no-settling-inversion": lambda s: replace(s, calibration=replace(s.calibration,
+                                                                      settle_fraction=0.0)),
     "filter-like-with-like": lambda s: replace(
         s, calibration=replace(s.calibration, filter_hz=None),
         match_filter_hz=s.calibration.filter_hz),
@@ -106,11 +111,13 @@ def _session(cfg: PipelineConfig, case: str, seed: int) -> tuple[NodeInputs, Cel
 def simulated_calibration(cfg: PipelineConfig, names: Sequence[str]
                           ) -> tuple[CalibrationFile, CellIdentification]:
     """The simulated cell calibrated as a lab would (steps 1–2): the static tests, the
-    calibration procedure's free-air run and the delay run, each with its own seed, none a case;
-    :func:`loadcomp.calibration.procedure.calibrate_cell` turns them into the calibration file."""
+    calibration procedure's free-air run, its spring step and the delay run, each with its own
+    seed, none a case; :func:`loadcomp.calibration.procedure.calibrate_cell` turns them into the
+    calibration file."""
     cfg0 = uncalibrated(cfg)
     cal = static_calibration(cell_params(cfg0))
     cal_inp, _ = _session(cfg0, CALIBRATION_CASE, IDENTIFY_SEED + 1)
+    step_inp, _ = _session(cfg0, CALIBRATION_STEP_CASE, IDENTIFY_SEED + 2)
     inp, params = _session(cfg0, IDENTIFY_CASE, IDENTIFY_SEED)
     return calibrate_cell(
         NodeSettings.from_config(cfg0), cal.gain, cal.u_gain, cal.table, cal_inp,
@@ -118,7 +125,9 @@ def simulated_calibration(cfg: PipelineConfig, names: Sequence[str]
         configured_filter_hz=cfg0.compensator.loadcell_filter_hz, cell=cfg0.cell,
         sources={"static": "analysis.lab.static_calibration (simulated static tests, seed 7)",
                  "free_air": f"simulated {CALIBRATION_CASE}, seed {IDENTIFY_SEED + 1}",
-                 "delay_run": f"simulated {IDENTIFY_CASE}, seed {IDENTIFY_SEED}"})
+                 "delay_run": f"simulated {IDENTIFY_CASE}, seed {IDENTIFY_SEED}",
+                 "step": f"simulated {CALIBRATION_STEP_CASE}, seed {IDENTIFY_SEED + 2}"},
+        step=step_inp)
 
 
 # --------------------------------------------------------------------------- cases
@@ -337,6 +346,10 @@ def print_campaign(res: CampaignResult, tol: float, console: Any = None) -> None
               f"Hz (box reports {i.filter.reported_hz:g} Hz), tool {i.tool_mass_kg:.3f} kg, "
               f"arm mode {i.arm.f_hz:.2f} Hz ζ {i.arm.zeta:.3f} (free-air residual "
               f"{i.arm.rms_n:.2f} N, rigid {i.arm.rms_rigid_n:.2f} N)")
+    se = i.settings.calibration
+    con.print(f"settling identified on {CALIBRATION_STEP_CASE} (seed {IDENTIFY_SEED + 2}): "
+              f"{se.settle_fraction * 100:.3f} % of a load change, τ {se.settle_time_s} s"
+              if se.settle_time_s is not None else "settling: not identified, not inverted")
     con.print(f"identified delays on {IDENTIFY_CASE} (seed {IDENTIFY_SEED}; samples of "
               f"{i.egm.period_s * 1e3:.3f} ms): {d}")
     verdict = "[green]met[/green]" if res.target_met() else "[red]NOT met[/red]"

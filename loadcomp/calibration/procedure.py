@@ -4,9 +4,12 @@ CalibrationFile` (what ``loadcomp calibrate`` writes).
 Inputs, all things a user of the real cell has: the static test's evaluation (gain, deflection
 table; :func:`loadcomp.processing.static_test.spring_rate`), the calibration procedure's
 free-air recording (:func:`loadcomp.calibration.cell.identify_free_air`: EGM period, the load
-cell's low-pass, tool mass, arm mode) and a single-rate free-air recording for the estimators'
+cell's low-pass, tool mass, arm mode), a single-rate free-air recording for the estimators'
 matching delays (:func:`loadcomp.calibration.delay.fit_delays`; the calibration recording itself
-when none is given — then estimators fitted to one rate, like ``harmonic``, get a poor delay).
+when none is given — then estimators fitted to one rate, like ``harmonic``, get a poor delay)
+and the procedure's spring step (:func:`loadcomp.calibration.settling.identify_settling`: the
+load cell's settling, inverted from then on — in the free-air identification and the delay fit
+too; without a step the file has no settling and none is inverted).
 """
 
 from __future__ import annotations
@@ -17,11 +20,17 @@ from typing import Any
 
 from loadcomp.calibration.cell import CellIdentification, identify_free_air
 from loadcomp.calibration.delay import fit_delays
+from loadcomp.calibration.settling import SettlingFit, identify_settling
 from loadcomp.processing.compliance import Compliance
 from loadcomp.processing.estimation import EstimatorConfig
 from loadcomp.processing.offline import NodeInputs, run_node
 from loadcomp.processing.settings import NodeSettings
-from loadcomp.runtime.calibration_file import ArmSection, CalibrationFile, LoadCellSection
+from loadcomp.runtime.calibration_file import (
+    ArmSection,
+    CalibrationFile,
+    LoadCellSection,
+    SettlingSection,
+)
 from loadcomp.runtime.config import PipelineConfig
 
 
@@ -43,11 +52,16 @@ def calibrate_cell(base: NodeSettings, gain: float, u_gain: float,
                    compliance: Sequence[tuple[float, float]], free_air: NodeInputs,
                    estimators: Sequence[EstimatorConfig], *, delay_run: NodeInputs | None = None,
                    configured_filter_hz: float | None = 8.0, cell: str = "cell1",
-                   sources: dict[str, Any] | None = None
+                   sources: dict[str, Any] | None = None, step: NodeInputs | None = None
                    ) -> tuple[CalibrationFile, CellIdentification]:
     """The calibration file's content (module docstring) and the identification behind it.
-    ``estimators``: those whose delays to fit (``arm`` gets the identified mode)."""
-    st0 = replace(base, calibration=replace(base.calibration, gain=gain),
+    ``estimators``: those whose delays to fit (``arm`` gets the identified mode); ``step``: the
+    spring step's recording (the settling)."""
+    settling: SettlingFit | None = identify_settling(step) if step is not None else None
+    st0 = replace(base, calibration=replace(
+        base.calibration, gain=gain,
+        settle_fraction=0.0 if settling is None else round(settling.fraction, 7),
+        settle_time_s=None if settling is None else round(settling.time_s, 5)),
                   compliance=Compliance.from_table(compliance))
     ident = identify_free_air(free_air, st0,
                               reported_filter_hz=reported_filter_hz(free_air,
@@ -63,13 +77,19 @@ def calibrate_cell(base: NodeSettings, gain: float, u_gain: float,
     prov: dict[str, Any] = dict(sources or {})
     prov["static_test"] = {"gain": gain, "u_gain": u_gain, "loads": len(compliance)}
     prov["identification"] = ident.describe()
+    prov["identification"]["settling"] = (
+        "not identified (no spring step given): not inverted" if settling is None
+        else settling.describe())
     prov["delays"] = "fit_delays on the " + ("delay run" if delay_run is not None else
                                              "calibration run") + " (zero delays, tared)"
     out = CalibrationFile(
         cell=cell, egm_period_s=round(ident.egm.period_s, 12),
         loadcell=LoadCellSection(gain=gain, offset_n=cal.offset_n, filter_hz=cal.filter_hz,
                                  filter_stages=cal.filter_stages,
-                                 regularise_hz=cal.regularise_hz),
+                                 regularise_hz=cal.regularise_hz,
+                                 settling=None if cal.settle_time_s is None else
+                                 SettlingSection(fraction=cal.settle_fraction,
+                                                 time_s=cal.settle_time_s)),
         compliance_table=[(float(f), float(d)) for f, d in compliance],
         tool_mass_kg=round(ident.tool_mass_kg, 5),
         arm=ArmSection(f_hz=round(ident.arm.f_hz, 5), zeta=round(ident.arm.zeta, 5)),

@@ -1,11 +1,12 @@
 """``loadcomp calibrate``: the cell's calibration file from its own measurements.
 
-``loadcomp calibrate --static STATIC.csv --free-air RUN.mcap [--delay-run RUN2.mcap] --out
-cell1.calibration.yaml``: the load-cell gain (and, unless ``pipeline.yaml`` has a deflection
-table, the linear compliance) from the static spring test; the EGM period, the load cell's
-low-pass, the tool mass and the arm's mode from the calibration procedure's free-air recording;
-the estimators' matching delays from ``--delay-run`` (a single-rate free-air run; default the
-free-air recording). Then point ``compensator.calibration`` at the file
+``loadcomp calibrate --static STATIC.csv --free-air RUN.mcap [--delay-run RUN2.mcap] [--step
+STEP.mcap] --out cell1.calibration.yaml``: the load-cell gain (and, unless ``pipeline.yaml`` has
+a deflection table, the linear compliance) from the static spring test; the EGM period, the load
+cell's low-pass, the tool mass and the arm's mode from the calibration procedure's free-air
+recording; the estimators' matching delays from ``--delay-run`` (a single-rate free-air run;
+default the free-air recording); the load cell's settling from ``--step`` (the procedure's
+spring step; without it none is inverted). Then point ``compensator.calibration`` at the file
 (:mod:`loadcomp.calibration.procedure`). :func:`procedure_pipeline` is ``loadcomp run
 --procedure calibration``'s pipeline (the simulated cell runs the calibration procedure).
 """
@@ -29,6 +30,8 @@ def calibrate_command(
     out: Annotated[Path, typer.Option("--out", help="calibration file to write (YAML)")],
     delay_run: Annotated[Path | None, typer.Option("--delay-run", help="single-rate free-air "
                                                    "recording for the delays")] = None,
+    step: Annotated[Path | None, typer.Option("--step", help="the spring step's recording "
+                                              "(the load cell's settling; MCAP)")] = None,
     config: Annotated[Path | None, typer.Option("--config", "-c", help="pipeline file "
                                                 "(default: ./pipeline.yaml)")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print the file's content as JSON")]
@@ -44,7 +47,7 @@ def calibrate_command(
     from loadcomp.runtime.calibration_file import dump_calibration, file_sha256
     from loadcomp.runtime.config import ConfigError, PipelineConfig, load_config
 
-    for f in (static, free_air, delay_run):
+    for f in (static, free_air, delay_run, step):
         if f is not None and not f.exists():
             err.print(f"[red]{f}: no such file[/red]")
             raise typer.Exit(1)
@@ -66,11 +69,14 @@ def calibrate_command(
                "free_air": f"{free_air} sha256:{file_sha256(free_air)}"}
     if delay_run is not None:
         sources["delay_run"] = f"{delay_run} sha256:{file_sha256(delay_run)}"
+    if step is not None:
+        sources["step"] = f"{step} sha256:{file_sha256(step)}"
     try:
         cal, _ = calibrate_cell(
             st, res.loadcell_gain, res.u_loadcell_gain, table, node_inputs(free_air),
             list(st.estimators), delay_run=node_inputs(delay_run) if delay_run else None,
-            configured_filter_hz=c.loadcell_filter_hz, cell=cfg.cell, sources=sources)
+            configured_filter_hz=c.loadcell_filter_hz, cell=cfg.cell, sources=sources,
+            step=node_inputs(step) if step else None)
     except ValueError as e:
         err.print(f"[red]{e}[/red]")
         raise typer.Exit(1) from None
@@ -85,6 +91,11 @@ def calibrate_command(
               f"{cal.loadcell.filter_hz} Hz (box: {i['filter']['reported_hz']:g} Hz), tool "
               f"{cal.tool_mass_kg:.3f} kg, arm mode {cal.arm.f_hz:.2f} Hz ζ {cal.arm.zeta:.3f} "
               f"(residual {i['arm']['rms_n']:.2f} N, rigid {i['arm']['rms_rigid_n']:.2f} N)")
+    se = i["settling"]
+    con.print("settling: not identified (no --step): not inverted" if isinstance(se, str) else
+              f"settling: {se['fraction'] * 100:.3f} ± {se['u_fraction'] * 100:.3f} % of a load "
+              f"change, τ {se['time_s']:.2f} ± {se['u_time_s']:.2f} s (hold residual "
+              f"{se['hold']['rms_n']:.3f} N, without it {se['hold']['rms_none_n']:.3f} N)")
     con.print(f"delays (samples): {cal.delays_samples}")
     con.print(f"set compensator.calibration: {out} in pipeline.yaml")
 

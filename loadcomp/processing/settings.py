@@ -120,9 +120,9 @@ class NodeSettings:
                                      f"{path} sha256:{file_sha256(path)}")
 
     def with_calibration(self, f: CalibrationFile, source: str) -> NodeSettings:
-        """These settings with what a calibration file measured (EGM period, load-cell gain and
-        filter, compliance, expected tool mass, the ``arm`` mode, delays of estimators that have
-        none); ``source``: where it came from (recorded in the metadata)."""
+        """These settings with what a calibration file measured (EGM period, load-cell gain,
+        filter and settling, compliance, expected tool mass, the ``arm`` mode, delays of
+        estimators that have none); ``source``: where it came from (recorded in the metadata)."""
         lc = f.loadcell
         ests = []
         for e in self.estimators:
@@ -139,7 +139,11 @@ class NodeSettings:
             self, ts_s=f.egm_period_s, estimators=tuple(ests),
             calibration=replace(self.calibration, gain=lc.gain, offset_n=lc.offset_n,
                                 filter_hz=lc.filter_hz, filter_stages=lc.filter_stages,
-                                regularise_hz=lc.regularise_hz),
+                                regularise_hz=lc.regularise_hz,
+                                settle_fraction=0.0 if lc.settling is None else
+                                lc.settling.fraction,
+                                settle_time_s=None if lc.settling is None else
+                                lc.settling.time_s),
             compliance=Compliance.from_table(f.compliance_table), tare=tare,
             calibration_source=source)
 

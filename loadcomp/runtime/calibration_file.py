@@ -1,7 +1,7 @@
 """The cell's calibration file (``compensator.calibration:`` in ``pipeline.yaml``).
 
 Written by ``loadcomp calibrate`` from the cell's own measurements (the static spring test, the
-calibration procedure's free-air recording); read by the node's settings
+calibration procedure's free-air recording and its spring step); read by the node's settings
 (:meth:`loadcomp.processing.settings.NodeSettings.from_config`). Every figure is what was
 measured; ``provenance`` says where each came from (recording, fit, uncertainty, residual).
 Units in the names: s, Hz, N, mm, kg; delays in EGM samples of ``egm_period_s``.
@@ -21,6 +21,15 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+class SettlingSection(_Strict):
+    """The gauges' settling after a load change (first-order relaxation: the reading responds
+    at once, then loses ``fraction`` of the change with the time constant ``time_s``), fitted on
+    the calibration procedure's spring step."""
+
+    fraction: float = Field(ge=0, lt=0.2, description="fraction ρ of a load change lost, 1")
+    time_s: float = Field(gt=0, description="its time constant τ, s (box clock)")
+
+
 class LoadCellSection(_Strict):
     gain: float = Field(gt=0, description="load-cell reading / reference scale (static test)")
     offset_n: float = 0.0
@@ -29,6 +38,8 @@ class LoadCellSection(_Strict):
     filter_stages: int = Field(1, ge=1, le=4, description="first-order sections (identified)")
     regularise_hz: float | None = Field(
         None, gt=0, description="first-order section after each inverted one, Hz")
+    settling: SettlingSection | None = Field(
+        None, description="the gauges' settling, inverted (identified; null: not inverted)")
 
 
 class ArmSection(_Strict):
@@ -81,5 +92,6 @@ def dump_calibration(cal: CalibrationFile, path: Path) -> None:
     path.write_text(head + body)
 
 
-__all__ = ["ArmSection", "CalibrationFile", "LoadCellSection", "dump_calibration",
+__all__ = ["ArmSection", "CalibrationFile", "LoadCellSection", "SettlingSection",
+           "dump_calibration",
            "file_sha256", "load_calibration", "parse_calibration"]

@@ -47,6 +47,12 @@ def test_the_default_calibration_file_is_the_procedure_run_on_the_simulated_cell
     assert shipped.egm_period_s == pytest.approx(4.032e-3, rel=1e-3)
     assert shipped.loadcell.filter_stages == 2
     assert ident.arm.rms_n < 0.3 * ident.arm.rms_rigid_n
+    se = shipped.loadcell.settling  # from the spring step, with its fit beside it
+    assert se is not None and ident.settings.calibration.settle_fraction == se.fraction
+    fit = shipped.provenance["identification"]["settling"]
+    assert fit["fraction"] == pytest.approx(se.fraction, abs=1e-7)
+    assert fit["hold"]["rms_n"] < 0.3 * fit["hold"]["rms_none_n"]
+    assert "calibration-step" in shipped.provenance["step"]
 
 
 def test_settings_take_the_calibration_file(tmp_path: Path) -> None:
@@ -62,6 +68,9 @@ def test_settings_take_the_calibration_file(tmp_path: Path) -> None:
     assert st.calibration.filter_stages == f.loadcell.filter_stages
     assert st.calibration.regularise_hz == f.loadcell.regularise_hz
     assert st.calibration.gain == f.loadcell.gain
+    assert f.loadcell.settling is not None
+    assert st.calibration.settle_fraction == f.loadcell.settling.fraction
+    assert st.calibration.settle_time_s == f.loadcell.settling.time_s
     arm = dict(st.estimators[1].params)
     assert arm == {"f_hz": f.arm.f_hz, "zeta": f.arm.zeta}
     assert dict(st.estimators[2].params)["zeta"] == 0.5  # a configured parameter wins
@@ -72,10 +81,11 @@ def test_settings_take_the_calibration_file(tmp_path: Path) -> None:
     assert back == st
     # a recording made before calibration files replays with its own settings
     old = st.describe()
-    for k in ("filter_stages", "regularise_hz"):
+    for k in ("filter_stages", "regularise_hz", "settle_fraction", "settle_time_s"):
         del old["calibration"][k]
     del old["calibration_source"]
     assert NodeSettings.from_description(old).calibration.filter_stages == 1
+    assert NodeSettings.from_description(old).calibration.settle_fraction == 0.0
 
 
 def test_a_bad_calibration_file_names_itself(tmp_path: Path) -> None:
@@ -91,9 +101,14 @@ def test_calibrate_command_on_recordings_of_the_procedure(tmp_path: Path) -> Non
     loadcomp("simulate", "--case", "calibration", "--seed", "2001", "--out", str(cal_run),
              timeout=600)
     out = tmp_path / "cell.calibration.yaml"
+    step = tmp_path / "step.mcap"
+    loadcomp("simulate", "--case", "calibration-step", "--seed", "2002", "--out", str(step),
+             timeout=600)
     loadcomp("calibrate", "--static", str(ROOT / "tests/data/spring_rate_ta22.csv"),
-             "--free-air", str(cal_run), "--out", str(out), timeout=600)
+             "--free-air", str(cal_run), "--step", str(step), "--out", str(out), timeout=600)
     f = load_calibration(out)
+    assert f.loadcell.settling is not None and str(step) in f.provenance["step"]
+    assert 0 < f.loadcell.settling.fraction < 0.02 and f.loadcell.settling.time_s > 0
     assert f.egm_period_s == pytest.approx(4.032e-3, rel=1e-3)
     assert f.loadcell.filter_stages == 2 and f.loadcell.filter_hz == 8.0
     assert 4.0 < f.arm.f_hz < 16.0

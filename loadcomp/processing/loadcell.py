@@ -42,8 +42,11 @@ held over the step (exact then, whatever the number of box ticks n_j between rec
 
 so F_cal = (s − b)/G is the load on the reference scale. A held load gives s = x once settled
 (DC gain 1, so a constant offset passes unchanged); the first record and a restart are taken as
-settled (r = ρ·x/(1 − ρ)). ρ and τ come from the calibration procedure's spring step
-(:func:`loadcomp.calibration.settling.identify_settling`).
+settled (r = ρ·x/(1 − ρ)). A step of the reading that is no load (a software bias taken while
+streaming) leaves a transient of ρ times that step, decaying with τ. The gauges' slow creep
+(minutes) is not modelled: the static gain includes it, so a fast load still reads high by
+that fraction (the step's hold shows only its onset, as a drift). ρ and τ come from the
+calibration procedure's spring step (:func:`loadcomp.calibration.settling.identify_settling`).
 """
 
 from __future__ import annotations

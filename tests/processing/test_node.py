@@ -74,10 +74,13 @@ def _live(sess: SimSession, st: NodeSettings) -> dict[str, list[bytes]]:
     return _bytes(outs)
 
 
-@pytest.mark.parametrize("variant", ["all-on", "ablations"])
+@pytest.mark.parametrize("variant", ["all-on", "ablations", "settling"])
 def test_the_node_gives_the_same_bytes_however_the_streams_are_cut(variant: str) -> None:
     sess = session("TA22-50mm-120cpm-8x")
     st = calibrated().with_estimators(estimators("diff", "ldd", "kf", "savgol", "harmonic"))
+    if variant == "settling":  # the settling inverted too (a calibration file's)
+        st = replace(st, calibration=replace(st.calibration, settle_fraction=0.0032,
+                                             settle_time_s=1.5))
     if variant == "ablations":
         st = replace(st, align_clocks=False, delay_matching=False,
                      calibration=replace(st.calibration, filter_hz=None), match_filter_hz=8.0)

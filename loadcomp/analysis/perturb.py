@@ -75,7 +75,11 @@ def run_perturb(cfg: PipelineConfig, *, cases: Sequence[str] = PERTURB_CASES,
                      "identified": {"filter_stages": ident.filter.stages,
                                     "filter_hz": ident.settings.calibration.filter_hz,
                                     "arm_f_hz": ident.arm.f_hz, "arm_zeta": ident.arm.zeta,
-                                    "egm_period_s": ident.egm.period_s},
+                                    "egm_period_s": ident.egm.period_s,
+                                    "settle_fraction": ident.settings.calibration
+                                    .settle_fraction,
+                                    "settle_time_s": ident.settings.calibration
+                                    .settle_time_s},
                      "method": "loadcomp", "sensors": "egm+ft"})
     return rows
 

@@ -120,9 +120,9 @@ class NodeSettings:
                                      f"{path} sha256:{file_sha256(path)}")
 
     def with_calibration(self, f: CalibrationFile, source: str) -> NodeSettings:
-        """These settings with what a calibration file measured (EGM period, load-cell gain and
-        filter, compliance, expected tool mass, the ``arm`` mode, delays of estimators that have
-        none); ``source``: where it came from (recorded in the metadata)."""
+        """These settings with what a calibration file measured (EGM period, load-cell gain,
+        filter and settling, compliance, expected tool mass, the ``arm`` mode, delays of
+        estimators that have none); ``source``: where it came from (recorded in the metadata)."""
         lc = f.loadcell
         ests = []
         for e in self.estimators:
@@ -139,7 +139,11 @@ class NodeSettings:
             self, ts_s=f.egm_period_s, estimators=tuple(ests),
             calibration=replace(self.calibration, gain=lc.gain, offset_n=lc.offset_n,
                                 filter_hz=lc.filter_hz, filter_stages=lc.filter_stages,
-                                regularise_hz=lc.regularise_hz),
+                                regularise_hz=lc.regularise_hz,
+                                settle_fraction=0.0 if lc.settling is None else
+                                lc.settling.fraction,
+                                settle_time_s=None if lc.settling is None else
+                                lc.settling.time_s),
             compliance=Compliance.from_table(f.compliance_table), tare=tare,
             calibration_source=source)
 
@@ -162,7 +166,9 @@ class NodeSettings:
             "calibration": {"gain": cal.gain, "offset_n": cal.offset_n,
                             "filter_hz": cal.filter_hz, "rate_hz": cal.rate_hz,
                             "filter_stages": cal.filter_stages,
-                            "regularise_hz": cal.regularise_hz},
+                            "regularise_hz": cal.regularise_hz,
+                            "settle_fraction": cal.settle_fraction,
+                            "settle_time_s": cal.settle_time_s},
             "compliance_table": comp,
             "tare": {"window_ns": tr.window_ns, "margin_ns": tr.margin_ns,
                      "apply_after_ns": tr.apply_after_ns, "max_std_n": tr.max_std_n,
@@ -193,7 +199,9 @@ class NodeSettings:
             delay_matching=bool(d["delay_matching"]), bound_ns=int(d["bound_ns"]),
             calibration=LoadCellCalibration(cal["gain"], cal["offset_n"], cal["filter_hz"],
                                             cal["rate_hz"], int(cal.get("filter_stages", 1)),
-                                            cal.get("regularise_hz")),
+                                            cal.get("regularise_hz"),
+                                            float(cal.get("settle_fraction", 0.0)),
+                                            cal.get("settle_time_s")),
             compliance=None if comp is None else Compliance(tuple(float(p[0]) for p in comp),
                                                             tuple(float(p[1]) for p in comp)),
             tare=TareSettings(**tr),

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tests.helpers import loadcomp
+from loadcomp.runtime.calibration_file import load_calibration
+from tests.helpers import ROOT, loadcomp
 
 
 @pytest.fixture(scope="module")
@@ -30,8 +31,9 @@ def test_delays_of_the_recorded_estimators(recordings: dict[str, Path]) -> None:
     diff, ldd = rows
     own = ldd["nominal_samples"] - diff["nominal_samples"]
     assert abs((ldd["delay_samples"] - diff["delay_samples"]) - own) < 0.3, rows
+    ts = load_calibration(ROOT / "cell1.calibration.yaml").egm_period_s  # the pipeline's EGM period
     for r in rows:
-        assert r["delay_s"] == pytest.approx(r["delay_samples"] * 0.004)
+        assert r["delay_s"] == pytest.approx(r["delay_samples"] * ts)
         assert r["samples"] > 5000 and 0 < r["rms_n"] < 3.0  # noise and the arm's ringing
     text = loadcomp("identify-delay", str(recordings["free"])).stdout
     snippet = yaml.safe_load(text[text.index("estimator:\n"):])  # ready for pipeline.yaml

@@ -137,7 +137,7 @@ def test_a_restarted_recorder_names_its_file_and_starts_it_with_the_state(tmp_pa
 
 REAL_CELL: dict[str, Any] = {
     "services": {"robot_sim": {"enabled": False}, "netft_sim": {"enabled": False}},
-    "compensator": {"gain": 1.0, "compliance_table": None},  # uncalibrated
+    "compensator": {"calibration": None, "gain": 1.0, "compliance_table": None},  # uncalibrated
 }
 
 

@@ -245,7 +245,6 @@ def load_config(path: Path | str) -> PipelineConfig:
 
 __all__ = [
     "ABB_DEFAULT_RWS_PASSWORD",
-    "FILE_KEYS",
     "CatalogSettings",
     "CompensatorSettings",
     "ConfigError",
@@ -255,6 +254,7 @@ __all__ = [
     "EgmLimits",
     "EstimatorSettings",
     "EstimatorSpec",
+    "FILE_KEYS",
     "FoxgloveBridgeSettings",
     "LOCALHOST",
     "MissingSecretError",
@@ -282,7 +282,7 @@ __all__ = [
     "default_pipeline_text",
     "format_validation_error",
     "load_config",
-    "resolve_files",
     "parse_config",
     "read_secret",
+    "resolve_files",
 ]

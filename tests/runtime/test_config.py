@@ -60,3 +60,27 @@ def test_check_command(tmp_path: Path) -> None:
     assert loadcomp("check", str(ROOT / "pipeline.yaml")).returncode == 0
     missing = loadcomp("check", str(tmp_path / "nope.yaml"), check=False)
     assert missing.returncode == 2 and "no such file" in missing.stderr
+
+
+def test_a_file_name_is_relative_to_the_pipeline_file(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """compensator.calibration / calibration_csv: relative to the pipeline file's folder, not to
+    where the command runs; an absolute name is kept."""
+    from loadcomp.processing.settings import NodeSettings
+    from loadcomp.runtime.calibration_file import load_calibration
+
+    cell = tmp_path / "cell"
+    cell.mkdir()
+    (cell / "mine.calibration.yaml").write_text((ROOT / "cell1.calibration.yaml").read_text())
+    data = yaml.safe_load((ROOT / "pipeline.yaml").read_text())
+    data["compensator"]["calibration"] = "mine.calibration.yaml"
+    data["compensator"]["calibration_csv"] = str(ROOT / "tests/data/spring_rate_ta22.csv")
+    (cell / "pipeline.yaml").write_text(yaml.safe_dump(data))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    cfg = load_pipeline(Path("../cell/pipeline.yaml"))
+    assert cfg.compensator.calibration == cell / "mine.calibration.yaml"
+    assert cfg.compensator.calibration_csv == ROOT / "tests/data/spring_rate_ta22.csv"
+    st = NodeSettings.from_config(cfg)
+    assert st.ts_s == load_calibration(cell / "mine.calibration.yaml").egm_period_s

@@ -16,8 +16,10 @@ from loadcomp.processing.peaks import summarize
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import EstimateChunk, ForceChunk, PoseChunk, WrenchChunk
 from loadcomp.proto import loadcomp_pb2 as pb
+from loadcomp.runtime.calibration_file import load_calibration
 from loadcomp.runtime.topics import POSE, TEST_STATE, TRUTH, WRENCH, relative
 from loadcomp.sim import cell_params
+from tests.helpers import ROOT
 from tests.processing.conftest import CFG, calibrated, estimators, session
 
 TOOL_KG = cell_params(CFG).tool_mass_kg
@@ -74,13 +76,15 @@ def _live(sess: SimSession, st: NodeSettings) -> dict[str, list[bytes]]:
     return _bytes(outs)
 
 
-@pytest.mark.parametrize("variant", ["all-on", "ablations", "settling"])
+@pytest.mark.parametrize("variant", ["all-on", "ablations"])
 def test_the_node_gives_the_same_bytes_however_the_streams_are_cut(variant: str) -> None:
     sess = session("TA22-50mm-120cpm-8x")
     st = calibrated().with_estimators(estimators("diff", "ldd", "kf", "savgol", "harmonic"))
-    if variant == "settling":  # the settling inverted too (a calibration file's)
-        st = replace(st, calibration=replace(st.calibration, settle_fraction=0.0032,
-                                             settle_time_s=1.5))
+    if variant == "all-on":  # the settling inverted too, as the shipped calibration file's
+        settling = load_calibration(ROOT / "cell1.calibration.yaml").loadcell.settling
+        assert settling is not None
+        st = replace(st, calibration=replace(st.calibration, settle_fraction=settling.fraction,
+                                             settle_time_s=settling.time_s))
     if variant == "ablations":
         st = replace(st, align_clocks=False, delay_matching=False,
                      calibration=replace(st.calibration, filter_hz=None), match_filter_hz=8.0)

@@ -44,6 +44,7 @@ from loadcomp.protocols.rdt import (
     pack_record,
     unpack_request,
 )
+from loadcomp.protocols.rws_server import POLL_S
 from loadcomp.protocols.udp import DropFilter
 from loadcomp.runtime.service import Service, run_service, wall_ns
 from loadcomp.sim import CellModel, FtSample, cell_params
@@ -70,8 +71,8 @@ def xml_server(host: str, port: int, page: str) -> ThreadingHTTPServer:
 
     httpd = ThreadingHTTPServer((host, port), Handler)
     httpd.daemon_threads = True
-    threading.Thread(target=httpd.serve_forever, args=(0.05,), name="netftapi2",
-                     daemon=True).start()  # polls for shutdown every 50 ms (not 0.5 s)
+    threading.Thread(target=httpd.serve_forever, args=(POLL_S,), name="netftapi2",
+                     daemon=True).start()
     return httpd
 
 

@@ -45,8 +45,8 @@ REALM = "validusers@robapi.abb"
 MAX_NONCES = 1024
 SESSION_LIMIT_MSG = "Too many sessions: the controller's session pool is full"
 POLL_S = 0.05
-"""How often the server thread checks for :meth:`RwsServer.stop`, s (``serve_forever``'s 0.5 s
-default would hold every stop that long)."""
+"""How often a simulator's HTTP server thread checks for its stop (RWS here, netftapi2.xml in
+``services/netft_sim.py``), s: ``serve_forever``'s 0.5 s default would hold every stop that long."""
 
 
 def _md5(text: str) -> str:

@@ -18,14 +18,13 @@ import logging
 import sys
 from pathlib import Path
 
-from loadcomp.processing.live import LiveCompensator, UnknownTopic
+from loadcomp.processing.live import LiveCompensator
 from loadcomp.processing.node import Output
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import ForceChunk
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.runtime.bus import Received
 from loadcomp.runtime.service import Service, run_service
-from loadcomp.runtime.topics import FORCES, PEAK, relative
+from loadcomp.runtime.topics import FORCES, PEAK
 
 log = logging.getLogger("loadcomp")
 
@@ -50,20 +49,7 @@ def body(svc: Service) -> None:
                 peaks[o.estimator].put(o)
                 d.published += 1
 
-    def handle(r: Received) -> None:  # in Zenoh's receive thread, one sample at a time
-        d.received += 1
-        try:
-            out = live.on_message(relative(r.key), r.payload)
-        except UnknownTopic:
-            d.rejected += 1
-            return
-        except Exception as err:  # noqa: BLE001 - count, never crash
-            d.malformed += 1
-            d.error(f"{r.key}: {err}")
-            return
-        publish(out)
-
-    inputs = svc.dispatch(live.topics, handle)
+    inputs = svc.dispatch(live.topics, live.receiver(publish, d))
     svc.ready()
     while not svc.wait(0.1):
         with inputs.lock:

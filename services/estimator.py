@@ -16,13 +16,12 @@ import logging
 import sys
 from pathlib import Path
 
-from loadcomp.processing.live import LiveEstimator, UnknownTopic
+from loadcomp.processing.live import LiveEstimator
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import EstimateChunk
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.runtime.bus import Received
 from loadcomp.runtime.service import Service, run_service
-from loadcomp.runtime.topics import ESTIMATES, relative
+from loadcomp.runtime.topics import ESTIMATES
 
 log = logging.getLogger("loadcomp")
 
@@ -43,20 +42,7 @@ def body(svc: Service) -> None:
             pub.put(batch)
             d.published += len(batch.estimates)
 
-    def handle(r: Received) -> None:  # in Zenoh's receive thread, one sample at a time
-        d.received += 1
-        try:
-            out = live.on_message(relative(r.key), r.payload)
-        except UnknownTopic:
-            d.rejected += 1
-            return
-        except Exception as err:  # noqa: BLE001 - count, never crash
-            d.malformed += 1
-            d.error(f"{r.key}: {err}")
-            return
-        publish(out)
-
-    inputs = svc.dispatch(live.topics, handle)
+    inputs = svc.dispatch(live.topics, live.receiver(publish, d))
     svc.ready()
     while not svc.wait(0.1):
         with inputs.lock:

@@ -7,20 +7,24 @@ play`` sends them, work too) and are held until the node needs them
 (:class:`~.streams.WrenchBuffer`): the estimator needs them when a pose arrives or waits for the
 force at its time, the compensator when an estimate arrives; :meth:`_LiveNode.tick` (every 0.1 s)
 hands over the rest, so the tare and the stall rule never wait longer. Outputs depend on
-timestamps only, so holding changes no number.
+timestamps only, so holding changes no number. :meth:`_LiveNode.receiver` is the services' one
+receive callback: it counts what came, what was refused and why, and never raises into the bus.
 """
 
 from __future__ import annotations
 
-from typing import Generic, TypeVar
+from collections.abc import Callable
+from typing import Generic, Protocol, TypeVar
 
 import numpy as np
 
 from loadcomp.processing.accel import AccelChunk
 from loadcomp.processing.node import CompensationNode, EstimationNode, Output
 from loadcomp.processing.settings import NodeSettings
-from loadcomp.processing.streams import EstimateChunk, PoseChunk, WrenchBuffer
+from loadcomp.processing.streams import EstimateChunk, PoseChunk, WrenchBuffer, WrenchChunk
 from loadcomp.proto import loadcomp_pb2 as pb
+from loadcomp.runtime.bus import Received
+from loadcomp.runtime.diag import DiagCounters
 from loadcomp.runtime.topics import (
     ESTIMATE,
     ESTIMATES,
@@ -31,9 +35,9 @@ from loadcomp.runtime.topics import (
     TRUTH,
     WRENCH,
     WRENCHES,
+    relative,
 )
 
-N = TypeVar("N", EstimationNode, CompensationNode)
 Out = TypeVar("Out", EstimateChunk, Output)
 
 
@@ -41,17 +45,52 @@ class UnknownTopic(ValueError):
     """A message on a topic the service does not consume."""
 
 
-class _LiveNode(Generic[N, Out]):
-    """What both services share: the held wrenches and the test-state and box messages."""
+class _Stage(Protocol[Out]):
+    """What :class:`_LiveNode` calls on its node (either stage of :mod:`~.node`)."""
 
-    node: N
+    def on_wrenches(self, w: WrenchChunk) -> list[Out]: ...
+    def on_test_state(self, s: pb.TestState) -> None: ...
+    def on_box(self, m: pb.NetFtConfig) -> None: ...
+
+
+class _LiveNode(Generic[Out]):
+    """What both services share: the held wrenches, the test-state and box messages, and the
+    receive callback (:meth:`receiver`)."""
+
+    node: _Stage[Out]
 
     def __init__(self) -> None:
         self._held = WrenchBuffer()
 
+    def on_message(self, topic: str, payload: bytes) -> list[Out]:
+        """One sample (``topic`` relative to the cell); raises on a bad payload or topic."""
+        raise NotImplementedError
+
+    def receiver(self, publish: Callable[[list[Out]], None], d: DiagCounters
+                 ) -> Callable[[Received], None]:
+        """The service's callback for one received sample (run in Zenoh's receive thread):
+        counted in ``d`` as received, then ``rejected`` (a topic this stage does not consume) or
+        ``malformed`` (a payload it cannot take, the error kept as ``last_error``) — never
+        raising into the bus — else its outputs handed to ``publish``."""
+
+        def handle(r: Received) -> None:
+            d.received += 1
+            try:
+                out = self.on_message(relative(r.key), r.payload)
+            except UnknownTopic:
+                d.rejected += 1
+                return
+            except Exception as err:  # noqa: BLE001 - count, never crash
+                d.malformed += 1
+                d.error(f"{r.key}: {err}")
+                return
+            publish(out)
+
+        return handle
+
     def _wrenches(self) -> list[Out]:
         chunk = self._held.take()
-        return self.node.on_wrenches(chunk) if chunk is not None else []  # type: ignore[return-value]
+        return self.node.on_wrenches(chunk) if chunk is not None else []
 
     def _hold(self, topic: str, payload: bytes) -> bool | None:
         """Hold a wrench message: True when the buffer is full; None when ``topic`` is not one."""
@@ -79,9 +118,11 @@ class _LiveNode(Generic[N, Out]):
         return self._wrenches()
 
 
-class LiveEstimator(_LiveNode[EstimationNode, EstimateChunk]):
+class LiveEstimator(_LiveNode[EstimateChunk]):
     """Poses, wrenches, test states (and the tool accelerometer, when an estimator takes it)
     → estimates (``services/estimator.py``)."""
+
+    node: EstimationNode
 
     def __init__(self, st: NodeSettings) -> None:
         super().__init__()
@@ -107,12 +148,14 @@ class LiveEstimator(_LiveNode[EstimationNode, EstimateChunk]):
         return state
 
 
-class LiveCompensator(_LiveNode[CompensationNode, Output]):
+class LiveCompensator(_LiveNode[Output]):
     """Wrenches, estimates, poses, test states, truth → forces and peaks
     (``services/compensator.py``)."""
 
     topics = (WRENCHES, WRENCH, ESTIMATES, f"{ESTIMATE}/*", POSE, TEST_STATE, TRUTH,
               NETFT_CONFIG)
+
+    node: CompensationNode
 
     def __init__(self, st: NodeSettings) -> None:
         super().__init__()

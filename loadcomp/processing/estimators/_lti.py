@@ -144,6 +144,18 @@ def ss_response(phi: FloatArray, b: FloatArray, c: FloatArray, f_hz: float, ts_s
     return complex(np.asarray(c) @ x)
 
 
+ACC_ROW = np.array([0.0, 0.0, 1.0])
+"""The acceleration row c of a [p, v, a] state."""
+
+
+def state_delay_samples(phi: FloatArray, b: FloatArray, ts_s: float,
+                        f_hz: float = DELAY_REF_HZ, c: FloatArray = ACC_ROW) -> float:
+    """``delay_samples`` of a state-space estimator ``x(k) = Φ x(k−1) + b y(k)``: the phase
+    delay (samples) at ``f_hz`` of its acceleration output ``c·x`` (default: the â of a
+    [p, v, a] state, at :data:`DELAY_REF_HZ`)."""
+    return phase_delay_samples(ss_response(phi, b, c, f_hz, ts_s), f_hz, ts_s)
+
+
 def fir_response(coeffs: FloatArray, f_hz: float, ts_s: float) -> complex:
     """Frequency response of the FIR o(k) = Σ_n coeffs[n]·u(k−n) at ``f_hz``."""
     n = np.arange(len(coeffs))

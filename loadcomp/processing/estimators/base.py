@@ -25,6 +25,13 @@ FloatArray = NDArray[np.float64]
 Estimate = tuple[float, float, float]
 
 
+def require_positive(**values: float) -> None:
+    """Raise ValueError naming the first of ``values`` that is not > 0."""
+    for name, value in values.items():
+        if not value > 0:
+            raise ValueError(f"{name} must be > 0, got {value}")
+
+
 class Estimator(ABC):
     """Streaming estimator fed one sample at a time; ``batch`` gives the same numbers."""
 

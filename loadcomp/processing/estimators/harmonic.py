@@ -12,6 +12,19 @@ from loadcomp.processing.estimators._lti import fir_response, phase_delay_sample
 from loadcomp.processing.estimators.base import FloatArray
 
 
+def check_harmonics(rate_cpm: float, n_harmonics: int, ts_s: float) -> int:
+    """The number of harmonics as an int, after checking the commanded rate (cpm, > 0) and
+    that harmonic ``n_harmonics`` (≥ 1) stays below the Nyquist frequency of ``ts_s``."""
+    n = int(n_harmonics)
+    if rate_cpm <= 0:
+        raise ValueError(f"rate_cpm must be > 0, got {rate_cpm}")
+    if n < 1:
+        raise ValueError(f"n_harmonics must be >= 1, got {n}")
+    if n * rate_cpm / 60.0 >= 0.5 / ts_s:
+        raise ValueError("the highest harmonic must stay below the Nyquist frequency")
+    return n
+
+
 def harmonic_taps(
     ts_s: float, rate_cpm: float, n_harmonics: int, window: int, lag: int
 ) -> FloatArray:
@@ -76,15 +89,9 @@ class HarmonicFit(FirEstimator):
         lag: int = 0,
     ) -> None:
         super().__init__(ts_s)
-        n_harmonics = int(n_harmonics)
+        n_harmonics = check_harmonics(rate_cpm, n_harmonics, self.ts_s)
         window = int(window)
         lag = int(lag)
-        if rate_cpm <= 0:
-            raise ValueError(f"rate_cpm must be > 0, got {rate_cpm}")
-        if n_harmonics < 1:
-            raise ValueError(f"n_harmonics must be >= 1, got {n_harmonics}")
-        if n_harmonics * rate_cpm / 60.0 >= 0.5 / self.ts_s:
-            raise ValueError("the highest harmonic must stay below the Nyquist frequency")
         if window < 2 * n_harmonics + 2:
             raise ValueError(f"window must be >= 2·n_harmonics + 2 = {2 * n_harmonics + 2}")
         if not 0 <= lag < window:

@@ -10,11 +10,16 @@ from numpy.typing import NDArray
 
 from loadcomp.processing.estimators._lti import (
     ModalRunner,
-    phase_delay_samples,
-    ss_response,
+    state_delay_samples,
     steady_state_gain,
 )
-from loadcomp.processing.estimators.base import Estimate, Estimator, FloatArray
+from loadcomp.processing.estimators.base import (
+    Estimate,
+    Estimator,
+    FloatArray,
+    require_positive,
+)
+from loadcomp.processing.estimators.harmonic import check_harmonics
 
 
 class HarmonicKalman(Estimator):
@@ -78,20 +83,8 @@ class HarmonicKalman(Estimator):
         sigma_y_mm: float = 0.005,
     ) -> None:
         super().__init__(ts_s)
-        n_harmonics = int(n_harmonics)
-        if rate_cpm <= 0:
-            raise ValueError(f"rate_cpm must be > 0, got {rate_cpm}")
-        if n_harmonics < 1:
-            raise ValueError(f"n_harmonics must be >= 1, got {n_harmonics}")
-        if n_harmonics * rate_cpm / 60.0 >= 0.5 / self.ts_s:
-            raise ValueError("the highest harmonic must stay below the Nyquist frequency")
-        for nm, val in (
-            ("q_harm_mm", q_harm_mm),
-            ("q_bias_mm", q_bias_mm),
-            ("sigma_y_mm", sigma_y_mm),
-        ):
-            if val <= 0:
-                raise ValueError(f"{nm} must be > 0, got {val}")
+        n_harmonics = check_harmonics(rate_cpm, n_harmonics, self.ts_s)
+        require_positive(q_harm_mm=q_harm_mm, q_bias_mm=q_bias_mm, sigma_y_mm=sigma_y_mm)
         self.rate_cpm = float(rate_cpm)
         self.n_harmonics = n_harmonics
         self.q_harm_mm = float(q_harm_mm)
@@ -134,7 +127,7 @@ class HarmonicKalman(Estimator):
     def delay_samples(self) -> float:
         phi, k, cout = self._filter()
         f0 = self.rate_cpm / 60.0
-        return phase_delay_samples(ss_response(phi, k, cout[2], f0, self.ts_s), f0, self.ts_s)
+        return state_delay_samples(phi, k, self.ts_s, f0, cout[2])
 
     def reset(self) -> None:
         self._init = False

@@ -8,13 +8,13 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from loadcomp.processing.estimators._lti import (
-    DELAY_REF_HZ,
-    ModalRunner,
-    phase_delay_samples,
-    ss_response,
+from loadcomp.processing.estimators._lti import ModalRunner, state_delay_samples
+from loadcomp.processing.estimators.base import (
+    Estimate,
+    Estimator,
+    FloatArray,
+    require_positive,
 )
-from loadcomp.processing.estimators.base import Estimate, Estimator, FloatArray
 
 #: Relative change of the gain below which the covariance recursion counts as converged.
 GAIN_CONVERGENCE_RTOL = 1e-14
@@ -39,6 +39,14 @@ def ca_model(
     q = (g @ g.T) * sigma_w**2
     r = dy_mm**2 / 12.0
     return a, c, q, r
+
+
+def closed_loop(a: FloatArray, gain: tuple[float, float, float]
+                ) -> tuple[FloatArray, FloatArray]:
+    """(Φ, K) of a fixed-gain CA filter x(k) = Φ x(k−1) + K y(k): Φ = (I − K C) A,
+    C = [1, 0, 0]."""
+    k = np.array(gain)
+    return (np.eye(3) - np.outer(k, [1.0, 0.0, 0.0])) @ a, k
 
 
 def initial_covariance(r: float, p0_vel_mm_s: float, p0_acc_mm_s2: float) -> FloatArray:
@@ -146,9 +154,7 @@ class KalmanFilterCA(Estimator):
         p0_acc_mm_s2: float = 1000.0,
     ) -> None:
         super().__init__(ts_s)
-        for nm, val in (("j_max_mm_s3", j_max_mm_s3), ("k_sigma", k_sigma), ("dy_mm", dy_mm)):
-            if val <= 0:
-                raise ValueError(f"{nm} must be > 0, got {val}")
+        require_positive(j_max_mm_s3=j_max_mm_s3, k_sigma=k_sigma, dy_mm=dy_mm)
         self.j_max_mm_s3 = float(j_max_mm_s3)
         self.k_sigma = float(k_sigma)
         self.dy_mm = float(dy_mm)
@@ -190,17 +196,9 @@ class KalmanFilterCA(Estimator):
         """Gains K(1), K(2), … until convergence."""
         return self._gains
 
-    def _closed_loop(self, gain: tuple[float, float, float]) -> tuple[FloatArray, FloatArray]:
-        a = self.matrices()[0]
-        k = np.array(gain)
-        phi = (np.eye(3) - np.outer(k, [1.0, 0.0, 0.0])) @ a  # Φ = (I − K C) A
-        return phi, k
-
     @property
     def delay_samples(self) -> float:
-        phi, k = self._closed_loop(self._kss)
-        h = ss_response(phi, k, np.array([0.0, 0.0, 1.0]), DELAY_REF_HZ, self.ts_s)
-        return phase_delay_samples(h, DELAY_REF_HZ, self.ts_s)
+        return state_delay_samples(*closed_loop(self.matrices()[0], self._kss), self.ts_s)
 
     def reset(self) -> None:
         self._k = 0
@@ -245,7 +243,7 @@ class KalmanFilterCA(Estimator):
         if n > m:
             # converged part: x(k) = Φ x(k−1) + K y(k), run on y − y0 for conditioning
             y0 = float(y[0])
-            phi, kss = self._closed_loop(self._kss)
+            phi, kss = closed_loop(self.matrices()[0], self._kss)
             x_init = out[:, m - 1] - np.array([y0, 0.0, 0.0])
             out[:, m:] = ModalRunner(phi, kss, np.eye(3)).run_rows(x_init, y[m:] - y0)
             out[0, m:] += y0

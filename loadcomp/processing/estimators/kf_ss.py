@@ -8,14 +8,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from loadcomp.processing.estimators._lti import (
-    DELAY_REF_HZ,
     ModalRunner,
-    phase_delay_samples,
-    ss_response,
+    state_delay_samples,
     steady_state_gain,
 )
-from loadcomp.processing.estimators.base import Estimate, Estimator, FloatArray
-from loadcomp.processing.estimators.kf import ca_model
+from loadcomp.processing.estimators.base import (
+    Estimate,
+    Estimator,
+    FloatArray,
+    require_positive,
+)
+from loadcomp.processing.estimators.kf import ca_model, closed_loop
 
 
 class SteadyStateKalmanCA(Estimator):
@@ -61,9 +64,7 @@ class SteadyStateKalmanCA(Estimator):
         dy_mm: float = 0.2,
     ) -> None:
         super().__init__(ts_s)
-        for nm, val in (("j_max_mm_s3", j_max_mm_s3), ("k_sigma", k_sigma), ("dy_mm", dy_mm)):
-            if val <= 0:
-                raise ValueError(f"{nm} must be > 0, got {val}")
+        require_positive(j_max_mm_s3=j_max_mm_s3, k_sigma=k_sigma, dy_mm=dy_mm)
         self.j_max_mm_s3 = float(j_max_mm_s3)
         self.k_sigma = float(k_sigma)
         self.dy_mm = float(dy_mm)
@@ -76,15 +77,12 @@ class SteadyStateKalmanCA(Estimator):
 
     def closed_loop(self) -> tuple[FloatArray, FloatArray]:
         """(Φ, K) of the LTI recursion x(k) = Φ x(k−1) + K y(k), Φ = (I − K C) A."""
-        a = ca_model(self.ts_s, self.j_max_mm_s3, self.k_sigma, self.dy_mm)[0]
-        k = np.array(self.gain)
-        return (np.eye(3) - np.outer(k, [1.0, 0.0, 0.0])) @ a, k
+        return closed_loop(ca_model(self.ts_s, self.j_max_mm_s3, self.k_sigma, self.dy_mm)[0],
+                           self.gain)
 
     @property
     def delay_samples(self) -> float:
-        phi, k = self.closed_loop()
-        h = ss_response(phi, k, np.array([0.0, 0.0, 1.0]), DELAY_REF_HZ, self.ts_s)
-        return phase_delay_samples(h, DELAY_REF_HZ, self.ts_s)
+        return state_delay_samples(*self.closed_loop(), self.ts_s)
 
     def reset(self) -> None:
         self._init = False

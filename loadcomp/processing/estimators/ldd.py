@@ -7,13 +7,13 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from loadcomp.processing.estimators._lti import (
-    DELAY_REF_HZ,
-    ModalRunner,
-    phase_delay_samples,
-    ss_response,
+from loadcomp.processing.estimators._lti import ModalRunner, state_delay_samples
+from loadcomp.processing.estimators.base import (
+    Estimate,
+    Estimator,
+    FloatArray,
+    require_positive,
 )
-from loadcomp.processing.estimators.base import Estimate, Estimator, FloatArray
 
 
 class LinearDoubleDifferentiator(Estimator):
@@ -51,8 +51,7 @@ class LinearDoubleDifferentiator(Estimator):
         r: float = 75.0,
     ) -> None:
         super().__init__(ts_s)
-        if r <= 0:
-            raise ValueError(f"r must be > 0 1/s, got {r}")
+        require_positive(r=r)
         self.b1 = float(beta1)
         self.b2 = float(beta2)
         self.b3 = float(beta3)
@@ -71,9 +70,7 @@ class LinearDoubleDifferentiator(Estimator):
 
     @property
     def delay_samples(self) -> float:
-        f, g = self._matrices()
-        h = ss_response(f, g, np.array([0.0, 0.0, 1.0]), DELAY_REF_HZ, self.ts_s)
-        return phase_delay_samples(h, DELAY_REF_HZ, self.ts_s)
+        return state_delay_samples(*self._matrices(), self.ts_s)
 
     def reset(self) -> None:
         self._init = False

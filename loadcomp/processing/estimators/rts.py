@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 
 from loadcomp.processing.estimators._lti import DELAY_REF_HZ, ModalRunner, phase_delay_samples
 from loadcomp.processing.estimators.base import Estimate, Estimator, FloatArray
-from loadcomp.processing.estimators.kf import KalmanFilterCA, ca_model, gain_sequence
+from loadcomp.processing.estimators.kf import KalmanFilterCA, ca_model, closed_loop, gain_sequence
 
 
 class RtsSmoother(Estimator):
@@ -69,8 +69,7 @@ class RtsSmoother(Estimator):
         """
         a = ca_model(self.ts_s, self.j_max_mm_s3, self.k_sigma, self.dy_mm)[0]
         j_ss = self.smoother_gains()[1]
-        k = np.array(self._kf.steady_state_gain)
-        phi = (np.eye(3) - np.outer(k, [1.0, 0.0, 0.0])) @ a
+        phi, k = closed_loop(a, self._kf.steady_state_gain)
         z = np.exp(2j * np.pi * DELAY_REF_HZ * self.ts_s)
         eye = np.eye(3)
         hf = np.linalg.solve(eye - phi / z, k.astype(complex))

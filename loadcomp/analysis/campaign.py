@@ -373,15 +373,11 @@ def print_campaign(res: CampaignResult, tol: float, console: Any = None) -> None
 
 def plot_campaign(res: CampaignResult, out_dir: str, tol: float) -> list[str]:
     """Deviation charts like the lab's: per estimator and case; per ablation."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     from pathlib import Path
 
-    import matplotlib.pyplot as plt
+    from loadcomp.analysis.figures import png
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     idx = {(r["case"], r["estimator"], r["correction"]): r for r in res.rows}
     files = []
     series: list[tuple[str, str | None]] = [("none", None)]
@@ -394,28 +390,25 @@ def plot_campaign(res: CampaignResult, out_dir: str, tol: float) -> list[str]:
         charts.append((f"campaign_ablations_{est}.png", f"{est}: one correction off at a time",
                        abl))
     for fname, title, ser in charts:
-        fig, ax = plt.subplots(figsize=(12, 6))
-        x = np.arange(len(res.cases))
-        w = 0.8 / len(ser)
-        for i, (e, corr) in enumerate(ser):
-            vals = [idx.get((c, e, corr), {}).get("mean_dev_kgf") for c in res.cases]
-            v = np.array([np.nan if a is None else a for a in vals])
-            label = (corr or "all on") if "ablations" in fname else (
-                "uncompensated" if e == "none" else e)
-            ax.bar(x + (i - len(ser) / 2) * w + w / 2, v, w, label=label)
-        ax.axhspan(-tol, tol, color="green", alpha=0.12, label=f"±{tol:g} kgf")
-        ax.axhline(0, color="k", lw=0.5)
-        ax.set_xticks(x)
-        ax.set_xticklabels(res.cases, rotation=45, ha="right", fontsize=8)
-        ax.set_ylabel("mean peak deviation, kgf")
-        ax.set_title(title)
-        ax.set_yscale("symlog", linthresh=0.5)
-        ax.legend(fontsize=7, ncol=5, loc="upper center", bbox_to_anchor=(0.5, -0.32))
-        ax.grid(alpha=0.3, axis="y")
-        fig.tight_layout()
         p = out / fname
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
+        with png(p, figsize=(12, 6)) as (_fig, ax):
+            x = np.arange(len(res.cases))
+            w = 0.8 / len(ser)
+            for i, (e, corr) in enumerate(ser):
+                vals = [idx.get((c, e, corr), {}).get("mean_dev_kgf") for c in res.cases]
+                v = np.array([np.nan if a is None else a for a in vals])
+                label = (corr or "all on") if "ablations" in fname else (
+                    "uncompensated" if e == "none" else e)
+                ax.bar(x + (i - len(ser) / 2) * w + w / 2, v, w, label=label)
+            ax.axhspan(-tol, tol, color="green", alpha=0.12, label=f"±{tol:g} kgf")
+            ax.axhline(0, color="k", lw=0.5)
+            ax.set_xticks(x)
+            ax.set_xticklabels(res.cases, rotation=45, ha="right", fontsize=8)
+            ax.set_ylabel("mean peak deviation, kgf")
+            ax.set_title(title)
+            ax.set_yscale("symlog", linthresh=0.5)
+            ax.legend(fontsize=7, ncol=5, loc="upper center", bbox_to_anchor=(0.5, -0.32))
+            ax.grid(alpha=0.3, axis="y")
         files.append(str(p))
     return files
 

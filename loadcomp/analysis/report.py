@@ -245,47 +245,39 @@ def plot_report(path: str | Path, rep: Report, out_dir: str | Path,
                 peaks: dict[str, list[pb.Peak]] | None = None) -> list[Path]:
     """Force vs time over three counted compressions (raw, compensated, reference) and the
     deviation of every counted compression per estimator; returns the PNG paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from loadcomp.analysis.figures import png
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     peaks = peaks if peaks is not None else (read_peaks(path) or peaks_from_forces(path))
     files: list[Path] = []
     # deviation per compression
-    fig, ax = plt.subplots(figsize=(9, 4.5))
     first = next((v for v in peaks.values() if v), [])
     cnt = [p for p in first if p.counted and p.HasField("reference_force_n")]
-    if cnt:
-        ax.plot([p.cycle for p in cnt],
-                [(p.raw_peak_force_n - p.reference_force_n) / KGF_N for p in cnt], "k.--",
-                label="uncompensated")
-    for name, lst in peaks.items():
-        c = [p for p in lst if p.counted and p.HasField("reference_force_n")]
-        if c:
-            ax.plot([p.cycle for p in c],
-                    [(p.peak_force_n - p.reference_force_n) / KGF_N for p in c], ".-",
-                    label=name)
-    tol = rep.tolerance_kgf
-    ax.axhspan(-tol, tol, color="green", alpha=0.1, label=f"±{tol:g} kgf")
-    ax.set_xlabel("compression")
-    ax.set_ylabel("peak deviation from reference, kgf")
-    ax.set_title(f"Peak deviation per compression — {Path(path).name}")
-    ax.legend(fontsize=8, ncol=2)
-    ax.grid(alpha=0.3)
     f1 = out / "deviation.png"
-    fig.tight_layout()
-    fig.savefig(f1, dpi=110)
-    plt.close(fig)
+    with png(f1, figsize=(9, 4.5)) as (_fig, ax):
+        if cnt:
+            ax.plot([p.cycle for p in cnt],
+                    [(p.raw_peak_force_n - p.reference_force_n) / KGF_N for p in cnt], "k.--",
+                    label="uncompensated")
+        for name, lst in peaks.items():
+            c = [p for p in lst if p.counted and p.HasField("reference_force_n")]
+            if c:
+                ax.plot([p.cycle for p in c],
+                        [(p.peak_force_n - p.reference_force_n) / KGF_N for p in c], ".-",
+                        label=name)
+        tol = rep.tolerance_kgf
+        ax.axhspan(-tol, tol, color="green", alpha=0.1, label=f"±{tol:g} kgf")
+        ax.set_xlabel("compression")
+        ax.set_ylabel("peak deviation from reference, kgf")
+        ax.set_title(f"Peak deviation per compression — {Path(path).name}")
+        ax.legend(fontsize=8, ncol=2)
+        ax.grid(alpha=0.3)
     files.append(f1)
     # force vs time around three counted compressions
     if cnt:
         t_mid = [p.time_ns for p in cnt[:3]]
         half = 0.45e9
         lo, hi = min(t_mid) - half, max(t_mid) + half
-        fig, ax = plt.subplots(figsize=(9, 4.5))
         ftopics = [tp for tp in topics_of(path) if relative(tp).startswith(FORCE + "/")]
         series: dict[str, list[pb.Force]] = {leaf(tp): [] for tp in sorted(ftopics)}
         truth: list[pb.Truth] = []
@@ -295,31 +287,29 @@ def plot_report(path: str | Path, rep: Report, out_dir: str | Path,
                 truth.append(pb.Truth.FromString(r.data))
             else:
                 series[leaf(r.topic)].append(pb.Force.FromString(r.data))
-        drew_raw = False
-        for name, msgs in series.items():
-            t = np.array([m.time_ns or m.recv_time_ns for m in msgs], dtype=np.int64)
-            sel = (t >= lo) & (t <= hi)
-            x = (t[sel] - lo) / 1e9
-            if not drew_raw:
-                ax.plot(x, np.array([m.fz_mes_n for m in msgs])[sel], color="0.5", lw=1,
-                        label="raw (tared)")
-                drew_raw = True
-            ax.plot(x, np.array([m.fz_comp_n for m in msgs])[sel], lw=1,
-                    label=f"compensated: {name}")
-        if truth:
-            tt = np.array([m.recv_time_ns for m in truth], dtype=np.int64)
-            sel = (tt >= lo) & (tt <= hi)
-            ax.plot((tt[sel] - lo) / 1e9, np.array([m.contact_force_n for m in truth])[sel],
-                    "k--", lw=1, label="reference (true contact force)")
-        ax.set_xlabel("time, s")
-        ax.set_ylabel("force, N (compression positive)")
-        ax.set_title("Three counted compressions")
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3)
         f2 = out / "force_vs_time.png"
-        fig.tight_layout()
-        fig.savefig(f2, dpi=110)
-        plt.close(fig)
+        with png(f2, figsize=(9, 4.5)) as (_fig, ax):
+            drew_raw = False
+            for name, msgs in series.items():
+                t = np.array([m.time_ns or m.recv_time_ns for m in msgs], dtype=np.int64)
+                sel = (t >= lo) & (t <= hi)
+                x = (t[sel] - lo) / 1e9
+                if not drew_raw:
+                    ax.plot(x, np.array([m.fz_mes_n for m in msgs])[sel], color="0.5", lw=1,
+                            label="raw (tared)")
+                    drew_raw = True
+                ax.plot(x, np.array([m.fz_comp_n for m in msgs])[sel], lw=1,
+                        label=f"compensated: {name}")
+            if truth:
+                tt = np.array([m.recv_time_ns for m in truth], dtype=np.int64)
+                sel = (tt >= lo) & (tt <= hi)
+                ax.plot((tt[sel] - lo) / 1e9, np.array([m.contact_force_n for m in truth])[sel],
+                        "k--", lw=1, label="reference (true contact force)")
+            ax.set_xlabel("time, s")
+            ax.set_ylabel("force, N (compression positive)")
+            ax.set_title("Three counted compressions")
+            ax.legend(fontsize=8)
+            ax.grid(alpha=0.3)
         files.append(f2)
     from loadcomp.analysis.study_figures import StudyFigures, plot_study, study_figures
 

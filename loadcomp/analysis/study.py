@@ -320,32 +320,25 @@ def write_plots(
     """PNG figures (matplotlib Agg): per case the estimates vs the analytical acceleration over the
     first compressions, and per SNR the peak deviation (± CI) and RMSE of each estimator by case.
     Returns the written paths."""
-    import matplotlib
+    from loadcomp.analysis.figures import png
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    directory.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     for tr in traces:
         f = tr.rate_cpm / 60.0
         t0 = idle_s - 0.1
         t1 = idle_s + n_compressions_shown / f
         sel = (tr.t_s >= t0) & (tr.t_s <= t1)
-        fig, ax = plt.subplots(figsize=(10, 5), constrained_layout=True)
-        ax.plot(tr.t_s[sel], tr.a_true[sel] / 1000.0, "k-", lw=2.2, label="analytical")
-        for name, a in tr.a_est.items():
-            ax.plot(
-                tr.t_s[sel], a[sel] / 1000.0, lw=1.0, label=f"{name} ({tr.delays[name]:.1f} sa)"
-            )
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel("acceleration (m/s²)")
-        ax.set_title(f"d = {tr.depth_mm:g} mm, {tr.rate_cpm:g} cpm, SNR {tr.snr_db:g} dB")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, ncol=2)
         path = directory / f"estimates_d{tr.depth_mm:g}_r{tr.rate_cpm:g}_snr{tr.snr_db:g}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        with png(path, figsize=(10, 5), layout="constrained") as (_fig, ax):
+            ax.plot(tr.t_s[sel], tr.a_true[sel] / 1000.0, "k-", lw=2.2, label="analytical")
+            for name, a in tr.a_est.items():
+                ax.plot(tr.t_s[sel], a[sel] / 1000.0, lw=1.0,
+                        label=f"{name} ({tr.delays[name]:.1f} sa)")
+            ax.set_xlabel("t (s)")
+            ax.set_ylabel("acceleration (m/s²)")
+            ax.set_title(f"d = {tr.depth_mm:g} mm, {tr.rate_cpm:g} cpm, SNR {tr.snr_db:g} dB")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8, ncol=2)
         written.append(path)
 
     names = list(dict.fromkeys(r.estimator for r in rows))
@@ -355,31 +348,29 @@ def write_plots(
         labels = [f"{d:g} mm\n{c:g} cpm" for d, c in cases]
         xs = np.arange(len(cases))
         width = 0.8 / max(len(names), 1)
-        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(11, 8), constrained_layout=True)
-        for j, name in enumerate(names):
-            by_case = {(r.depth_mm, r.rate_cpm): r for r in sub if r.estimator == name}
-            dev = [by_case[c].peak_dev_mm_s2 if c in by_case else np.nan for c in cases]
-            ci = [by_case[c].peak_dev_ci95_mm_s2 if c in by_case else np.nan for c in cases]
-            rm = [by_case[c].rmse_mm_s2 if c in by_case else np.nan for c in cases]
-            rmm = [by_case[c].rmse_matched_mm_s2 if c in by_case else np.nan for c in cases]
-            pos = xs - 0.4 + (j + 0.5) * width
-            ax1.bar(pos, dev, width, yerr=ci, capsize=2, label=name)
-            ax2.bar(pos, rm, width, label=f"{name}", alpha=0.45, color=f"C{j}")
-            ax2.plot(pos, rmm, "o", color=f"C{j}", ms=4)
-        ax1.axhline(0.0, color="k", lw=0.8)
-        ax1.set_yscale("symlog", linthresh=10.0)
-        ax1.grid(alpha=0.3, axis="y")
-        ax1.set_ylabel("peak deviation (mm/s²), ±95 % CI (symlog)")
-        ax1.set_xticks(xs, labels)
-        ax1.legend(fontsize=8, ncol=4)
-        ax1.set_title(f"Deviation at the acceleration peaks, SNR {snr:g} dB")
-        ax2.set_yscale("log")
-        ax2.set_ylabel("RMSE (mm/s²): bars raw, dots delay-matched")
-        ax2.set_xticks(xs, labels)
-        ax2.set_title(f"RMSE, SNR {snr:g} dB")
-        ax2.grid(alpha=0.3, axis="y")
         path = directory / f"summary_snr{snr:g}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        with png(path, figsize=(11, 8), nrows=2, layout="constrained") as (_fig, (ax1, ax2)):
+            for j, name in enumerate(names):
+                by_case = {(r.depth_mm, r.rate_cpm): r for r in sub if r.estimator == name}
+                dev = [by_case[c].peak_dev_mm_s2 if c in by_case else np.nan for c in cases]
+                ci = [by_case[c].peak_dev_ci95_mm_s2 if c in by_case else np.nan for c in cases]
+                rm = [by_case[c].rmse_mm_s2 if c in by_case else np.nan for c in cases]
+                rmm = [by_case[c].rmse_matched_mm_s2 if c in by_case else np.nan for c in cases]
+                pos = xs - 0.4 + (j + 0.5) * width
+                ax1.bar(pos, dev, width, yerr=ci, capsize=2, label=name)
+                ax2.bar(pos, rm, width, label=f"{name}", alpha=0.45, color=f"C{j}")
+                ax2.plot(pos, rmm, "o", color=f"C{j}", ms=4)
+            ax1.axhline(0.0, color="k", lw=0.8)
+            ax1.set_yscale("symlog", linthresh=10.0)
+            ax1.grid(alpha=0.3, axis="y")
+            ax1.set_ylabel("peak deviation (mm/s²), ±95 % CI (symlog)")
+            ax1.set_xticks(xs, labels)
+            ax1.legend(fontsize=8, ncol=4)
+            ax1.set_title(f"Deviation at the acceleration peaks, SNR {snr:g} dB")
+            ax2.set_yscale("log")
+            ax2.set_ylabel("RMSE (mm/s²): bars raw, dots delay-matched")
+            ax2.set_xticks(xs, labels)
+            ax2.set_title(f"RMSE, SNR {snr:g} dB")
+            ax2.grid(alpha=0.3, axis="y")
         written.append(path)
     return written

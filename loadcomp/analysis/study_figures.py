@@ -170,38 +170,28 @@ def study_figures(path: str | Path) -> StudyFigures:
 def plot_study(fig: StudyFigures, out_dir: str | Path, title: str = "") -> list[Path]:
     """fig. 5.3 (bars: mean |a_est − a_acc| per estimator) and fig. 6.2 (per compression:
     robot − interferometer depth); PNGs for the parts present."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from loadcomp.analysis.figures import png
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     files = []
     if fig.accel_dev_mm_s2:
         names = list(fig.accel_dev_mm_s2)
-        f, ax = plt.subplots(figsize=(8, 4.5))
-        ax.bar(names, [fig.accel_dev_mm_s2[n] / 1000.0 for n in names])
-        ax.set_ylabel("mean |a_est − a_accelerometer| at its peaks, m/s²")
-        ax.set_title(f"Estimate vs accelerometer (study fig. 5.3) {title}")
-        ax.grid(alpha=0.3, axis="y")
         p = out / "fig5_3_accel_deviation.png"
-        f.tight_layout()
-        f.savefig(p, dpi=110)
-        plt.close(f)
+        with png(p, figsize=(8, 4.5)) as (_f, ax):
+            ax.bar(names, [fig.accel_dev_mm_s2[n] / 1000.0 for n in names])
+            ax.set_ylabel("mean |a_est − a_accelerometer| at its peaks, m/s²")
+            ax.set_title(f"Estimate vs accelerometer (study fig. 5.3) {title}")
+            ax.grid(alpha=0.3, axis="y")
         files.append(p)
     if fig.depth_dev_mm:
-        f, ax = plt.subplots(figsize=(8, 4.5))
-        ax.plot(range(1, len(fig.depth_dev_mm) + 1), fig.depth_dev_mm, "o-")
-        ax.axhline(0, color="k", lw=0.5)
-        ax.set_xlabel("compression")
-        ax.set_ylabel("robot − interferometer depth at the bottom, mm")
-        ax.set_title(f"Robot vs interferometer (study fig. 6.2) {title}")
-        ax.grid(alpha=0.3)
         p = out / "fig6_2_depth_deviation.png"
-        f.tight_layout()
-        f.savefig(p, dpi=110)
-        plt.close(f)
+        with png(p, figsize=(8, 4.5)) as (_f, ax):
+            ax.plot(range(1, len(fig.depth_dev_mm) + 1), fig.depth_dev_mm, "o-")
+            ax.axhline(0, color="k", lw=0.5)
+            ax.set_xlabel("compression")
+            ax.set_ylabel("robot − interferometer depth at the bottom, mm")
+            ax.set_title(f"Robot vs interferometer (study fig. 6.2) {title}")
+            ax.grid(alpha=0.3)
         files.append(p)
     return files
 

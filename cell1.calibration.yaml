@@ -50,6 +50,11 @@ tool_mass_kg: 6.30087
 arm:
   f_hz: 8.42034
   zeta: 0.05976
+accelerometer:
+  axis:
+  - 0.0173895
+  - 0.0001467
+  - 0.9998488
 delays_samples:
   diff: -0.2084
   ldd: 1.2689
@@ -145,4 +150,25 @@ provenance:
         end_s: 8.030000000000001
       method: 'calibration.settling.identify_settling: the Settle inverse made constant over the hold
         (0.1 s blocks, c + d·t), arm settling excluded'
+    accelerometer:
+      axis:
+      - 0.017389484677263554
+      - 0.00014666662011980576
+      - 0.9998487807221458
+      tilt_deg: 0.9964297441951764
+      u_tilt_deg: 0.00971481813264088
+      bias_mm_s2: -0.6490829101694544
+      u_bias_mm_s2: 1.2043023820200713
+      delay_ms: 0.8119667045226142
+      u_delay_ms: 0.039325257290661886
+      residual_mm_s2: 181.62616081882882
+      provenance:
+        recording: simulated calibration, seed 1001
+        rest_readings: 283
+        moving_s: 62.166193736
+        fit: cross-correlation with -F_cal, 1 ms grid
+        delay_halves_ms:
+        - 0.7279179268846476
+        - 0.8065684414659714
+        mass_kg: 6.314248327703727
   delays: fit_delays on the delay run (zero delays, tared)

@@ -80,7 +80,7 @@ def _xcorr_lag_ms(f: FloatArray, g: FloatArray) -> float:
         den = c[i - 1] - 2 * c[i] + c[i + 1]
         if den < 0:
             best += 0.5 * (c[i - 1] - c[i + 1]) / den
-    return best * GRID_NS / 1e6
+    return float(best * GRID_NS / 1e6)
 
 
 def identify_accel(inputs: NodeInputs, st: NodeSettings, *, g_m_s2: float = 9.80665,

@@ -9,7 +9,10 @@ matching delays (:func:`loadcomp.calibration.delay.fit_delays`; the calibration 
 when none is given — then estimators fitted to one rate, like ``harmonic``, get a poor delay)
 and the procedure's spring step (:func:`loadcomp.calibration.settling.identify_settling`: the
 load cell's settling, inverted from then on — in the free-air identification and the delay fit
-too; without a step the file has no settling and none is inverted).
+too; without a step the file has no settling and none is inverted). When the free-air recording
+has the tool accelerometer (``ref/accel``), its axis is identified from the stationary stretch
+(:func:`loadcomp.calibration.accel.identify_accel`; tilt, bias and lag in the provenance) and
+the node projects its readings on that axis from then on.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
+from loadcomp.calibration.accel import AccelCalibration, identify_accel
 from loadcomp.calibration.cell import CellIdentification, identify_free_air
 from loadcomp.calibration.delay import fit_delays
 from loadcomp.calibration.settling import SettlingFit, identify_settling
@@ -26,6 +30,7 @@ from loadcomp.processing.estimation import EstimatorConfig
 from loadcomp.processing.offline import NodeInputs, run_node
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.runtime.calibration_file import (
+    AccelerometerSection,
     ArmSection,
     CalibrationFile,
     LoadCellSection,
@@ -46,6 +51,20 @@ def reported_filter_hz(inp: NodeInputs, configured_hz: float | None) -> float:
         if b.filter_index and b.filter_cutoff_hz > 0:
             return float(b.filter_cutoff_hz)
     return configured_hz or 8.0
+
+
+def accelerometer_axis(free_air: NodeInputs, st: NodeSettings, source: str = ""
+                       ) -> tuple[AccelerometerSection | None, dict[str, Any] | str]:
+    """The accelerometer's section and its provenance (the identification), or None and why
+    not, from the free-air recording (named ``source``)."""
+    if free_air.accel is None or len(free_air.accel) == 0:
+        return None, "no accelerometer in the calibration run: its z axis is used"
+    try:
+        acc: AccelCalibration = identify_accel(free_air, st, source=source)
+    except ValueError as e:
+        return None, f"not identified ({e}): its z axis is used"
+    x, y, z = (round(v, 7) for v in acc.axis)
+    return AccelerometerSection(axis=(x, y, z)), acc.describe()
 
 
 def calibrate_cell(base: NodeSettings, gain: float, u_gain: float,
@@ -74,12 +93,15 @@ def calibrate_cell(base: NodeSettings, gain: float, u_gain: float,
     delays = {f.estimator: round(float(f.delay_samples), 4) for f in fit_delays(res,
                                                                                  run.pose.z_mm)}
     cal = ident.settings.calibration
+    accel, accel_prov = accelerometer_axis(free_air, ident.settings,
+                                           str((sources or {}).get("free_air", "")))
     prov: dict[str, Any] = dict(sources or {})
     prov["static_test"] = {"gain": gain, "u_gain": u_gain, "loads": len(compliance)}
     prov["identification"] = ident.describe()
     prov["identification"]["settling"] = (
         "not identified (no spring step given): not inverted" if settling is None
         else settling.describe())
+    prov["identification"]["accelerometer"] = accel_prov
     prov["delays"] = "fit_delays on the " + ("delay run" if delay_run is not None else
                                              "calibration run") + " (zero delays, tared)"
     out = CalibrationFile(
@@ -93,8 +115,10 @@ def calibrate_cell(base: NodeSettings, gain: float, u_gain: float,
         compliance_table=[(float(f), float(d)) for f, d in compliance],
         tool_mass_kg=round(ident.tool_mass_kg, 5),
         arm=ArmSection(f_hz=round(ident.arm.f_hz, 5), zeta=round(ident.arm.zeta, 5)),
-        delays_samples=delays, provenance=prov)
+        accelerometer=accel, delays_samples=delays, provenance=prov)
+    if accel is not None:  # the identification's settings as the file gives them
+        ident = replace(ident, settings=replace(ident.settings, accel_axis=accel.axis))
     return out, ident
 
 
-__all__ = ["calibrate_cell", "reported_filter_hz", "uncalibrated"]
+__all__ = ["accelerometer_axis", "calibrate_cell", "reported_filter_hz", "uncalibrated"]

@@ -89,7 +89,11 @@ class AccelFront:
     def __call__(self, c: AccelChunk) -> tuple[IntArray, IntArray, FloatArray]:
         counter = np.rint(c.timestamp_ms * US_PER_MS).astype(np.int64)
         t = self.timeline.map(counter, c.recv_time_ns)
-        v = (c.g_xyz @ self.axis) * G_STANDARD_MM_S2
+        g, (ux, uy, uz) = c.g_xyz, self.axis.tolist()
+        # the projection element by element in one fixed order: the same bits for a reading
+        # whether it comes alone (live) or among thousands (replay); a matrix product may sum
+        # in another order (or fused) depending on the array's length
+        v = (g[:, 0] * ux + g[:, 1] * uy + g[:, 2] * uz) * G_STANDARD_MM_S2
         return t, c.recv_time_ns, np.asarray(v, dtype=np.float64)
 
 

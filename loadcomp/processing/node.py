@@ -86,7 +86,7 @@ class EstimationNode:
         self.egm = StreamTimeline(st.egm_spec)
         self.force = ForceFront(st)
         self.accel = AccelFront(accel_spec(align=st.align_clocks, block_s=st.clock_block_s,
-                                           window_blocks=st.clock_window_blocks))
+                                           window_blocks=st.clock_window_blocks), st.accel_axis)
         self.tare = _tare_keeper(st)
         self._w = Columns({"t": np.int64, "recv": np.int64, "f": np.float64})
         self._p = Columns({"seq": np.int64, "src": np.int64, "recv": np.int64, "tau": np.int64,

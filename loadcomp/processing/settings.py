@@ -40,6 +40,8 @@ class NodeSettings:
     # of inverting the load cell's filter ("compensate like with like"); None: off
     tare_mode: str = "before-start"
     calibration_source: str | None = None  # "path sha256:…" of the calibration file used
+    accel_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)  # the tool accelerometer's axis
+    # (unit vector in its frame, up; identified by the calibration), the side input's direction
 
     def __post_init__(self) -> None:
         if self.tare_mode not in TARE_MODES:
@@ -121,8 +123,9 @@ class NodeSettings:
 
     def with_calibration(self, f: CalibrationFile, source: str) -> NodeSettings:
         """These settings with what a calibration file measured (EGM period, load-cell gain,
-        filter and settling, compliance, expected tool mass, the ``arm`` mode, delays of
-        estimators that have none); ``source``: where it came from (recorded in the metadata)."""
+        filter and settling, compliance, expected tool mass, the ``arm`` mode, the
+        accelerometer's axis, delays of estimators that have none); ``source``: where it came
+        from (recorded in the metadata)."""
         lc = f.loadcell
         ests = []
         for e in self.estimators:
@@ -135,6 +138,7 @@ class NodeSettings:
             ests.append(e)
         tare = self.tare if self.tare.expected_mass_kg is not None else replace(
             self.tare, expected_mass_kg=f.tool_mass_kg)
+        axis = self.accel_axis if f.accelerometer is None else f.accelerometer.axis
         return replace(
             self, ts_s=f.egm_period_s, estimators=tuple(ests),
             calibration=replace(self.calibration, gain=lc.gain, offset_n=lc.offset_n,
@@ -145,7 +149,7 @@ class NodeSettings:
                                 settle_time_s=None if lc.settling is None else
                                 lc.settling.time_s),
             compliance=Compliance.from_table(f.compliance_table), tare=tare,
-            calibration_source=source)
+            calibration_source=source, accel_axis=axis)
 
     def with_estimators(self, estimators: Sequence[EstimatorConfig]) -> NodeSettings:
         return replace(self, estimators=tuple(estimators))
@@ -182,6 +186,7 @@ class NodeSettings:
                       "spring_rate_n_mm": pk.spring_rate_n_mm, "preload_n": pk.preload_n},
             "match_filter_hz": self.match_filter_hz, "tare_mode": self.tare_mode,
             "calibration_source": self.calibration_source,
+            "accel_axis": list(self.accel_axis),
         }
 
     @classmethod
@@ -209,7 +214,13 @@ class NodeSettings:
             match_filter_hz=d.get("match_filter_hz"),
             tare_mode=str(d.get("tare_mode", "before-start")),
             calibration_source=d.get("calibration_source"),
+            accel_axis=_axis(d.get("accel_axis", (0.0, 0.0, 1.0))),
         )
+
+
+def _axis(v: Sequence[float]) -> tuple[float, float, float]:
+    x, y, z = (float(c) for c in v)
+    return x, y, z
 
 
 __all__ = ["TARE_MODES", "NodeSettings"]

@@ -47,6 +47,14 @@ class ArmSection(_Strict):
     zeta: float = Field(gt=0, description="its damping ratio")
 
 
+class AccelerometerSection(_Strict):
+    """The tool accelerometer's mounting, from the calibration run's stationary stretch."""
+
+    axis: tuple[float, float, float] = Field(
+        description="unit vector, in the sensor's frame, of the specific force at rest: the "
+                    "tool axis, up (the sensor's z when mounted straight)")
+
+
 class CalibrationFile(_Strict):
     """What ``loadcomp calibrate`` writes (module docstring)."""
 
@@ -57,6 +65,9 @@ class CalibrationFile(_Strict):
         min_length=1, description="(force N, arm deflection mm) from the static tests")
     tool_mass_kg: float = Field(gt=0, description="the tare's mass on the calibration run")
     arm: ArmSection
+    accelerometer: AccelerometerSection | None = Field(
+        None, description="the tool accelerometer's axis (identified when the calibration run "
+                          "recorded it; null: the sensor's z)")
     delays_samples: dict[str, float] = Field(
         default_factory=dict, description="matching delay per estimator label, EGM samples")
     provenance: dict[str, Any] = Field(default_factory=dict)
@@ -92,6 +103,6 @@ def dump_calibration(cal: CalibrationFile, path: Path) -> None:
     path.write_text(head + body)
 
 
-__all__ = ["ArmSection", "CalibrationFile", "LoadCellSection", "SettlingSection",
-           "dump_calibration",
-           "file_sha256", "load_calibration", "parse_calibration"]
+__all__ = ["AccelerometerSection", "ArmSection", "CalibrationFile", "LoadCellSection",
+           "SettlingSection", "dump_calibration", "file_sha256", "load_calibration",
+           "parse_calibration"]

@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import yaml
 
@@ -53,6 +54,14 @@ def test_the_default_calibration_file_is_the_procedure_run_on_the_simulated_cell
     assert fit["fraction"] == pytest.approx(se.fraction, abs=1e-7)
     assert fit["hold"]["rms_n"] < 0.3 * fit["hold"]["rms_none_n"]
     assert "calibration-step" in shipped.provenance["step"]
+    # the accelerometer's axis from the calibration run's stationary stretch: the mounting tilt
+    from loadcomp.sim import cell_params
+
+    acc = shipped.accelerometer
+    assert acc is not None
+    tilt = math.degrees(math.acos(acc.axis[2]))
+    assert tilt == pytest.approx(cell_params(load_config(ROOT / "pipeline.yaml")).acc_tilt_deg,
+                                 abs=0.05)
 
 
 def test_settings_take_the_calibration_file(tmp_path: Path) -> None:
@@ -77,6 +86,11 @@ def test_settings_take_the_calibration_file(tmp_path: Path) -> None:
     assert st.estimators[0].delay_samples == f.delays_samples["diff"]
     assert st.tare.expected_mass_kg == f.tool_mass_kg
     assert st.calibration_source is not None and "sha256:" in st.calibration_source
+    assert f.accelerometer is not None and st.accel_axis == f.accelerometer.axis
+    from loadcomp.processing.node import EstimationNode
+
+    node = EstimationNode(st.with_estimators(st.estimators[:1]))
+    np.testing.assert_allclose(node.accel.axis, f.accelerometer.axis, atol=1e-7)
     back = NodeSettings.from_description(json.loads(json.dumps(st.describe())))
     assert back == st
     # a recording made before calibration files replays with its own settings
@@ -84,8 +98,10 @@ def test_settings_take_the_calibration_file(tmp_path: Path) -> None:
     for k in ("filter_stages", "regularise_hz", "settle_fraction", "settle_time_s"):
         del old["calibration"][k]
     del old["calibration_source"]
+    del old["accel_axis"]
     assert NodeSettings.from_description(old).calibration.filter_stages == 1
     assert NodeSettings.from_description(old).calibration.settle_fraction == 0.0
+    assert NodeSettings.from_description(old).accel_axis == (0.0, 0.0, 1.0)
 
 
 def test_a_bad_calibration_file_names_itself(tmp_path: Path) -> None:

@@ -38,6 +38,22 @@ def test_front_projects_on_the_axis_in_mm_s2_and_maps_the_device_clock() -> None
     assert np.abs(t[late] - (epoch + (ts[late] * 1e6).astype(np.int64) + 3_000_000)).max() < 2000
 
 
+def test_front_gives_the_same_bits_one_reading_at_a_time_as_all_at_once() -> None:
+    """Live hands the front one reading per call, replay thousands: a tilted axis (every
+    component non-zero) must project each reading to the same bits either way."""
+    rng = np.random.default_rng(3)
+    n = 500
+    ts = np.arange(n) * 10.0
+    recv = 1_000_000_000_000 + (ts * 1e6).astype(np.int64) + 3_000_000
+    g = rng.normal([0.017, 0.0002, 1.0], 0.05, size=(n, 3))
+    axis = (0.0173895, 0.0001467, 0.9998488)
+    whole = AccelFront(accel_spec(), axis)(_chunk(ts, recv, g))[2]
+    one = AccelFront(accel_spec(), axis)
+    single = np.concatenate([one(_chunk(ts[i:i + 1], recv[i:i + 1], g[i:i + 1]))[2]
+                             for i in range(n)])
+    assert whole.tobytes() == single.tobytes()
+
+
 def test_front_refuses_a_zero_axis() -> None:
     with pytest.raises(ValueError, match="non-zero"):
         AccelFront(accel_spec(), axis=(0.0, 0.0, 0.0))

@@ -271,7 +271,11 @@ def campaign_command(
     estimator: Annotated[list[str] | None,
                          typer.Option("--estimator", "-e", help="estimators to compare")] = None,
     jobs: Annotated[int, typer.Option(help="worker processes")] = 2,
-    seed: Annotated[int, typer.Option(help="seed of the first case (+1 per case)")] = 1,
+    seed: Annotated[int | None, typer.Option(
+        help="seed of the first case (+1 per case) [default: 1; with --generalise 101]")] = None,
+    generalise: Annotated[bool, typer.Option(
+        "--generalise", help="the cases outside the lab's 15 (30–80 mm, 60–140 cpm, the custom "
+        "spring, free air), other seeds: does the one calibration hold beyond them")] = False,
     config: ConfigOpt = None,
     method: Annotated[str, typer.Option(
         help="loadcomp (ours: every estimator, ablations) | thesis (the study's method: "
@@ -296,6 +300,12 @@ def campaign_command(
     )
 
     cfg = _config(config)
+    if generalise:
+        from loadcomp.sim import GENERALISATION_SEED, generalisation_cases
+
+        case = case or generalisation_cases()
+        seed = GENERALISATION_SEED if seed is None else seed
+    seed = 1 if seed is None else seed
     if method == "thesis":
         from loadcomp.commands.thesis import thesis_campaign
 

@@ -10,7 +10,13 @@ device counts on its own clock).
 >>> s, f = egm.next(), ft.next()
 """
 
-from loadcomp.sim.cases import case_name, case_params, validation_cases
+from loadcomp.sim.cases import (
+    GENERALISATION_SEED,
+    case_name,
+    case_params,
+    generalisation_cases,
+    validation_cases,
+)
 from loadcomp.sim.loadcell import STATUS_ERROR, STATUS_SATURATED, STATUS_SATURATION
 from loadcomp.sim.model import BLOCK, CellModel, EgmStream, FtStream
 from loadcomp.sim.params import (
@@ -63,4 +69,6 @@ __all__ = [
     "cell_params",
     "case_params",
     "validation_cases",
+    "generalisation_cases",
+    "GENERALISATION_SEED",
 ]

@@ -94,3 +94,18 @@ def validation_cases() -> list[str]:
     """The lab's validation list: free air 50/80 mm, TA22 50/80 mm, TA48 50 mm, each at
     80/100/120 cpm, 60 compressions (15 case names)."""
     return [case_name(o, d, r) for o, d in VALIDATION_SETUPS for r in VALIDATION_RATES_CPM]
+
+
+GENERALISATION_SETUPS = (("TA22", 30.0, 60.0), ("TA22", 65.0, 140.0), ("TA48", 70.0, 90.0),
+                         ("TA48", 30.0, 140.0), ("custom", 70.0, 100.0), ("custom", 40.0, 130.0),
+                         ("free", 30.0, 60.0), ("free", 65.0, 140.0), ("free", 70.0, 90.0))
+"""Cases outside the lab's list for issue-14's check that one calibration holds beyond it: the
+working range's ends (30–80 mm, 60–140 cpm; none of the 15 cases' depth–rate pairs), the other
+spring (``custom``) and free air."""
+GENERALISATION_SEED = 101
+"""First seed of the generalisation cases (the 15 cases take 1–15, the calibration 1000–1002)."""
+
+
+def generalisation_cases() -> list[str]:
+    """The generalisation set (:data:`GENERALISATION_SETUPS`, 60 compressions each)."""
+    return [case_name(o, d, r) for o, d, r in GENERALISATION_SETUPS]

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from loadcomp.analysis.campaign import CORRECTIONS, run_campaign
 from loadcomp.runtime.config import PipelineConfig
+from loadcomp.sim import CellParams
 from tests.helpers import loadcomp
 
 
@@ -55,3 +58,37 @@ def test_perturbations_move_each_dynamic_parameter_both_ways() -> None:
         assert pert.pop(f"{n}×1.2") == {n: type(v)(v * 1.2)}
     s = base.ft_filter_stages
     assert set(pert) == {f"ft_filter_stages={s - 1}", f"ft_filter_stages={s + 1}"}
+
+
+def test_the_generalisation_set_lies_outside_the_lab_cases_and_spans_the_working_range(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """``campaign --generalise``: cases none of the 15 has (depth–rate pairs, the custom
+    spring), over the working range, with other seeds — the CLI hands exactly those on."""
+    from typer.testing import CliRunner
+
+    from loadcomp.analysis import campaign
+    from loadcomp.commands.cli import app
+    from loadcomp.sim import GENERALISATION_SEED, case_params, generalisation_cases
+    from loadcomp.sim.cases import validation_cases
+
+    cases = generalisation_cases()
+    steps = [case_params(c, CellParams()) for c in cases]
+    lab = {(p.test_object, p.procedure[0].depth_mm, p.procedure[0].rate_cpm)
+           for p in (case_params(c, CellParams()) for c in validation_cases())}
+    pairs = [(p.test_object, p.procedure[0].depth_mm, p.procedure[0].rate_cpm) for p in steps]
+    assert not set(pairs) & lab
+    assert {o for o, _, _ in pairs} == {"free", "TA22", "TA48", "custom"}
+    assert min(d for _, d, _ in pairs) == 30 and max(d for _, d, _ in pairs) >= 70
+    assert min(r for _, _, r in pairs) == 60 and max(r for _, _, r in pairs) == 140
+    assert GENERALISATION_SEED > len(validation_cases())  # seeds the 15 cases never take
+    seen: dict[str, object] = {}
+
+    def fake(cfg: PipelineConfig, **kw: object) -> object:
+        seen.update(kw)
+        raise ValueError("stop here")
+
+    monkeypatch.setattr(campaign, "run_campaign", fake)
+    out = CliRunner().invoke(app, ["campaign", "--generalise", "--json"])
+    assert out.exit_code == 2 and seen["cases"] == cases and seen["seed"] == GENERALISATION_SEED
+    out = CliRunner().invoke(app, ["campaign", "--generalise", "--seed", "7", "--json"])
+    assert seen["seed"] == 7

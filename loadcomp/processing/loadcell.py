@@ -121,12 +121,12 @@ class Defilter:
         """The filter's inputs for readings ``y`` taken at box ticks ``ft_sequence``."""
         y = np.asarray(y, dtype=np.float64)
         if len(y) == 0:
-            return y.copy()
+            return y
         ticks = step_ticks(ft_sequence, self._prev_seq)
         self._prev_seq = int(ft_sequence[-1])
         prev = self._prev_y
         levels: list[float] = []
-        x = y.copy()
+        x = y  # every section returns a new array: the input is never written
         for i, k in enumerate(self._inv):
             p = float(x[0]) if prev is None else prev[i]
             levels.append(float(x[-1]))
@@ -164,7 +164,7 @@ class Settle:
         ``ft_sequence``."""
         x = np.asarray(x, dtype=np.float64)
         if not self.active or len(x) == 0:
-            return x.copy()
+            return x  # nothing inverted: the readings themselves (not written here)
         ticks = step_ticks(ft_sequence, self._prev_seq)
         self._prev_seq = int(ft_sequence[-1])
         rho = self._rho

@@ -4,12 +4,15 @@ Synthesises a session with the offline simulator (:mod:`loadcomp.analysis.simula
 100 cpm, as many compressions as fill ``duration_s``, default one hour: 0.9 M poses, 3.6 M
 wrenches), writes its raw streams to an MCAP file, then times
 :func:`loadcomp.recording.replay.replay` on it with the given estimators (default the four
-published ones: diff, ldd, fcfe, kf). The real-time factor is the recording's duration over the
-replay's wall time. The wall clock is read here only, around the replay; never inside it.
+published ones: diff, ldd, fcfe, kf), twice: in one process (the same run's baseline) and with
+the file read in a second process (``prefetch``), whose outputs must be the same bytes. The
+real-time factor is the recording's duration over the replay's wall time. The wall clock is read
+here only, around the replays; never inside them.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 import tempfile
 import time
@@ -66,15 +69,27 @@ def run_bench(*, duration_s: float = 3600.0, estimators: Sequence[str] = PUBLISH
             t0 = time.perf_counter()
             synthesize(src, duration_s, cfg)
             t_syn = time.perf_counter() - t0
-        out = Path(tmp) / "replayed.mcap"
         ests = [EstimatorConfig(n, n) for n in estimators]
-        t0 = time.perf_counter()
-        res = replay(src, out, estimators=ests)
-        wall = time.perf_counter() - t0
+        walls: dict[bool, float] = {}
+        digests: dict[bool, str] = {}
+        for prefetch in (False, True):  # the one-process replay is the same run's baseline
+            if progress is not None:
+                progress("replaying" + (" (reading in a second process)" if prefetch else ""),
+                         0.0)
+            out = Path(tmp) / f"replayed-{int(prefetch)}.mcap"
+            t0 = time.perf_counter()
+            res = replay(src, out, estimators=ests, prefetch=prefetch)
+            walls[prefetch] = time.perf_counter() - t0
+            digests[prefetch] = hashlib.sha256(out.read_bytes()).hexdigest()
+            size_out = out.stat().st_size
+            out.unlink()
         size_in = src.stat().st_size
-        size_out = out.stat().st_size
+    wall = walls[True]
     return {
         "realtime_factor": res.duration_s / wall if wall > 0 else math.inf,
+        "realtime_factor_one_process": res.duration_s / walls[False],
+        "same_output": digests[True] == digests[False],
+        "wall_one_process_s": walls[False],
         "estimators": list(estimators),
         "samples": {"poses": res.samples["poses"], "wrenches": res.samples["wrenches"]},
         "wall_s": wall,

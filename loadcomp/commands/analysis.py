@@ -456,7 +456,10 @@ def bench_replay_command(
     c.print(f"replayed {res['duration_s']:.0f} s ({res['samples']['poses']} poses, "
             f"{res['samples']['wrenches']} wrenches) with {', '.join(res['estimators'])} "
             f"in {res['wall_s']:.1f} s: [bold]{res['realtime_factor']:.0f}× real time[/bold] "
-            f"(target ≥ 30×); output {res['bytes']['output'] / 1e6:.0f} MB")
+            f"(target ≥ 30×; reading in a second process), "
+            f"{res['realtime_factor_one_process']:.0f}× in one process"
+            f"{'' if res['same_output'] else ' [red](outputs differ)[/red]'}; "
+            f"output {res['bytes']['output'] / 1e6:.0f} MB")
 
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:

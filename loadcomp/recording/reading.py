@@ -145,6 +145,57 @@ def _via_index(f: IO[bytes], summary: Summary, topics: set[str] | None) -> Itera
         yield heapq.heappop(heap)[3]
 
 
+PREFETCH_BATCH = 4096
+"""Messages per hand-over from :func:`iter_recorded_prefetched`'s reading process."""
+
+
+def _read_into(path: str, topics: list[str] | None, conn: Any) -> None:
+    """The reading process of :func:`iter_recorded_prefetched`: batches, then None."""
+    try:
+        batch: list[tuple[str, int, bytes]] = []
+        for r in iter_recorded(path, topics):
+            batch.append((r.topic, r.log_time, r.data))
+            if len(batch) >= PREFETCH_BATCH:
+                conn.send(batch)
+                batch = []
+        conn.send(batch)
+        conn.send(None)
+    except Exception as e:  # noqa: BLE001 - handed to the reader, raised there
+        conn.send(e)
+    finally:
+        conn.close()
+
+
+def iter_recorded_prefetched(path: str | Path, topics: Iterable[str] | None = None
+                             ) -> Iterator[Recorded]:
+    """:func:`iter_recorded` read in a second process (the same messages in the same order),
+    so that parsing the file's records overlaps what the caller does with them: for long
+    replays on a machine with a spare core (``bench replay``)."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")  # no fork of a process that may hold threads
+    recv, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_read_into, name="loadcomp-read",
+                       args=(str(path), None if topics is None else list(topics), send),
+                       daemon=True)
+    proc.start()
+    send.close()
+    try:
+        while True:
+            item = recv.recv()
+            if item is None:
+                return
+            if isinstance(item, Exception):
+                raise item
+            for topic, log_time, data in item:
+                yield Recorded(topic, log_time, data)
+    finally:
+        recv.close()
+        proc.join(timeout=5)
+        if proc.is_alive():
+            proc.kill()
+
+
 def payloads_by_topic(path: str | Path, topics: Iterable[str] | None = None
                       ) -> dict[str, list[bytes]]:
     """Every payload per topic, in log order."""
@@ -226,5 +277,5 @@ def settings_from_metadata(meta: dict[str, dict[str, str]]) -> NodeSettings:
 
 
 __all__ = ["DERIVED", "NODE_INPUTS", "Recorded", "decode", "input_window", "is_derived",
-           "iter_recorded", "node_inputs", "payloads_by_topic", "read_metadata",
-           "settings_from_metadata", "topics_of"]
+           "iter_recorded", "iter_recorded_prefetched", "node_inputs", "payloads_by_topic",
+           "read_metadata", "settings_from_metadata", "topics_of"]

@@ -32,6 +32,7 @@ from loadcomp.recording.reading import (
     input_window,
     is_derived,
     iter_recorded,
+    iter_recorded_prefetched,
     read_metadata,
     settings_from_metadata,
     topics_of,
@@ -104,12 +105,15 @@ class SessionWriter:
             self.counts[names[int(k)]] = self.counts.get(names[int(k)], 0) + int(c)
 
 
-def _windows(path: str | Path, width: int) -> Iterator[list[Recorded]]:
-    """The file's raw messages (derived channels left out) in windows of log time."""
+def _windows(path: str | Path, width: int, prefetch: bool = False
+             ) -> Iterator[list[Recorded]]:
+    """The file's raw messages (derived channels left out) in windows of log time
+    (``prefetch``: read in a second process)."""
     raw = [t for t in topics_of(path) if not is_derived(t)]
     cur: list[Recorded] = []
     end: int | None = None
-    for r in iter_recorded(path, raw):
+    read = iter_recorded_prefetched if prefetch else iter_recorded
+    for r in read(path, raw):
         if end is None:
             end = r.log_time + width
         while r.log_time >= end:
@@ -132,11 +136,13 @@ def cell_of(topics: Iterable[str]) -> str:
 def replay(source: str | Path, output: str | Path, *,
            estimators: Sequence[EstimatorConfig] | None = None,
            settings: NodeSettings | None = None, compression: str = "zstd",
-           progress: Callable[[float], None] | None = None) -> ReplayResult:
+           progress: Callable[[float], None] | None = None, prefetch: bool = False
+           ) -> ReplayResult:
     """Replay ``source`` into ``output`` (module docstring).
 
     ``estimators``: the estimators to run (default: those of the recording's configuration);
-    ``settings``: a NodeSettings to use instead of the recording's.
+    ``settings``: a NodeSettings to use instead of the recording's; ``prefetch``: read the
+    file in a second process (the same output; worth its start-up on long recordings).
     """
     meta = read_metadata(source)
     st = settings if settings is not None else settings_from_metadata(meta)
@@ -158,7 +164,7 @@ def replay(source: str | Path, output: str | Path, *,
         raw_windows: list[list[Recorded]] = []
 
         def inputs() -> Iterator[Any]:
-            for win in _windows(source, window_ns(st)):
+            for win in _windows(source, window_ns(st), prefetch):
                 raw_windows.append(win)
                 iw = input_window([r for r in win if relative(r.topic) in NODE_INPUTS])
                 if iw.pose is not None:

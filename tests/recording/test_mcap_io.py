@@ -17,6 +17,7 @@ from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.mcapio import RecordingWriter, file_info
 from loadcomp.recording.reading import iter_recorded, payloads_by_topic, read_metadata
 from tests.mcap_check import decode_with_embedded_schemas
+from tests.recording.conftest import write_synthetic
 
 DOCTOR_VENV = Path("/tmp/loadcomp-test-doctor-venv")
 
@@ -142,3 +143,18 @@ def test_recordings_pass_a_third_party_mcap_doctor(doctor: Path, tmp_path: Path)
         s = d["summary"]
         assert isinstance(s, dict)
         assert s["errors"] == 0 and s["warnings"] == 0, (path.name, d["problems"])
+
+
+def test_reading_in_a_second_process_gives_the_same_messages_in_the_same_order(
+        tmp_path: Path) -> None:
+    from loadcomp.recording.reading import iter_recorded_prefetched
+
+    path = tmp_path / "s.mcap"
+    write_synthetic(path, 3.0, checkpoint_every=500)  # several chunks
+    topics = ["cell1/robot/pose", "cell1/ft/wrench"]
+    for sel in (None, topics):
+        want = list(iter_recorded(path, sel))
+        assert len(want) > 1000
+        assert list(iter_recorded_prefetched(path, sel)) == want
+    with pytest.raises(FileNotFoundError):  # the reading process's error, raised here
+        list(iter_recorded_prefetched(tmp_path / "missing.mcap"))

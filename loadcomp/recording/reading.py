@@ -147,42 +147,51 @@ def _via_index(f: IO[bytes], summary: Summary, topics: set[str] | None) -> Itera
 
 PREFETCH_BATCH = 4096
 """Messages per hand-over from :func:`iter_recorded_prefetched`'s reading process."""
+PREFETCH_AHEAD = 64
+"""Batches the reading process may be ahead of the reader (≈ 0.26 M messages): enough to read
+on while the reader works through a whole replay window."""
 
 
-def _read_into(path: str, topics: list[str] | None, conn: Any) -> None:
-    """The reading process of :func:`iter_recorded_prefetched`: batches, then None."""
+def _read_into(path: str, topics: list[str] | None, queue: Any) -> None:
+    """The reading process of :func:`iter_recorded_prefetched`: batches, then None (or the
+    error that stopped it)."""
     try:
         batch: list[tuple[str, int, bytes]] = []
         for r in iter_recorded(path, topics):
             batch.append((r.topic, r.log_time, r.data))
             if len(batch) >= PREFETCH_BATCH:
-                conn.send(batch)
+                queue.put(batch)
                 batch = []
-        conn.send(batch)
-        conn.send(None)
+        queue.put(batch)
+        queue.put(None)
     except Exception as e:  # noqa: BLE001 - handed to the reader, raised there
-        conn.send(e)
-    finally:
-        conn.close()
+        queue.put(e)
 
 
 def iter_recorded_prefetched(path: str | Path, topics: Iterable[str] | None = None
                              ) -> Iterator[Recorded]:
     """:func:`iter_recorded` read in a second process (the same messages in the same order),
-    so that parsing the file's records overlaps what the caller does with them: for long
-    replays on a machine with a spare core (``bench replay``)."""
+    up to :data:`PREFETCH_AHEAD` batches ahead, so that parsing the file's records overlaps
+    what the caller does with them: for long replays on a machine with a spare core (``bench
+    replay``)."""
     import multiprocessing
+    import queue as queue_mod
 
     ctx = multiprocessing.get_context("spawn")  # no fork of a process that may hold threads
-    recv, send = ctx.Pipe(duplex=False)
+    q = ctx.Queue(maxsize=PREFETCH_AHEAD)
     proc = ctx.Process(target=_read_into, name="loadcomp-read",
-                       args=(str(path), None if topics is None else list(topics), send),
+                       args=(str(path), None if topics is None else list(topics), q),
                        daemon=True)
     proc.start()
-    send.close()
     try:
         while True:
-            item = recv.recv()
+            try:
+                item = q.get(timeout=1.0)
+            except queue_mod.Empty:
+                if proc.is_alive():
+                    continue
+                raise RuntimeError(f"{path}: the reading process stopped without finishing "
+                                   f"(exit code {proc.exitcode})") from None
             if item is None:
                 return
             if isinstance(item, Exception):
@@ -190,10 +199,10 @@ def iter_recorded_prefetched(path: str | Path, topics: Iterable[str] | None = No
             for topic, log_time, data in item:
                 yield Recorded(topic, log_time, data)
     finally:
-        recv.close()
-        proc.join(timeout=5)
         if proc.is_alive():
             proc.kill()
+        proc.join(timeout=5)
+        q.close()
 
 
 def payloads_by_topic(path: str | Path, topics: Iterable[str] | None = None

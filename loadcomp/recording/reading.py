@@ -4,9 +4,10 @@ Messages come in log-time order, ties in file order; each payload is decoded wit
 runtime. A finished file is read through its indexes: only the chunks holding a wanted channel are
 decompressed, and only the wanted messages are parsed (``mcap``'s Chunk, MessageIndex and Message
 records) — a replay reads its raw streams without parsing the derived channels beside them, four
-times as many. A file without indexes is read with ``mcap``'s own reader. :func:`node_inputs`
-turns the raw streams a node consumes (``robot/pose``, ``ft/wrench``, ``test/state``,
-``sim/truth``) into its input chunks.
+times as many. A file without indexes is read with ``mcap``'s own reader;
+:func:`iter_recorded_prefetched` gives the same from a second process (long replays).
+:func:`node_inputs` turns the raw streams a node consumes (``robot/pose``, ``ft/wrench``,
+``test/state``, ``sim/truth``) into its input chunks.
 """
 
 from __future__ import annotations

@@ -125,13 +125,17 @@ def test_pynetft_reads_the_same_newtons_as_netft_ingest(tmp_path: Path) -> None:
         assert hang - 3 < samples[-1].force[2] < hang + 3
 
         client.bias()
-        time.sleep(0.1)
-        after = []
+        after: list[float] = []
+        before = 0  # records sent before the box took the command (UDP: in flight, queued)
         for s in client.samples(timeout=3.0):
+            if not after and abs(s.force[2]) > 3.0:
+                before += 1
+                continue
             after.append(s.force[2])
             if len(after) == 50:
                 break
-        assert abs(float(np.mean(after))) < 1.0  # zeroed at the current reading
+        assert before < int(p.rdt_rate_hz)  # the bias took effect within a second of records
+        assert len(after) == 50 and abs(float(np.mean(after))) < 1.0  # zeroed at the reading
         client.stop()
         d = watch.wait_for(cell.key("diag", "netft_sim"),
                            lambda m: m.extra.get("bias_commands", 0) >= 1, timeout=5)

@@ -84,12 +84,13 @@ class AccelFront:
         if not np.isfinite(norm) or norm < 1e-9:
             raise ValueError(f"accelerometer axis must be a non-zero vector, got {axis}")
         self.axis = u / norm
+        self._u = tuple(float(c) for c in self.axis)  # once, not per reading
         self.timeline = StreamTimeline(spec)
 
     def __call__(self, c: AccelChunk) -> tuple[IntArray, IntArray, FloatArray]:
         counter = np.rint(c.timestamp_ms * US_PER_MS).astype(np.int64)
         t = self.timeline.map(counter, c.recv_time_ns)
-        g, (ux, uy, uz) = c.g_xyz, self.axis.tolist()
+        g, (ux, uy, uz) = c.g_xyz, self._u
         # the projection element by element in one fixed order: the same bits for a reading
         # whether it comes alone (live) or among thousands (replay); a matrix product may sum
         # in another order (or fused) depending on the array's length

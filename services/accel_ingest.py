@@ -73,7 +73,7 @@ def _run_sim(svc: Service, core: AccelIngestCore, pub: Publisher, events: Publis
     from loadcomp.sim.instruments import with_accel_class
 
     params = with_accel_class(cell_params(svc.cfg), svc.cfg.accel_ingest.device_class)
-    acc = CellModel(params).ref_stream("accel")
+    acc = CellModel(params).ref_stream("accel", prefetch=True)  # the next blocks on a thread
     acc.peek_t_s()  # the first block, before the timeline starts
     epoch_ns = svc.sim_epoch_ns()
     now_s = (wall_ns() - epoch_ns) / 1e9
@@ -82,17 +82,20 @@ def _run_sim(svc: Service, core: AccelIngestCore, pub: Publisher, events: Publis
     log.info("simulated accelerometer (%s, every %d ms)", svc.cfg.accel_ingest.device_class,
              params.acc_interval_ms)
     svc.ready()
-    while not svc.stopping:
-        due = epoch_ns + acc.peek_t_s() * 1e9
-        wait = (due - wall_ns()) / 1e9
-        if wait > 0 and svc.wait(min(wait, POLL_S)):
-            break
-        if wall_ns() < due:
-            continue
-        while epoch_ns + acc.peek_t_s() * 1e9 <= wall_ns():  # every reading due by now
-            _, t_dev, g = acc.next()
-            msg = core.on_reading(t_dev * 1000.0, g, wall_ns(), mono_ns(), epoch_ns)
-            _publish(core, msg, pub, events, svc)
+    try:
+        while not svc.stopping:
+            due = epoch_ns + acc.peek_t_s() * 1e9
+            wait = (due - wall_ns()) / 1e9
+            if wait > 0 and svc.wait(min(wait, POLL_S)):
+                break
+            if wall_ns() < due:
+                continue
+            while not svc.stopping and epoch_ns + acc.peek_t_s() * 1e9 <= wall_ns():  # all due
+                _, t_dev, g = acc.next()
+                msg = core.on_reading(t_dev * 1000.0, g, wall_ns(), mono_ns(), epoch_ns)
+                _publish(core, msg, pub, events, svc)
+    finally:
+        acc.close()
 
 
 def body(svc: Service) -> None:

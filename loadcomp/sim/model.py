@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Generic, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +47,7 @@ from loadcomp.sim.types import (
 )
 
 FloatArray = NDArray[np.float64]
+_Block = TypeVar("_Block")
 
 EGM_BLOCK = 64
 """EGM cycles per generation block (≈ 0.26 s): streams and arrays use the same blocks (the same
@@ -281,12 +284,12 @@ class CellModel:
         return np.asarray(counts, dtype=np.float64) / s
 
     # ------------------------------------------------------------------ instruments
-    def ref_stream(self, kind: str) -> RefStream:
+    def ref_stream(self, kind: str, *, prefetch: bool = False) -> RefStream:
         """The interferometer (``"depth"``) or the accelerometer (``"accel"``) sample by sample,
-        bit-identical to the arrays."""
+        bit-identical to the arrays (``prefetch``: see :class:`RefStream`)."""
         if kind not in ("depth", "accel"):
             raise ValueError(f"kind must be 'depth' or 'accel', got {kind!r}")
-        return RefStream(self, kind)
+        return RefStream(self, kind, prefetch=prefetch)
 
     def ref_depth_arrays(self, duration_s: float | None = None) -> RefDepthArrays:
         """Interferometer samples with a true time < duration (default ``timeline_s``)."""
@@ -323,32 +326,70 @@ class CellModel:
         return [acc.reading_time_s(i), acc.timestamp_ms(i), g]
 
 
+class _InOrder(Generic[_Block]):
+    """Blocks 0, 1, 2 … of a stream whose state (a filter) needs them computed in order; with
+    ``prefetch``, one worker thread keeps :data:`PREFETCH_BLOCKS` computed ahead of the one in
+    use, so a live simulator never stops sending while a block is computed."""
+
+    def __init__(self, compute: Callable[[int], _Block], *, prefetch: bool, name: str) -> None:
+        self._compute = compute
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix=name) if prefetch else None
+        self._ahead: deque[Future[_Block]] = deque()  # blocks being computed, in order
+        self.b = -1
+        self.d: _Block | None = None
+
+    def load(self, b: int) -> _Block:
+        """Block b (b ≥ the last one loaded)."""
+        while self.d is None or self.b < b:
+            nb = self.b + 1
+            self.d = self._ahead.popleft().result() if self._ahead else self._compute(nb)
+            self.b = nb
+            if self._pool is not None:  # one worker: the blocks are computed in order
+                queued = nb + len(self._ahead)
+                while len(self._ahead) < PREFETCH_BLOCKS:
+                    queued += 1
+                    self._ahead.append(self._pool.submit(self._compute, queued))
+        return self.d
+
+    def close(self) -> None:
+        """Drop the blocks not yet started (the process exits after at most the running one)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+
+
 class RefStream:
     """Successive reference-instrument samples (``kind`` "depth" or "accel"), in order.
 
     ``peek_t_s()``: true time of the next sample; ``next()``: (index, device time s, values):
     depth: (displacement, head A, head B) mm; accel: (x, y, z) g, the device time being its
-    ms timestamp / 1000."""
+    ms timestamp / 1000. ``prefetch``: the accelerometer's next blocks (≈ 10 s of motion each,
+    about a second to integrate) are computed ahead on a thread of their own."""
 
-    def __init__(self, model: CellModel, kind: str) -> None:
+    def __init__(self, model: CellModel, kind: str, *, prefetch: bool = False) -> None:
         self._m = model
         self.kind = kind
         self._itf = Interferometer(model.params, model.trajectory) if kind == "depth" else None
-        self._acc = Accelerometer(model.params, model.trajectory) if kind == "accel" else None
         self.i = 0
         self._b = -1
         self._d: list[FloatArray] = []
+        self._acc: _InOrder[list[FloatArray]] | None = None
+        if kind == "accel":
+            acc = Accelerometer(model.params, model.trajectory)
+            self._acc = _InOrder(lambda b: model.ref_accel_block(acc, b), prefetch=prefetch,
+                                 name="accel-prefetch")
 
     def _load(self, b: int) -> list[FloatArray]:
-        if self._itf is not None:
-            if b != self._b:
-                self._d, self._b = self._m.ref_depth_block(self._itf, b), b
-            return self._d
-        assert self._acc is not None
-        while self._b < b:  # the accelerometer's low-pass needs its blocks in order
-            self._b += 1
-            self._d = self._m.ref_accel_block(self._acc, self._b)
+        if self._acc is not None:
+            return self._acc.load(b)
+        assert self._itf is not None
+        if b != self._b:
+            self._d, self._b = self._m.ref_depth_block(self._itf, b), b
         return self._d
+
+    def close(self) -> None:
+        """Stop computing ahead (see :meth:`_InOrder.close`)."""
+        if self._acc is not None:
+            self._acc.close()
 
     def peek_t_s(self) -> float:
         b, i = divmod(self.i, REF_BLOCK)
@@ -400,10 +441,9 @@ class FtStream:
         self.rate_hz = float(rate_hz if rate_hz is not None else model.params.rdt_rate_hz)
         self._box = model.ft_box(self.rate_hz)
         self.j = 0
-        self._b = -1
-        self._d: _FtBlock | None = None
-        self._pool = ThreadPoolExecutor(1, thread_name_prefix="ft-prefetch") if prefetch else None
-        self._ahead: deque[Future[_FtBlock]] = deque()  # blocks being computed, in order
+        box = self._box
+        self._blocks = _InOrder(lambda b: model._ft_block(b, box), prefetch=prefetch,
+                                name="ft-prefetch")
         self._bias = np.zeros(6, dtype=np.int64)
         self._last = np.zeros(6, dtype=np.int64)
         self._have_last = False
@@ -424,19 +464,7 @@ class FtStream:
         self._bias = self._last.copy()
 
     def _load(self, b: int) -> _FtBlock:
-        while self._d is None or self._b < b:  # the filter state needs the blocks in order
-            nb = self._b + 1
-            if self._ahead:
-                self._d = self._ahead.popleft().result()
-            else:
-                self._d = self._m._ft_block(nb, self._box)
-            self._b = nb
-            if self._pool is not None:  # one worker: the blocks are computed in order
-                queued = nb + len(self._ahead)
-                while len(self._ahead) < PREFETCH_BLOCKS:
-                    queued += 1
-                    self._ahead.append(self._pool.submit(self._m._ft_block, queued, self._box))
-        return self._d
+        return self._blocks.load(b)  # the filter state needs the blocks in order
 
     def next(self) -> FtSample:
         """The next RDT record."""

@@ -219,8 +219,16 @@ def _run(tmp: Path, *, attack: bool) -> tuple[dict[str, list[Any]], PipelineConf
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 0, logs
+    assert proc.returncode == 0, "".join(logs) + _killed_logs(tmp / "run.logs", "".join(logs))
     return decode_with_embedded_schemas(out), cfg, phases
+
+
+def _killed_logs(log_dir: Path, launcher: str) -> str:
+    """The end of the log of each service the launcher had to kill (its threads' stacks)."""
+    launcher = " ".join(launcher.split())  # the console wraps its lines
+    return "".join(f"\n--- {p.name} ---\n{p.read_text()[-4000:]}"
+                   for p in sorted(log_dir.glob("*.log"))
+                   if f"{p.stem} did not stop" in launcher)
 
 
 def _attack(cfg: PipelineConfig, phases: dict[str, list[Phase]]) -> None:

@@ -82,3 +82,14 @@ def test_reference_streams_equal_the_arrays(ta22_model: CellModel) -> None:
             got = [st.next() for _ in range(len(acc))]
             assert np.array_equal(np.array([g[2] for g in got]), acc.accel_g)
             assert np.array_equal([g[1] for g in got], acc.timestamp_ms / 1000.0)
+
+
+def test_the_accelerometer_computed_ahead_gives_the_same_readings(ta22_model: CellModel) -> None:
+    ahead = ta22_model.ref_stream("accel", prefetch=True)  # accel_ingest's: blocks on a thread
+    try:
+        acc = ta22_model.ref_accel_arrays(25.0)  # three blocks: the first and two computed ahead
+        got = [ahead.next() for _ in range(len(acc))]
+    finally:
+        ahead.close()
+    assert np.array_equal(np.array([g[2] for g in got]), acc.accel_g)
+    assert np.array_equal([g[1] for g in got], acc.timestamp_ms / 1000.0)

@@ -3,8 +3,9 @@
 Streams ``EgmRobot`` every EGM cycle to ``egm_ingest.bind_host:port`` (from ``robot.host``), serves
 the RAPID test variables over RWS 1.0 (digest) or 2.0 (``robot.rws_version: 2``: HTTPS with
 ``robot_sim.rws_tls_cert``/``rws_tls_key``, basic auth), publishes the ground truth on
-``<cell>/sim/truth`` and the lab's interferometer on the tool on ``<cell>/ref/depth`` (stamped
-with the instrument's own clock; received now). The tool's accelerometer is a service of its own,
+``<cell>/sim/truth`` and the lab's interferometer on the tool (stamped with the instrument's own
+clock; received now): each EGM cycle's samples in one ``<cell>/ref/depths`` batch, recorded as
+``<cell>/ref/depth`` per sample. The tool's accelerometer is a service of its own,
 as on the real cell (``services/accel_ingest.py``, ``accel_ingest.source: sim``). The physics
 (and so every number) comes from
 :class:`loadcomp.sim.CellModel` on the sim's true time ``t = now − epoch``; the EGM header times
@@ -32,7 +33,6 @@ import math
 import socket
 import sys
 import time
-from typing import Any
 
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.protocols.egm import RobotFrame, cycle_tm_ms, encode_robot
@@ -40,7 +40,7 @@ from loadcomp.protocols.rws_server import ControllerState, RwsServer, RwsServerC
 from loadcomp.protocols.udp import DropFilter
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.service import Service, run_service, wall_ns
-from loadcomp.runtime.topics import REF_DEPTH, TRUTH
+from loadcomp.runtime.topics import REF_DEPTHS, TRUTH
 from loadcomp.sim import CellModel, EgmSample, TestStatus, cell_params
 from loadcomp.sim.controller import TM_AT_CYCLE_0_MS
 from loadcomp.sim.model import RefStream
@@ -89,23 +89,16 @@ def truth_message(s: EgmSample, epoch_ns: int) -> pb.Truth:
     )
 
 
-def publish_references(streams: tuple[RefStream, ...], until_s: float, epoch_ns: int,
-                       pubs: tuple[Any, ...]) -> int:
-    """Publish every instrument sample taken up to true time ``until_s``; returns how many."""
-    n = 0
-    for st, pub in zip(streams, pubs, strict=True):
-        while st.peek_t_s() <= until_s:
-            i, t_dev, v = st.next()
-            now = wall_ns()
-            src = epoch_ns + round(t_dev * 1e9)
-            if st.kind == "depth":
-                pub.put(pb.RefDepth(seq=i, source_time_ns=src, recv_time_ns=now,
-                                    displacement_mm=v[0], head_a_mm=v[1], head_b_mm=v[2]))
-            else:
-                pub.put(pb.RefAccel(seq=i, source_time_ns=src, recv_time_ns=now,
-                                    timestamp_ms=t_dev * 1000.0, ax_g=v[0], ay_g=v[1], az_g=v[2]))
-            n += 1
-    return n
+def depth_batch(itf: RefStream, until_s: float, epoch_ns: int) -> pb.RefDepthBatch:
+    """Every interferometer sample taken up to true time ``until_s``, in one bus message (the
+    recorder and the bridge split it into ``ref/depth`` per sample)."""
+    batch = pb.RefDepthBatch()
+    while itf.peek_t_s() <= until_s:
+        i, t_dev, v = itf.next()
+        batch.samples.add(seq=i, source_time_ns=epoch_ns + round(t_dev * 1e9),
+                          recv_time_ns=wall_ns(), displacement_mm=v[0], head_a_mm=v[1],
+                          head_b_mm=v[2])
+    return batch
 
 
 def make_rws(cfg: PipelineConfig, state: ControllerState) -> RwsServer:
@@ -147,16 +140,15 @@ def body(svc: Service) -> None:
     sock.bind((cfg.robot.host, 0))
     drops = DropFilter(sim.faults.drop_fraction, sim.faults.seed)
     truth_pub = svc.publisher(TRUTH, type_name="loadcomp.Truth")
-    ref_pubs = (svc.publisher(REF_DEPTH, type_name="loadcomp.RefDepth"),)
-    refs = (model.ref_stream("depth"),)
+    depth_pub = svc.publisher(REF_DEPTHS, type_name="loadcomp.RefDepthBatch")
+    itf = model.ref_stream("depth")
     egm.next()  # warm up (first block) before the timeline starts
     epoch_ns = svc.sim_epoch_ns()
     period_ns = round(cell.egm_period_s * 1e9)
     now_s = (wall_ns() - epoch_ns) / 1e9  # resume the timeline: the cycle due now
     egm.k = max(0, math.floor(model.ctrl.clock.device_scalar(now_s) / cell.egm_period_s))
-    for st in refs:  # the instruments resume too (their earlier samples are never sent)
-        while st.peek_t_s() < now_s:
-            st.next()
+    while itf.peek_t_s() < now_s:  # the interferometer resumes too (earlier samples never sent)
+        itf.next()
     log.info("EGM to udp %s:%d from cycle %d (seqno %d)", *dest, egm.k,
              (sim.start_seqno + egm.k) % (1 << 32))
     d = svc.diag
@@ -188,8 +180,10 @@ def body(svc: Service) -> None:
                 except OSError as err:
                     d.error(f"sendto {dest}: {err}")
             truth_pub.put(truth_message(s, epoch_ns))
-            d.extra["ref_samples"] = d.extra.get("ref_samples", 0) + publish_references(
-                refs, s.truth.t_s, epoch_ns, ref_pubs)
+            depths = depth_batch(itf, s.truth.t_s, epoch_ns)
+            if depths.samples:
+                depth_pub.put(depths)
+                d.extra["ref_samples"] = d.extra.get("ref_samples", 0) + len(depths.samples)
             _rws_counters(svc, rws, drops)
             svc.publish_diag()
     finally:

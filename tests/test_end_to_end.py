@@ -6,10 +6,12 @@ import socket
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
-from loadcomp.sim import CellParams
+from loadcomp.runtime.config import load_config
+from loadcomp.sim import CellModel, CellParams, cell_params
 from tests.helpers import start_run, wait_up, write_pipeline
 from tests.mcap_check import decode_with_embedded_schemas
 
@@ -46,7 +48,8 @@ def _rate(samples: list[tuple[int, int, object]]) -> float:
 
 
 @pytest.fixture(scope="module")
-def recording(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list]:
+def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, list]]:
+    """The pipeline file and what `loadcomp run` recorded with it."""
     tmp = tmp_path_factory.mktemp("e2e")
     cfg = write_pipeline(tmp, sim=SHORT_SIM)
     out = tmp / "run.mcap"
@@ -54,7 +57,12 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list]:
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err
     assert out.exists()
-    return decode_with_embedded_schemas(out)
+    return cfg, decode_with_embedded_schemas(out)
+
+
+@pytest.fixture(scope="module")
+def recording(run: tuple[Path, dict[str, list]]) -> dict[str, list]:
+    return run[1]
 
 
 def test_rates_and_no_gaps(recording: dict[str, list]) -> None:
@@ -65,6 +73,20 @@ def test_rates_and_no_gaps(recording: dict[str, list]) -> None:
     _assert_wrenches_contiguous(recording)
     # log_time is the receive time carried in the message
     assert all(lt == m.recv_time_ns for lt, _, m in poses[:100])
+
+
+def test_the_interferometer_is_recorded_sample_by_sample_as_the_instrument_took_it(
+        run: tuple[Path, dict[str, list]]) -> None:
+    cfg, recording = run
+    assert "cell1/ref/depths" not in recording  # the bus-only batches are split by the recorder
+    got = [m for _, _, m in recording["cell1/ref/depth"]]
+    _assert_contiguous([m.seq for m in got], "ref/depth")
+    assert len(got) > 5000  # 1 kHz over the run
+    seq = np.array([m.seq for m in got])
+    params = cell_params(load_config(cfg))
+    arr = CellModel(params).ref_depth_arrays((seq[-1] + 1) / params.itf_rate_hz + 1.0)
+    np.testing.assert_array_equal([m.displacement_mm for m in got], arr.displacement_mm[seq])
+    np.testing.assert_array_equal([m.head_a_mm for m in got], arr.head_a_mm[seq])
 
 
 def test_test_state_and_compensated_force(recording: dict[str, list]) -> None:

@@ -443,6 +443,12 @@ class ForceBatch(_message.Message):
     forces: _containers.RepeatedCompositeFieldContainer[Force]
     def __init__(self, forces: _Optional[_Iterable[_Union[Force, _Mapping]]] = ...) -> None: ...
 
+class RefDepthBatch(_message.Message):
+    __slots__ = ("samples",)
+    SAMPLES_FIELD_NUMBER: _ClassVar[int]
+    samples: _containers.RepeatedCompositeFieldContainer[RefDepth]
+    def __init__(self, samples: _Optional[_Iterable[_Union[RefDepth, _Mapping]]] = ...) -> None: ...
+
 class EstimateBatch(_message.Message):
     __slots__ = ("estimates",)
     ESTIMATES_FIELD_NUMBER: _ClassVar[int]

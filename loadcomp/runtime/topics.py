@@ -17,6 +17,7 @@ TEST_STATE = "test/state"
 TRUTH = "sim/truth"
 SIM_EPOCH = "sim/epoch"
 REF_DEPTH = "ref/depth"  # the lab's interferometer on the tool
+REF_DEPTHS = "ref/depths"  # bus only: RefDepthBatch, recorded and relayed as ref/depth per sample
 REF_ACCEL = "ref/accel"  # the lab's accelerometer on the tool
 ESTIMATE = "estimate"  # estimate/<estimator>
 ESTIMATES = "estimates"  # bus only: EstimateBatch, recorded as estimate/<estimator> each
@@ -54,6 +55,7 @@ _TYPES: dict[str, type[Message]] = {
     CMD: pb.Command,
     NETFT_CONFIG: pb.NetFtConfig,
     REF_DEPTH: pb.RefDepth,
+    REF_DEPTHS: pb.RefDepthBatch,
     REF_ACCEL: pb.RefAccel,
 }
 
@@ -72,18 +74,22 @@ def message_class(topic: str) -> type[Message] | None:
     return _TYPES.get(head) if head in (ESTIMATE, FORCE, PEAK, DIAG, LOG, STREAM, CMD) else None
 
 
-BATCHES = (pb.WrenchBatch, pb.ForceBatch, pb.EstimateBatch)
+BATCHES = (pb.WrenchBatch, pb.ForceBatch, pb.EstimateBatch, pb.RefDepthBatch)
 """The bus-only batch messages (:func:`unbatched` splits them; never recorded as such)."""
 
 
 def unbatched(topic: str, msg: Message) -> list[tuple[str, Message]]:
     """The per-sample messages a bus-only batch stands for, each on the topic it is recorded
-    under (``cell1/ft/wrenches`` → ``cell1/ft/wrench`` × n; ``cell1/estimates`` and
-    ``cell1/forces`` → ``cell1/estimate/<its estimator>``, ``cell1/force/<its estimator>`` each);
-    any other message: itself."""
+    under (``cell1/ft/wrenches`` → ``cell1/ft/wrench`` × n, ``cell1/ref/depths`` →
+    ``cell1/ref/depth`` × n; ``cell1/estimates`` and ``cell1/forces`` →
+    ``cell1/estimate/<its estimator>``, ``cell1/force/<its estimator>`` each); any other message:
+    itself."""
     if isinstance(msg, pb.WrenchBatch):
         key = topic.rsplit("/", 1)[0] + "/" + WRENCH.rsplit("/", 1)[1]
         return [(key, w) for w in msg.wrenches]
+    if isinstance(msg, pb.RefDepthBatch):
+        key = topic.rsplit("/", 1)[0] + "/" + REF_DEPTH.rsplit("/", 1)[1]
+        return [(key, d) for d in msg.samples]
     if isinstance(msg, pb.ForceBatch):
         cell = topic.partition("/")[0]
         return [(f"{cell}/{FORCE}/{f.estimator}", f) for f in msg.forces]
@@ -95,10 +101,12 @@ def unbatched(topic: str, msg: Message) -> list[tuple[str, Message]]:
 
 def batch_topic(rel: str) -> str | None:
     """The bus-only batch topic that carries a per-sample topic, relative to the cell
-    (``ft/wrench`` → ``ft/wrenches``, ``force/…`` → ``forces``, ``estimate/…`` → ``estimates``), or
-    None."""
+    (``ft/wrench`` → ``ft/wrenches``, ``ref/depth`` → ``ref/depths``, ``force/…`` → ``forces``,
+    ``estimate/…`` → ``estimates``), or None."""
     if rel == WRENCH:
         return WRENCHES
+    if rel == REF_DEPTH:
+        return REF_DEPTHS
     if rel.startswith(FORCE + "/"):
         return FORCES
     if rel.startswith(ESTIMATE + "/"):

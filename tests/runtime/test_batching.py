@@ -73,11 +73,16 @@ def test_batches_split_into_the_messages_a_recording_holds() -> None:
     est = pb.EstimateBatch(estimates=[pb.Estimate(estimator="diff"), pb.Estimate(estimator="kf")])
     assert [k for k, _ in unbatched("cell1/estimates", est)] == ["cell1/estimate/diff",
                                                                 "cell1/estimate/kf"]
+    depths = [pb.RefDepth(seq=k, displacement_mm=0.1 * k) for k in range(4)]
+    split = unbatched("cell1/ref/depths", pb.RefDepthBatch(samples=depths))
+    assert [k for k, _ in split] == ["cell1/ref/depth"] * 4
+    assert [m.SerializeToString() for _, m in split] == [m.SerializeToString() for m in depths]
     pose = pb.Pose(seq=4)
     assert unbatched("cell1/robot/pose", pose) == [("cell1/robot/pose", pose)]
     assert message_class("cell1/forces") is pb.ForceBatch
     assert message_class("cell1/ft/wrenches") is pb.WrenchBatch
     assert message_class("cell1/estimates") is pb.EstimateBatch
+    assert message_class("cell1/ref/depths") is pb.RefDepthBatch
 
 
 def test_a_per_sample_topic_names_the_batch_topic_that_carries_it() -> None:
@@ -85,4 +90,5 @@ def test_a_per_sample_topic_names_the_batch_topic_that_carries_it() -> None:
     assert batch_topic("force/*") == "forces"
     assert batch_topic("force/ldd") == "forces"
     assert batch_topic("estimate/kf") == "estimates"
+    assert batch_topic("ref/depth") == "ref/depths"
     assert batch_topic("robot/pose") is None

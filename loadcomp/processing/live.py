@@ -13,6 +13,7 @@ receive callback: it counts what came, what was refused and why, and never raise
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Generic, Protocol, TypeVar
 
@@ -53,7 +54,7 @@ class _Stage(Protocol[Out]):
     def on_box(self, m: pb.NetFtConfig) -> None: ...
 
 
-class _LiveNode(Generic[Out]):
+class _LiveNode(ABC, Generic[Out]):
     """What both services share: the held wrenches, the test-state and box messages, and the
     receive callback (:meth:`receiver`)."""
 
@@ -62,9 +63,9 @@ class _LiveNode(Generic[Out]):
     def __init__(self) -> None:
         self._held = WrenchBuffer()
 
+    @abstractmethod
     def on_message(self, topic: str, payload: bytes) -> list[Out]:
         """One sample (``topic`` relative to the cell); raises on a bad payload or topic."""
-        raise NotImplementedError
 
     def receiver(self, publish: Callable[[list[Out]], None], d: DiagCounters
                  ) -> Callable[[Received], None]:

@@ -48,7 +48,8 @@ from loadcomp.analysis.lab import StaticCalibration, static_calibration
 from loadcomp.calibration.cell import CellIdentification
 from loadcomp.calibration.procedure import calibrate_cell, uncalibrated
 from loadcomp.processing.estimation import EstimatorConfig
-from loadcomp.processing.estimators import ESTIMATORS
+from loadcomp.processing.estimators import EGM_FT, EGM_FT_ACCEL
+from loadcomp.processing.estimators import sensors as sensors_of
 from loadcomp.processing.offline import NodeInputs, NodeResult, run_node
 from loadcomp.processing.peaks import KGF_N, summarize
 from loadcomp.processing.settings import NodeSettings
@@ -76,8 +77,6 @@ CORRECTIONS: dict[str, Callable[[NodeSettings], NodeSettings]] = {
 
 DEFAULT_ESTIMATORS = ("diff", "ldd", "fcfe", "kf", "kf_ss", "savgol", "harmonic", "harmonic_kf",
                       "arm", "rts", "accel_kf")
-EGM_FT, EGM_FT_ACCEL = "egm+ft", "egm+ft+accel"
-"""Sensor sets of a row: EGM + load cell only, or with the tool accelerometer fused."""
 RATE_PARAM = ("harmonic", "harmonic_kf")
 CALIBRATION_CASE = "calibration"
 IDENTIFY_CASE = "free-80mm-120cpm-20x"
@@ -108,12 +107,12 @@ def _session(cfg: PipelineConfig, case: str, seed: int) -> tuple[NodeInputs, Cel
     return simulate_session(params, cfg, with_raw=False).inputs, params
 
 
-def simulated_calibration(cfg: PipelineConfig, names: Sequence[str]
+def simulated_calibration(cfg: PipelineConfig, names: Sequence[str], *, rank: bool = True
                           ) -> tuple[CalibrationFile, CellIdentification]:
     """The simulated cell calibrated as a lab would (steps 1–2): the static tests, the
     calibration procedure's free-air run, its spring step and the delay run, each with its own
     seed, none a case; :func:`loadcomp.calibration.procedure.calibrate_cell` turns them into the
-    calibration file."""
+    calibration file (``rank``: with the estimators ranked on the free-air run)."""
     cfg0 = uncalibrated(cfg)
     cal = static_calibration(cell_params(cfg0))
     cal_inp, _ = _session(cfg0, CALIBRATION_CASE, IDENTIFY_SEED + 1)
@@ -127,7 +126,7 @@ def simulated_calibration(cfg: PipelineConfig, names: Sequence[str]
                  "free_air": f"simulated {CALIBRATION_CASE}, seed {IDENTIFY_SEED + 1}",
                  "delay_run": f"simulated {IDENTIFY_CASE}, seed {IDENTIFY_SEED}",
                  "step": f"simulated {CALIBRATION_STEP_CASE}, seed {IDENTIFY_SEED + 2}"},
-        step=step_inp)
+        step=step_inp, rank=rank)
 
 
 # --------------------------------------------------------------------------- cases
@@ -135,8 +134,7 @@ def _rows_for(case: str, res: NodeResult, correction: str | None, only: str | No
               tol: float) -> list[dict[str, Any]]:
     rows = []
     raw_done = correction is not None
-    sensors = {e.label: EGM_FT_ACCEL if "accel" in ESTIMATORS[e.name].side_inputs else EGM_FT
-               for e in res.settings.estimators}
+    sensors = {e.label: sensors_of(e.name) for e in res.settings.estimators}
     for name, peaks in res.peaks.items():
         if only is not None and name != only:
             continue
@@ -245,7 +243,7 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
     tol = cfg.peaks.tolerance_kgf
     if progress:
         progress("calibrating the cell (static tests, calibration procedure, delays)", 0, 1)
-    calfile, ident = simulated_calibration(cfg, estimators)
+    calfile, ident = simulated_calibration(cfg, estimators, rank=False)  # its cases rank them
     cal = static_calibration(cell_params(uncalibrated(cfg)))
     delays = dict(calfile.delays_samples)
     base = ident.settings
@@ -413,7 +411,7 @@ def plot_campaign(res: CampaignResult, out_dir: str, tol: float) -> list[str]:
     return files
 
 
-__all__ = ["CORRECTIONS", "EGM_FT", "EGM_FT_ACCEL", "CampaignResult", "best_causal",
+__all__ = ["CORRECTIONS", "CampaignResult", "best_causal",
            "estimator_configs", "plot_campaign", "print_campaign",
            "run_campaign", "simulated_calibration"]
 

@@ -12,7 +12,10 @@ load cell's settling, inverted from then on — in the free-air identification a
 too; without a step the file has no settling and none is inverted). When the free-air recording
 has the tool accelerometer (``ref/accel``), its axis is identified from the stationary stretch
 (:func:`loadcomp.calibration.accel.identify_accel`; tilt, bias and lag in the provenance) and
-the node projects its readings on that axis from then on.
+the node projects its readings on that axis from then on. Last, the free-air recording is
+replayed through every estimator with the fitted delays, and their free-air peaks rank them
+(:mod:`loadcomp.calibration.ranking`; ``provenance.estimators.deploy``: the one to deploy per
+sensor set).
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ from typing import Any
 from loadcomp.calibration.accel import AccelCalibration, identify_accel
 from loadcomp.calibration.cell import CellIdentification, identify_free_air
 from loadcomp.calibration.delay import fit_delays
+from loadcomp.calibration.ranking import describe as describe_scores
+from loadcomp.calibration.ranking import score_free_air
 from loadcomp.calibration.settling import SettlingFit, identify_settling
 from loadcomp.processing.compliance import Compliance
 from loadcomp.processing.estimation import EstimatorConfig
@@ -71,11 +76,12 @@ def calibrate_cell(base: NodeSettings, gain: float, u_gain: float,
                    compliance: Sequence[tuple[float, float]], free_air: NodeInputs,
                    estimators: Sequence[EstimatorConfig], *, delay_run: NodeInputs | None = None,
                    configured_filter_hz: float | None = 8.0, cell: str = "cell1",
-                   sources: dict[str, Any] | None = None, step: NodeInputs | None = None
-                   ) -> tuple[CalibrationFile, CellIdentification]:
+                   sources: dict[str, Any] | None = None, step: NodeInputs | None = None,
+                   rank: bool = True) -> tuple[CalibrationFile, CellIdentification]:
     """The calibration file's content (module docstring) and the identification behind it.
-    ``estimators``: those whose delays to fit (``arm`` gets the identified mode); ``step``: the
-    spring step's recording (the settling)."""
+    ``estimators``: those whose delays to fit and to rank (``arm`` gets the identified mode);
+    ``step``: the spring step's recording (the settling); ``rank`` False: no ranking (a
+    campaign ranks on its own cases)."""
     settling: SettlingFit | None = identify_settling(step) if step is not None else None
     st0 = replace(base, calibration=replace(
         base.calibration, gain=gain,
@@ -93,8 +99,13 @@ def calibrate_cell(base: NodeSettings, gain: float, u_gain: float,
     delays = {f.estimator: round(float(f.delay_samples), 4) for f in fit_delays(res,
                                                                                  run.pose.z_mm)}
     cal = ident.settings.calibration
-    accel, accel_prov = accelerometer_axis(free_air, ident.settings,
-                                           str((sources or {}).get("free_air", "")))
+    free_air_name = str((sources or {}).get("free_air", ""))
+    accel, accel_prov = accelerometer_axis(free_air, ident.settings, free_air_name)
+    if accel is not None:  # the identification's settings as the file gives them
+        ident = replace(ident, settings=replace(ident.settings, accel_axis=accel.axis))
+    tuned = [replace(e, delay_samples=delays.get(e.label)) for e in ests]
+    scores = (score_free_air(run_node(free_air, ident.settings.with_estimators(tuned)))
+              if rank else None)
     prov: dict[str, Any] = dict(sources or {})
     prov["static_test"] = {"gain": gain, "u_gain": u_gain, "loads": len(compliance)}
     prov["identification"] = ident.describe()
@@ -104,6 +115,8 @@ def calibrate_cell(base: NodeSettings, gain: float, u_gain: float,
     prov["identification"]["accelerometer"] = accel_prov
     prov["delays"] = "fit_delays on the " + ("delay run" if delay_run is not None else
                                              "calibration run") + " (zero delays, tared)"
+    if scores is not None:
+        prov["estimators"] = describe_scores(scores, free_air_name)
     out = CalibrationFile(
         cell=cell, egm_period_s=round(ident.egm.period_s, 12),
         loadcell=LoadCellSection(gain=gain, offset_n=cal.offset_n, filter_hz=cal.filter_hz,
@@ -116,8 +129,6 @@ def calibrate_cell(base: NodeSettings, gain: float, u_gain: float,
         tool_mass_kg=round(ident.tool_mass_kg, 5),
         arm=ArmSection(f_hz=round(ident.arm.f_hz, 5), zeta=round(ident.arm.zeta, 5)),
         accelerometer=accel, delays_samples=delays, provenance=prov)
-    if accel is not None:  # the identification's settings as the file gives them
-        ident = replace(ident, settings=replace(ident.settings, accel_axis=accel.axis))
     return out, ident
 
 

@@ -6,19 +6,26 @@ a deflection table, the linear compliance) from the static spring test; the EGM 
 cell's low-pass, the tool mass and the arm's mode from the calibration procedure's free-air
 recording; the estimators' matching delays from ``--delay-run`` (a single-rate free-air run;
 default the free-air recording); the load cell's settling from ``--step`` (the procedure's
-spring step; without it none is inverted). Then point ``compensator.calibration`` at the file
-(:mod:`loadcomp.calibration.procedure`). :func:`procedure_pipeline` is ``loadcomp run
---procedure calibration``'s pipeline (the simulated cell runs the calibration procedure).
+spring step; without it none is inverted). Delays are fitted for every registered estimator
+(the configured ones with their parameters), and the free-air recording ranks them: the file's
+``provenance.estimators.deploy`` names the one to deploy per sensor set. Then point
+``compensator.calibration`` at the file (:mod:`loadcomp.calibration.procedure`).
+:func:`procedure_pipeline` is ``loadcomp run --procedure calibration``'s pipeline (the simulated
+cell runs the calibration procedure).
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
+
+if TYPE_CHECKING:
+    from loadcomp.processing.estimation import EstimatorConfig
+    from loadcomp.processing.settings import NodeSettings
 
 err = Console(stderr=True)
 
@@ -74,7 +81,7 @@ def calibrate_command(
     try:
         cal, _ = calibrate_cell(
             st, res.loadcell_gain, res.u_loadcell_gain, table, node_inputs(free_air),
-            list(st.estimators), delay_run=node_inputs(delay_run) if delay_run else None,
+            every_estimator(st), delay_run=node_inputs(delay_run) if delay_run else None,
             configured_filter_hz=c.loadcell_filter_hz, cell=cfg.cell, sources=sources,
             step=node_inputs(step) if step else None)
     except ValueError as e:
@@ -97,7 +104,22 @@ def calibrate_command(
               f"change, τ {se['time_s']:.2f} ± {se['u_time_s']:.2f} s (hold residual "
               f"{se['hold']['rms_n']:.3f} N, without it {se['hold']['rms_none_n']:.3f} N)")
     con.print(f"delays (samples): {cal.delays_samples}")
+    rank = cal.provenance["estimators"]
+    worst = rank["worst_step_kgf"]
+    con.print("free-air peaks on the calibration run, worst step |mean| kgf: " + ", ".join(
+        f"{k} {v:.3f}" for k, v in worst.items() if v is not None))
+    con.print("deploy: " + "; ".join(f"{sensors}: {name} ({worst[name]:.3f} kgf)"
+                                    for sensors, name in rank["deploy"].items()))
     con.print(f"set compensator.calibration: {out} in pipeline.yaml")
+
+
+def every_estimator(st: NodeSettings) -> list[EstimatorConfig]:
+    """The configured estimators, then every other registered one with its defaults."""
+    from loadcomp.processing.estimation import EstimatorConfig
+    from loadcomp.processing.estimators import estimator_names
+
+    have = [e.label for e in st.estimators]
+    return [*st.estimators, *(EstimatorConfig(n, n) for n in estimator_names() if n not in have)]
 
 
 def procedure_pipeline(config: Path, procedure: str, directory: Path) -> Path:

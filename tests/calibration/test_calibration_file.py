@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
+from loadcomp.processing.estimators import estimator_names
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.runtime.calibration_file import load_calibration
 from loadcomp.runtime.config import load_config, parse_config
@@ -62,6 +63,11 @@ def test_the_default_calibration_file_is_the_procedure_run_on_the_simulated_cell
     tilt = math.degrees(math.acos(acc.axis[2]))
     assert tilt == pytest.approx(cell_params(load_config(ROOT / "pipeline.yaml")).acc_tilt_deg,
                                  abs=0.05)
+    # the free-air run ranks the estimators: the rigid ones miss the arm's lag at the bottom
+    rank = shipped.provenance["estimators"]
+    assert rank["deploy"] == {"egm+ft": "arm", "egm+ft+accel": "accel_kf"}
+    worst = rank["worst_step_kgf"]
+    assert worst["arm"] < 0.5 * min(worst[n] for n in ("diff", "ldd", "fcfe", "kf"))
 
 
 def test_settings_take_the_calibration_file(tmp_path: Path) -> None:
@@ -129,8 +135,11 @@ def test_calibrate_command_on_recordings_of_the_procedure(tmp_path: Path) -> Non
     assert f.loadcell.filter_stages == 2 and f.loadcell.filter_hz == 8.0
     assert 4.0 < f.arm.f_hz < 16.0
     assert str(cal_run) in f.provenance["free_air"]
-    assert set(f.delays_samples) == {e.label for e in NodeSettings.from_config(
-        load_config(ROOT / "pipeline.yaml")).estimators}
+    assert set(f.delays_samples) == set(estimator_names())  # configured or not: ready to deploy
+    rank = f.provenance["estimators"]
+    assert rank["deploy"]["egm+ft"] == "arm"  # another seed, the same choice
+    assert set(rank["worst_step_kgf"]) == set(estimator_names())
+    assert all(len(v) == 6 for v in rank["steps_kgf"].values())  # the procedure's six rows
     missing = loadcomp("calibrate", "--static", str(tmp_path / "none.csv"), "--free-air",
                        str(cal_run), "--out", str(out), check=False)
     assert missing.returncode == 1 and "no such file" in " ".join(missing.stderr.split())

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from loadcomp.analysis.campaign import EGM_FT, EGM_FT_ACCEL, _rows_for
+from loadcomp.analysis.campaign import _rows_for
 from loadcomp.processing.accel import G_STANDARD_MM_S2, AccelChunk, AccelFront, accel_spec
-from loadcomp.processing.estimators import make_estimator
+from loadcomp.processing.estimators import EGM_FT, EGM_FT_ACCEL, make_estimator
 from loadcomp.processing.offline import NodeInputs, run_node
 from tests.processing.conftest import calibrated, estimators, session
 

@@ -53,6 +53,15 @@ ESTIMATORS: dict[str, type[Estimator]] = {
 #: The four estimators of the published simulation study.
 PUBLISHED: tuple[str, ...] = ("diff", "ldd", "fcfe", "kf")
 
+EGM_FT, EGM_FT_ACCEL = "egm+ft", "egm+ft+accel"
+"""The sensor sets an estimator can need: the robot's pose and the load cell; plus the tool
+accelerometer."""
+
+
+def sensors(name: str) -> str:
+    """The sensor set estimator ``name`` needs (:data:`EGM_FT` or :data:`EGM_FT_ACCEL`)."""
+    return EGM_FT_ACCEL if "accel" in _lookup(name).side_inputs else EGM_FT
+
 
 def estimator_names(causal_only: bool = False) -> list[str]:
     """Registered names, in registry order (published first); only causal ones if asked."""
@@ -98,6 +107,8 @@ def make_estimator(name: str, ts_s: float = 0.004, **params: Any) -> Estimator:
 
 
 __all__ = [
+    "EGM_FT",
+    "EGM_FT_ACCEL",
     "ESTIMATORS",
     "PUBLISHED",
     "Estimate",
@@ -106,4 +117,5 @@ __all__ = [
     "estimator_names",
     "estimator_params",
     "make_estimator",
+    "sensors",
 ]

@@ -44,7 +44,9 @@ services:
 estimator:
   ts_s: 0.004
   estimators:
-    - name: diff
+    - name: diff                    # the study's baseline
+    - name: arm                     # the one the calibration names to deploy (EGM + load cell;
+                                    # provenance.estimators.deploy): its mode from the file
 
 compensator:
   tare_window_s: 1.0

@@ -168,9 +168,15 @@ def test_kill_9_then_recover_and_count_against_diag(tmp_path: Path) -> None:
     cont = tmp_path / "run.1.mcap"
     later = third_party_decode(cont)
     assert file_info(cont).messages == len(later)
-    later_seqs = [d.seq for topic, _, _, _, d in later if topic == "cell1/robot/pose"]
+    later_poses = [(t, d.seq) for topic, _, t, _, d in later if topic == "cell1/robot/pose"]
+    later_seqs = [q for _, q in later_poses]
     final = [d for topic, _, _, _, d in later if topic == "cell1/diag/egm_ingest"][-1]
-    assert later_seqs == list(range(later_seqs[0], later_seqs[0] + len(later_seqs)))
+    # the new subscription reaches the router while poses flow: Zenoh may deliver the first one
+    # and not the few published while the route settles (seen once on a loaded machine: 3
+    # poses); from 0.1 s after its first pose on, the restarted recorder misses none
+    settled = [q for t, q in later_poses if t >= later_poses[0][0] + 100_000_000]
+    assert settled == list(range(settled[0], settled[0] + len(settled)))
+    assert len(later_seqs) >= later_seqs[-1] - later_seqs[0] + 1 - 25
     gap = later_seqs[0] - seqs[-1] - 1  # unflushed at the kill + while the recorder was down
     assert gap > 0 and final.published >= len(seqs) + gap + len(later_seqs)
     lost = final.published - len(seqs) - len(later_seqs)

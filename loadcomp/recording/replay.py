@@ -105,6 +105,13 @@ class SessionWriter:
             self.counts[names[int(k)]] = self.counts.get(names[int(k)], 0) + int(c)
 
 
+PREFETCH_MIN_BYTES = 64 << 20
+"""Files this large (bytes) are read in a second process unless told otherwise: measured on this
+2-core machine, a 10 MB recording (38 s, 4 estimators) replays in the same time either way (six
+runs each, 2.86 s vs 2.95 s: the reading process's start-up eats the gain), 1200 s of cell
+1.38× faster (``loadcomp bench replay``)."""
+
+
 def _windows(path: str | Path, width: int, prefetch: bool = False
              ) -> Iterator[list[Recorded]]:
     """The file's raw messages (derived channels left out) in windows of log time
@@ -136,14 +143,17 @@ def cell_of(topics: Iterable[str]) -> str:
 def replay(source: str | Path, output: str | Path, *,
            estimators: Sequence[EstimatorConfig] | None = None,
            settings: NodeSettings | None = None, compression: str = "zstd",
-           progress: Callable[[float], None] | None = None, prefetch: bool = False
+           progress: Callable[[float], None] | None = None, prefetch: bool | None = None
            ) -> ReplayResult:
     """Replay ``source`` into ``output`` (module docstring).
 
     ``estimators``: the estimators to run (default: those of the recording's configuration);
     ``settings``: a NodeSettings to use instead of the recording's; ``prefetch``: read the
-    file in a second process (the same output; worth its start-up on long recordings).
+    file in a second process (the same output; worth its start-up on long recordings; None:
+    when the file has :data:`PREFETCH_MIN_BYTES` or more).
     """
+    if prefetch is None:
+        prefetch = Path(source).stat().st_size >= PREFETCH_MIN_BYTES
     meta = read_metadata(source)
     st = settings if settings is not None else settings_from_metadata(meta)
     if estimators is not None:

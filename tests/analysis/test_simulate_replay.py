@@ -59,6 +59,22 @@ def test_replays_are_identical_and_reproduce_the_recorded_outputs(simulated: Pat
         assert da[topic] == msgs, topic
 
 
+def test_a_large_file_is_read_in_a_second_process_with_the_same_output(
+        simulated: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import loadcomp.recording.replay as replay_module
+
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    replay(simulated, a)  # this small file: one process
+    used: list[Path] = []
+    real = replay_module.iter_recorded_prefetched
+    monkeypatch.setattr(replay_module, "iter_recorded_prefetched",
+                        lambda path, *args: used.append(Path(path)) or real(path, *args))
+    monkeypatch.setattr(replay_module, "PREFETCH_MIN_BYTES", simulated.stat().st_size)
+    replay(simulated, b)  # as large as the bound: read ahead in a second process
+    assert used == [simulated]
+    assert _data(a) == _data(b)
+
+
 def test_a_non_causal_estimator_is_replayed_and_labelled(simulated: Path, tmp_path: Path) -> None:
     out = tmp_path / "rts.mcap"
     replay(simulated, out, estimators=[EstimatorConfig("rts", "rts")])

@@ -20,7 +20,8 @@ def simulated(path: Path, *, case: str = SHORT, seed: int = 1, cell: str = "cell
               procedure: list[dict[str, Any]] | None = None, **sections: Any) -> Path:
     """A recording as a live run of ``case`` would make it (loadcomp.analysis.simulate). The
     verdict is the catalog's input here, not its subject: a wide tolerance passes every run
-    unless ``peaks={"tolerance_kgf": …}`` says otherwise."""
+    unless ``peaks={"tolerance_kgf": …}`` says otherwise, and one estimator (``diff``) keeps
+    the counts readable (36 peaks a run) unless ``estimator={…}`` says otherwise."""
     from loadcomp.analysis.simulate import case_session, simulate
     from loadcomp.commands.pipeline import parse_pipeline
     from loadcomp.processing.node import NodeSettings
@@ -28,7 +29,8 @@ def simulated(path: Path, *, case: str = SHORT, seed: int = 1, cell: str = "cell
 
     data = default_pipeline_data()
     data["cell"] = cell
-    sections = {"peaks": {"tolerance_kgf": 5.0}, **sections}
+    sections = {"peaks": {"tolerance_kgf": 5.0}, "estimator": {"estimators": [{"name": "diff"}]},
+                **sections}
     for k, v in sections.items():
         data[k] = {**data.get(k, {}), **v}
     cfg = parse_pipeline(data)

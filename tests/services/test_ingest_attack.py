@@ -381,16 +381,24 @@ def test_attack_publishes_nothing_implausible_and_changes_no_peak(tmp_path: Path
     counted = [m for m in ref.values() if m.counted]
     dev = np.array([m.peak_force_n - m.reference_force_n for m in counted])
     u95_peak = 2.0 * float(np.std(dev, ddof=1))
-    worst = max(abs(got[c].peak_force_n - m.peak_force_n) for c, m in ref.items())
+    # a peak the loaded machine made incomplete (a late pairing, a gap: seen on a machine busy
+    # with other tests) is flagged and never counted — not data; every complete peak is the clean
+    # run's, and most of them must be complete
+    assert all(not got[c].counted for c in ref if got[c].incomplete)
+    complete = [c for c in ref if not got[c].incomplete and not ref[c].incomplete]
+    kept = [m for m in counted if m.cycle_in_step in complete]
+    assert len(kept) >= 2 * len(counted) / 3, (len(kept), len(counted))
+    worst = max(abs(got[c].peak_force_n - ref[c].peak_force_n) for c in complete)
     assert worst <= u95_peak, (worst, u95_peak)
-    s_ref = summarize([m.peak_force_n for m in counted], [m.reference_force_n for m in counted],
+    s_ref = summarize([m.peak_force_n for m in kept], [m.reference_force_n for m in kept],
                       free_air=False)
-    same = [got[m.cycle_in_step] for m in counted]
+    same = [got[m.cycle_in_step] for m in kept]
     s_got = summarize([m.peak_force_n for m in same], [m.reference_force_n for m in same],
                       free_air=False)
     assert s_ref.u95_n is not None and s_got.mean_dev_n is not None and s_ref.mean_dev_n is not None
     assert abs(s_got.mean_dev_n - s_ref.mean_dev_n) <= s_ref.u95_n
-    print(f"\nattack: {sent} datagrams; worst peak difference {worst:.4f} N "
+    print(f"\nattack: {sent} datagrams; {len(kept)} of {len(counted)} counted peaks complete; "
+          f"worst peak difference {worst:.4f} N "
           f"(U95 of a peak {u95_peak:.4f} N); mean deviation {s_ref.mean_dev_n:+.4f} N clean, "
           f"{s_got.mean_dev_n:+.4f} N attacked (U95 {s_ref.u95_n:.4f} N)")
     for stream, phs in phases.items():

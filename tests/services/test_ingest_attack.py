@@ -193,7 +193,9 @@ def _attack_port(feed: Feed, stream: str, kinds: tuple[str, ...], send: Any, mar
 def _run(tmp: Path, *, attack: bool) -> tuple[dict[str, list[Any]], PipelineConfig,
                                                dict[str, list[Phase]]]:
     tmp.mkdir()
-    path = write_pipeline(tmp, sim=SIM)
+    # one estimator: the ingest is under test, and the machine also runs the attacker and its
+    # feed; with the default's two (diff, arm) a suite run completed only 15 of 27 peaks
+    path = write_pipeline(tmp, sim=SIM, estimator={"estimators": [{"name": "diff"}]})
     cfg = load_config(path)
     out = tmp / "run.mcap"
     proc = start_run(path, out, CellModel(cell_params(cfg)).timeline_s + 3.0)

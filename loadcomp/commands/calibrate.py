@@ -7,7 +7,8 @@ cell's low-pass, the tool mass and the arm's mode from the calibration procedure
 recording; the estimators' matching delays from ``--delay-run`` (a single-rate free-air run;
 default the free-air recording); the load cell's settling from ``--step`` (the procedure's
 spring step; without it none is inverted). Delays are fitted for every registered estimator
-(the configured ones with their parameters), and the free-air recording ranks them: the file's
+(the configured ones with their parameters; those needing the tool accelerometer only when the
+recording has it), and the free-air recording ranks them: the file's
 ``provenance.estimators.deploy`` names the one to deploy per sensor set. Then point
 ``compensator.calibration`` at the file (:mod:`loadcomp.calibration.procedure`).
 :func:`procedure_pipeline` is ``loadcomp run --procedure calibration``'s pipeline (the simulated
@@ -79,9 +80,11 @@ def calibrate_command(
     if step is not None:
         sources["step"] = f"{step} sha256:{file_sha256(step)}"
     try:
+        free = node_inputs(free_air)
         cal, _ = calibrate_cell(
-            st, res.loadcell_gain, res.u_loadcell_gain, table, node_inputs(free_air),
-            every_estimator(st), delay_run=node_inputs(delay_run) if delay_run else None,
+            st, res.loadcell_gain, res.u_loadcell_gain, table, free,
+            every_estimator(st, accel=free.accel is not None and len(free.accel) > 0),
+            delay_run=node_inputs(delay_run) if delay_run else None,
             configured_filter_hz=c.loadcell_filter_hz, cell=cfg.cell, sources=sources,
             step=node_inputs(step) if step else None)
     except ValueError as e:
@@ -113,13 +116,16 @@ def calibrate_command(
     con.print(f"set compensator.calibration: {out} in pipeline.yaml")
 
 
-def every_estimator(st: NodeSettings) -> list[EstimatorConfig]:
-    """The configured estimators, then every other registered one with its defaults."""
+def every_estimator(st: NodeSettings, *, accel: bool) -> list[EstimatorConfig]:
+    """The configured estimators, then every other registered one with its defaults — those
+    that need the tool accelerometer only if the recording has it (``accel``): an estimator
+    waiting for a stream that never comes holds every estimator's forces back."""
     from loadcomp.processing.estimation import EstimatorConfig
-    from loadcomp.processing.estimators import estimator_names
+    from loadcomp.processing.estimators import EGM_FT, estimator_names, sensors
 
     have = [e.label for e in st.estimators]
-    return [*st.estimators, *(EstimatorConfig(n, n) for n in estimator_names() if n not in have)]
+    return [*st.estimators, *(EstimatorConfig(n, n) for n in estimator_names()
+                              if n not in have and (accel or sensors(n) == EGM_FT))]
 
 
 def procedure_pipeline(config: Path, procedure: str, directory: Path) -> Path:

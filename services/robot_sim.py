@@ -91,12 +91,13 @@ def truth_message(s: EgmSample, epoch_ns: int) -> pb.Truth:
 
 def depth_batch(itf: RefStream, until_s: float, epoch_ns: int) -> pb.RefDepthBatch:
     """Every interferometer sample taken up to true time ``until_s``, in one bus message (the
-    recorder and the bridge split it into ``ref/depth`` per sample)."""
+    recorder and the bridge split it into ``ref/depth`` per sample), received now."""
     batch = pb.RefDepthBatch()
+    now = wall_ns()
     while itf.peek_t_s() <= until_s:
         i, t_dev, v = itf.next()
         batch.samples.add(seq=i, source_time_ns=epoch_ns + round(t_dev * 1e9),
-                          recv_time_ns=wall_ns(), displacement_mm=v[0], head_a_mm=v[1],
+                          recv_time_ns=now, displacement_mm=v[0], head_a_mm=v[1],
                           head_b_mm=v[2])
     return batch
 

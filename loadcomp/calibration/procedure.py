@@ -62,7 +62,7 @@ def accelerometer_axis(free_air: NodeInputs, st: NodeSettings, source: str = ""
                        ) -> tuple[AccelerometerSection | None, dict[str, Any] | str]:
     """The accelerometer's section and its provenance (the identification), or None and why
     not, from the free-air recording (named ``source``)."""
-    if free_air.accel is None or len(free_air.accel) == 0:
+    if not free_air.has_accel:
         return None, "no accelerometer in the calibration run: its z axis is used"
     try:
         acc: AccelCalibration = identify_accel(free_air, st, source=source)

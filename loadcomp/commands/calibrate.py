@@ -83,7 +83,7 @@ def calibrate_command(
         free = node_inputs(free_air)
         cal, _ = calibrate_cell(
             st, res.loadcell_gain, res.u_loadcell_gain, table, free,
-            every_estimator(st, accel=free.accel is not None and len(free.accel) > 0),
+            every_estimator(st, accel=free.has_accel),
             delay_run=node_inputs(delay_run) if delay_run else None,
             configured_filter_hz=c.loadcell_filter_hz, cell=cfg.cell, sources=sources,
             step=node_inputs(step) if step else None)

@@ -80,6 +80,11 @@ class NodeInputs:
     boxes: list[pb.NetFtConfig] = field(default_factory=list)
     accel: AccelChunk | None = None  # the tool accelerometer's readings (when recorded)
 
+    @property
+    def has_accel(self) -> bool:
+        """Whether the session recorded any tool-accelerometer reading."""
+        return self.accel is not None and len(self.accel) > 0
+
     def windows(self, width_ns: int) -> Iterator[InputWindow]:
         """The inputs cut into windows of receive time (module docstring)."""
         pr, wr = self.pose.recv_time_ns, self.wrench.recv_time_ns

@@ -36,22 +36,37 @@ class DelayFit:
 def identify_delay(name: str, t_f: IntArray, f_mes: FloatArray, m_kg: float, tau: IntArray,
                    a_mm_s2: FloatArray, ts_s: float, *, lo_samples: float = -5.0,
                    hi_samples: float = 40.0, step_samples: float = 0.05) -> DelayFit:
-    """Fit D (module docstring): grid search over [lo, hi] samples, then a parabola through the
-    best three grid points. The caller selects the samples (moving, in free air, tared)."""
+    """Fit D (module docstring): the minimum of the cost over the grid lo, lo + step, … ≤ hi
+    samples, then a parabola through the best three grid points. The grid is searched coarse to
+    fine (every tenth point, then every point around the best until the best is inside): the
+    cost is smooth over a coarse step (0.5 samples ≈ 2 ms, against a compression's ≈ 125
+    samples), so this finds the fine grid's minimum at a tenth of the evaluations. The caller
+    selects the samples (moving, in free air, tared)."""
     if len(t_f) < 100:
         raise ValueError(f"{name}: too few free-air force samples to identify a delay")
     ts_ns = ts_s * 1e9
     grid = np.arange(lo_samples, hi_samples + 1e-9, step_samples)
-    cost = np.empty(len(grid))
-    for i, dsm in enumerate(grid):
-        target = t_f + np.int64(round(dsm * ts_ns))
-        a = interp(target, tau, a_mm_s2)
-        r = f_mes + a * 1e-3 * m_kg
-        cost[i] = float(np.mean(r * r))
-    k = int(np.argmin(cost))
+    cost = np.full(len(grid), np.nan)
+
+    def at(i: int) -> float:
+        if math.isnan(cost[i]):
+            target = t_f + np.int64(round(grid[i] * ts_ns))
+            r = f_mes + interp(target, tau, a_mm_s2) * 1e-3 * m_kg
+            cost[i] = float(np.mean(r * r))
+        return float(cost[i])
+
+    coarse = 10
+    k = min(range(0, len(grid), coarse), key=at)
+    lo_i, hi_i = max(k - coarse, 0), min(k + coarse, len(grid) - 1)
+    while True:
+        k = min(range(lo_i, hi_i + 1), key=at)
+        if (k == lo_i and lo_i > 0) or (k == hi_i and hi_i < len(grid) - 1):
+            lo_i, hi_i = max(k - coarse, 0), min(k + coarse, len(grid) - 1)
+            continue
+        break
     best = float(grid[k])
     if 0 < k < len(grid) - 1:
-        c0, c1, c2 = cost[k - 1], cost[k], cost[k + 1]
+        c0, c1, c2 = at(k - 1), at(k), at(k + 1)
         den = c0 - 2 * c1 + c2
         if den > 0:
             best += 0.5 * step_samples * (c0 - c2) / den

@@ -49,8 +49,10 @@ def body(svc: Service) -> None:
             publish(live.tick())
             svc.report_events(node.force)
             svc.report_events(node.tare)
+            svc.report_events(node.sides)
             c = node.counters
             d.extra["late_poses"] = c.late_poses
+            d.extra["side_out_poses"] = c.side_out
             d.extra["late_states"] = c.late_states
             d.extra["handler_errors"] = inputs.handler_errors
             line = node.egm.line

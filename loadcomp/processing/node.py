@@ -66,6 +66,8 @@ class NodeCounters:
     forces: int = 0
     peaks: int = 0
     late_poses: int = 0
+    side_out: int = 0
+    """Poses decided while a side stream was out (:mod:`~.sides`): its estimators' late."""
     late_forces: int = 0
     late_states: int = 0
 
@@ -94,6 +96,7 @@ class EstimationNode:
         self._w_last = NEVER
         self._p_last = NEVER
         self._p_recv = NEVER
+        self._p_first = NEVER  # the first pose's receive time
         self._tau_done = NEVER
         self._smooth: dict[str, list[Any]] = {n: [] for n in self.bank.names
                                               if not self.bank.causal(n)}
@@ -122,6 +125,8 @@ class EstimationNode:
         tau = self.egm.map(p.seq, p.recv_time_ns)
         self._p_last = int(tau[-1])
         self._p_recv = max(self._p_recv, int(p.recv_time_ns[-1]))
+        if self._p_first == NEVER:
+            self._p_first = int(p.recv_time_ns[0])
         self.counters.poses += len(p)
         self.tare.add_poses(tau, p.z_mm)
         self._p.append({"seq": p.seq, "src": p.source_time_ns, "recv": p.recv_time_ns,
@@ -185,7 +190,8 @@ class EstimationNode:
         stalled = self._p_recv > deadline + self.st.bound_ns
         known = ((k < nw) | (int(wr[-1]) > deadline)) if nw else np.zeros(n, dtype=bool)
         wait_force = needs | self.sides.needs_force
-        side_known = self.sides.known(tau, deadline)
+        side_known, have, out_s = self.sides.known(tau, recv, self.st.bound_ns,
+                                                   self._p_first)
         decided = (~wait_tare & (~wait_force | known) & side_known) | stalled
         undecided = np.flatnonzero(~decided)
         m = int(undecided[0]) if len(undecided) else n
@@ -195,9 +201,15 @@ class EstimationNode:
         zp = self._p.col("z")[sl].copy()
         need = needs[sl] & ~wait_tare[sl]
         late = wait_tare[sl] & stalled[sl]  # a tare never came in time: no correction
-        if self.sides.active:  # decided by the stall rule without all its side samples
-            have = side_known & known if self.sides.needs_force else side_known
-            late |= stalled[sl] & ~have[sl]
+        # per side stream: decided by the stall rule without its samples, or out
+        stream_late = {name: (stalled[sl] & ~have[name][sl]) | out_s[name][sl]
+                       for name in have}
+        if self.sides.needs_force:
+            stream_late["force"] = stalled[sl] & ~known[sl]
+        if out_s:
+            decided_out = {name: o[sl] for name, o in out_s.items()}
+            self.sides.note_out(decided_out)
+            self.counters.side_out += int(np.any(list(decided_out.values()), axis=0).sum())
         if need.any() and nw:
             kc = np.minimum(k[sl], nw - 1)
             covered = (k[sl] < nw) & (wr[kc] <= deadline[sl])
@@ -212,14 +224,19 @@ class EstimationNode:
         else:
             zc = zp
             late |= need  # no force at all
-        out = self._estimate(sl, zc, late)
+        lates = self.sides.late_per_estimator(late, stream_late)
+        out = self._estimate(sl, zc, late, lates)
         self._tau_done = int(tau[m - 1])
+        self.sides.forget_before(int(recv[m - 1]) - 2 * self.st.bound_ns)
         self._p.drop_front(m)
-        self.counters.late_poses += int(late.sum())
+        self.counters.late_poses += int(np.any(list(lates.values()), axis=0).sum()
+                                        if lates else late.sum())
         return out
 
-    def _estimate(self, sl: slice, zc: FloatArray, late: NDArray[np.bool_]
-                  ) -> list[EstimateChunk]:
+    def _estimate(self, sl: slice, zc: FloatArray, late: NDArray[np.bool_],
+                  lates: dict[str, NDArray[np.bool_]]) -> list[EstimateChunk]:
+        """Estimates of the poses ``sl``; ``late``: the poses' own late flags, ``lates``: a
+        causal estimator's, where its side streams made them late too."""
         seq, src = self._p.col("seq")[sl].copy(), self._p.col("src")[sl].copy()
         recv, tau = self._p.col("recv")[sl].copy(), self._p.col("tau")[sl].copy()
         m = len(zc)
@@ -234,7 +251,7 @@ class EstimationNode:
             for j, (_name, pp, vv, aa) in enumerate(row):
                 res[j, i] = (pp, vv, aa)
         out = [EstimateChunk(name, seq, src, recv, tau, zc, res[j, :, 0].copy(),
-                             res[j, :, 1].copy(), res[j, :, 2].copy(), late,
+                             res[j, :, 1].copy(), res[j, :, 2].copy(), lates.get(name, late),
                              self.bank.delays_s[name], True) for j, name in enumerate(causal)]
         for parts in self._smooth.values():
             parts.append({"seq": seq, "src": src, "recv": recv, "tau": tau, "zc": zc,
@@ -466,6 +483,7 @@ class ProcessingNode:
                             ("poses", "wrenches", "forces", "peaks", "late_forces")})
         c.estimates = self.est.counters.estimates
         c.late_poses = self.est.counters.late_poses
+        c.side_out = self.est.counters.side_out
         c.late_states = max(self.est.counters.late_states, self.comp.counters.late_states)
         return c
 

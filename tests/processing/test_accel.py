@@ -144,11 +144,13 @@ def test_the_simulated_cell_feeds_the_accelerometer_to_the_fusion() -> None:
     rows = _rows_for("free", res, None, None, 0.4)
     by = {r["estimator"]: r["sensors"] for r in rows}
     assert by == {"none": EGM_FT, "kf_ss": EGM_FT, "accel_kf": EGM_FT_ACCEL}
-    # without the accelerometer's stream the poses wait for it, then go on flagged late
+    # without the accelerometer's stream the fusion's estimates are flagged late, the others'
+    # not (:mod:`loadcomp.processing.sides`: the stream is out)
     bare = NodeInputs(sess.inputs.pose, sess.inputs.wrench, sess.inputs.states,
                       sess.inputs.reference, sess.inputs.boxes)
-    e2 = run_node(bare, st).estimates["accel_kf"]
-    assert e2.late.mean() > 0.9 and not res.estimates["accel_kf"].late.any()
+    res2 = run_node(bare, st)
+    assert res2.estimates["accel_kf"].late.all() and not res.estimates["accel_kf"].late.any()
+    assert not res2.estimates["kf_ss"].late.any()
 
 
 def test_live_estimator_subscribes_the_accelerometer_only_for_an_estimator_that_takes_it() -> None:

@@ -3,6 +3,7 @@ in time order, before the pose that follows it — whatever the chunking."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import ClassVar
 
 import numpy as np
@@ -11,8 +12,8 @@ import pytest
 from loadcomp.processing import estimators as registry
 from loadcomp.processing.estimators.base import Estimate, Estimator
 from loadcomp.processing.front import ForceFront
-from loadcomp.processing.node import EstimationNode, ProcessingNode
-from loadcomp.processing.offline import run_windows
+from loadcomp.processing.node import EstimationNode, ProcessingNode, outputs_by_kind
+from loadcomp.processing.offline import NodeInputs, run_node, run_windows
 from loadcomp.processing.sides import SideFeed
 from loadcomp.processing.streams import slice_rows
 from tests.processing.conftest import calibrated, estimators, session
@@ -116,3 +117,104 @@ def test_unknown_side_input_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(registry.ESTIMATORS, "odd", Odd)
     with pytest.raises(ValueError, match="unknown side input"):
         SideFeed(calibrated().with_estimators(estimators("odd")).bank(live=True))
+
+
+def _accel_gap(inp: NodeInputs, lo_ns: int, hi_ns: int) -> NodeInputs:
+    """The inputs with the accelerometer readings received in [lo, hi) gone."""
+    a = inp.accel
+    assert a is not None
+    keep = np.flatnonzero((a.recv_time_ns < lo_ns) | (a.recv_time_ns >= hi_ns))
+    return replace(inp, accel=type(a)(a.seq[keep], a.timestamp_ms[keep], a.recv_time_ns[keep],
+                                      a.g_xyz[keep]))
+
+
+def test_an_accelerometer_that_stops_holds_back_only_its_own_estimator() -> None:
+    """It stops for 3 s mid-run and comes back: after a bound of silence it is out — accel_kf's
+    estimates flagged late, kf_ss's never, and no pose waits for it; back, nothing is flagged.
+    Until it is out (the first 2B of the outage) the poses wait for it as for any late stream,
+    so the forces of that stretch are decided by the compensator's own stall rule: flagged
+    late, for every estimator, and the only samples where the cut of the streams shows."""
+    inp = session("TA22-50mm-120cpm-8x").inputs
+    st = calibrated().with_estimators(estimators("kf_ss", "accel_kf"))
+    b = st.bound_ns
+    r0 = int(inp.pose.recv_time_ns[0])
+    lo, hi = r0 + 1_500_000_000, r0 + 4_500_000_000
+    gap = _accel_gap(inp, lo, hi)
+    cuts = []
+    for width in (100_000_000, 3_000_000):
+        _, forces, _ = outputs_by_kind(o for chunk in run_windows(ProcessingNode(st),
+                                                                  gap.windows(width))
+                                       for o in chunk)
+        cuts.append({n: (np.concatenate([c.recv_time_ns for c in forces if c.estimator == n]),
+                         np.concatenate([c.fz_comp_n for c in forces if c.estimator == n]),
+                         np.concatenate([c.late for c in forces if c.estimator == n]))
+                     for n in ("kf_ss", "accel_kf")})
+    for n in ("kf_ss", "accel_kf"):
+        (r, f1, l1), (r2, f2, l2) = cuts[0][n], cuts[1][n]
+        assert (r == r2).all()
+        differ = (f1 != f2) | (l1 != l2)
+        assert (l1 | l2)[differ].all()
+        # (a force sample takes the estimate for its time + the estimator's delay: from before
+        # the outage on)
+        onset = (r > lo - b) & (r <= lo + 2 * b + 50_000_000)
+        assert not differ[~onset].any()
+        if n == "kf_ss":  # the EGM-only estimator: late at the onset only
+            assert 0 < l2.sum() and not l2[~onset].any()
+    res = run_node(gap, st)
+    e, ref = res.estimates["accel_kf"], res.estimates["kf_ss"]
+    r = e.recv_time_ns
+    assert not ref.late.any()
+    assert gap.accel is not None
+    ra = gap.accel.recv_time_ns  # out: nothing received in (r − 2B, r − B]
+    out = (np.searchsorted(ra, r - b, side="right")
+           == np.searchsorted(ra, r - 2 * b, side="right")) & (r - 2 * b > r0)
+    assert out[(r > lo + 2 * b) & (r <= hi + b)].all() and not out[r < lo + b].any()
+    assert e.late[out].all()
+    assert e.late[(r > lo + 20_000_000) & (r <= hi)].all()  # (the onset: by the stall rule)
+    assert not e.late[(r > hi + b + 10_000_000) | (r < lo - 50_000_000)].any()
+    assert res.counters.side_out == int(out.sum())
+
+
+@pytest.mark.usefixtures("witness")
+def test_an_accelerometer_that_never_comes_costs_the_others_nothing() -> None:
+    """No accelerometer at all: after the first 2B of poses (which wait for it, as a stream
+    that starts with the poses must not be out at its start) every pose goes out as soon as its
+    force is here, the fusion's estimates flagged late, the others' not; the service logs it."""
+    sess = session("TA22-50mm-120cpm-8x")
+    st = calibrated().with_estimators(estimators("diff", "witness"))
+    node = EstimationNode(st, live=False)
+    p = sess.inputs.pose
+    node.on_wrenches(sess.inputs.wrench)
+    first = node.on_poses(slice_rows(p, 0, 40))  # 160 ms < 2B: they wait for the accelerometer
+    assert first == []
+    late_ones = node.on_poses(slice_rows(p, 40, 200))  # now out: everything goes, flagged
+    by = {c.estimator: c for c in late_ones}
+    assert len(by["diff"]) == len(by["witness"]) == 200
+    assert not by["diff"].late.any() and by["witness"].late.all()
+    ev = node.sides.new_events()
+    assert len(ev) == 1 and "accel out" in ev[0] and "witness" in ev[0] and "diff" not in ev[0]
+    r = p.recv_time_ns[:200]
+    assert node.counters.side_out == int((r - 2 * st.bound_ns > r[0]).sum()) > 90
+    bare = NodeInputs(sess.inputs.pose, sess.inputs.wrench, sess.inputs.states,
+                      sess.inputs.reference, sess.inputs.boxes)
+    res = run_node(bare, st)
+    assert not res.estimates["diff"].late.any() and res.estimates["witness"].late.all()
+
+
+def test_a_side_stream_is_out_after_a_bound_of_silence_and_keeps_a_bounded_history() -> None:
+    from loadcomp.processing.sides import MAX_HISTORY, SideStream
+
+    b = 200
+    s = SideStream()
+    first = 0
+    poses = np.array([100, 400, 401, 700, 899, 900, 1300], dtype=np.int64)
+    assert s.out(poses, b, first).tolist() == [False, False, True, True, True, True, True]
+    s.add(np.array([500]), np.array([500]), np.array([1.0]))  # received at 500
+    # out: nothing in (r − 400, r − 200]; never in the first 2B of poses
+    assert s.out(poses, b, first).tolist() == [False, False, True, False, False, True, True]
+    n = MAX_HISTORY + 5000
+    t = np.arange(n, dtype=np.int64)
+    s.add(t + 600, t + 600, np.zeros(n))
+    assert len(s.buf) == len(s.recv) == MAX_HISTORY
+    assert s.out(np.array([n + 700, n + 1200], dtype=np.int64), b, first).tolist() == [
+        False, True]

@@ -41,7 +41,7 @@ from loadcomp.processing.loadcell import step_ticks
 from loadcomp.processing.pairing import DelayMatcher, compensate, interp
 from loadcomp.processing.peak_stage import CONFIG, LATE, LATE_ESTIMATE, UNTARED, PeakStage
 from loadcomp.processing.settings import NodeSettings
-from loadcomp.processing.sides import SideFeed
+from loadcomp.processing.sides import SideFeed, SideGroup
 from loadcomp.processing.streams import EstimateChunk, ForceChunk, PoseChunk, WrenchChunk
 from loadcomp.processing.tare import TareKeeper
 from loadcomp.processing.timeline import FT_CLOCK_HZ, StreamTimeline
@@ -93,6 +93,8 @@ class EstimationNode:
         self._w = Columns({"t": np.int64, "recv": np.int64, "f": np.float64})
         self._p = Columns({"seq": np.int64, "src": np.int64, "recv": np.int64, "tau": np.int64,
                            "z": np.float64})
+        self._pc = Columns({"zc": np.float64, "late": np.bool_})  # of the first _corrected
+        self._corrected = 0
         self._w_last = NEVER
         self._p_last = NEVER
         self._p_recv = NEVER
@@ -105,7 +107,7 @@ class EstimationNode:
     @property
     def waiting(self) -> bool:
         """Poses are waiting for the force at their time (give the node each wrench now)."""
-        return len(self._p) > 0
+        return len(self._p) > self._corrected
 
     def on_wrenches(self, w: WrenchChunk) -> list[EstimateChunk]:
         if len(w) == 0:
@@ -170,6 +172,9 @@ class EstimationNode:
         return out
 
     def _process(self) -> list[EstimateChunk]:
+        """Decide the poses that can be: first the corrected position and the poses' own late
+        flags (:meth:`_correct`, once per pose, when the first group may take it), then each
+        estimator group as far as its side streams allow (:mod:`~.sides`)."""
         n = len(self._p)
         if n == 0:
             return []
@@ -183,39 +188,77 @@ class EstimationNode:
             wait_tare = tau >= pending if pending is not None else np.zeros(n, dtype=bool)
         else:
             wait_tare = np.zeros(n, dtype=bool)
-        wt, wr, wf = self._w.col("t"), self._w.col("recv"), self._w.col("f")
+        wt, wr = self._w.col("t"), self._w.col("recv")
         nw = len(wt)
         deadline = recv + self.st.bound_ns
         k = np.searchsorted(wt, tau, side="left")
         stalled = self._p_recv > deadline + self.st.bound_ns
         known = ((k < nw) | (int(wr[-1]) > deadline)) if nw else np.zeros(n, dtype=bool)
         wait_force = needs | self.sides.needs_force
-        side_known, have, out_s = self.sides.known(tau, recv, self.st.bound_ns,
-                                                   self._p_first)
-        decided = (~wait_tare & (~wait_force | known) & side_known) | stalled
-        undecided = np.flatnonzero(~decided)
-        m = int(undecided[0]) if len(undecided) else n
-        if m == 0:
-            return []
-        sl = slice(0, m)
+        base = ~wait_tare & (~wait_force | known)
+        base[:self._corrected] = True  # (their own part decided already)
+        have, out_s = self.sides.known(tau, recv, self.st.bound_ns, self._p_first)
+        ends = []
+        for g in self.sides.groups:
+            ok_g = base.copy()
+            for name in g.streams:
+                ok_g &= have[name] | out_s[name]
+            undecided = np.flatnonzero(~(ok_g | stalled)[g.taken:])
+            ends.append(g.taken + int(undecided[0]) if len(undecided) else n)
+        if not ends:  # no causal estimator: the smoothers only
+            undecided = np.flatnonzero(~(base | stalled))
+            ends.append(int(undecided[0]) if len(undecided) else n)
+        m = max(ends)
+        if m > self._corrected:
+            self._correct(slice(self._corrected, m), needs, rest, wait_tare, stalled, k)
+            self._corrected = m
+        out: list[EstimateChunk] = []
+        for g, end in zip(self.sides.groups, ends, strict=False):
+            if end <= g.taken:
+                continue
+            sl = slice(g.taken, end)
+            side_late = np.zeros(end - g.taken, dtype=bool)  # a stream it takes not in time
+            if g.streams:
+                gone = np.zeros(end - g.taken, dtype=bool)
+                for name in g.streams:
+                    o = out_s[name][sl]
+                    self.sides.note_out(name, o)
+                    gone |= o
+                    side_late |= (stalled[sl] & ~have[name][sl]) | o
+                self.counters.side_out += int(gone.sum())
+                self.counters.late_poses += int((side_late & ~gone
+                                                 & ~self._pc.col("late")[sl]).sum())
+            out.extend(self._estimate(g, sl, side_late, stalled[sl] & ~known[sl]))
+            g.taken = end
+        done = min((g.taken for g in self.sides.groups), default=m)
+        self._tau_done = int(tau[done - 1]) if done else self._tau_done
+        if done:
+            self._p.drop_front(done)
+            self._pc.drop_front(done)
+            self._corrected -= done
+            for g in self.sides.groups:
+                g.taken -= done
+        oldest = int(self._p.col("recv")[0]) if len(self._p) else int(recv[done - 1])
+        self.sides.forget_before(oldest - 2 * self.st.bound_ns)
+        return out
+
+    def _correct(self, sl: slice, needs: NDArray[np.bool_], rest: FloatArray,
+                 wait_tare: NDArray[np.bool_], stalled: NDArray[np.bool_], k: IntArray) -> None:
+        """The compliance-corrected position z + δ(F) and the poses' own late flags (a tare or
+        the force at τ not in time) of the poses ``sl``, kept beside them; the smoothers' copy."""
+        tau, recv = self._p.col("tau")[sl], self._p.col("recv")[sl]
+        wt, wr, wf = self._w.col("t"), self._w.col("recv"), self._w.col("f")
+        nw = len(wt)
+        deadline = recv + self.st.bound_ns
         zp = self._p.col("z")[sl].copy()
         need = needs[sl] & ~wait_tare[sl]
         late = wait_tare[sl] & stalled[sl]  # a tare never came in time: no correction
-        # per side stream: decided by the stall rule without its samples, or out
-        stream_late = {name: (stalled[sl] & ~have[name][sl]) | out_s[name][sl]
-                       for name in have}
-        if self.sides.needs_force:
-            stream_late["force"] = stalled[sl] & ~known[sl]
-        if out_s:
-            decided_out = {name: o[sl] for name, o in out_s.items()}
-            self.sides.note_out(decided_out)
-            self.counters.side_out += int(np.any(list(decided_out.values()), axis=0).sum())
         if need.any() and nw:
             kc = np.minimum(k[sl], nw - 1)
-            covered = (k[sl] < nw) & (wr[kc] <= deadline[sl])
-            f_at = interp(tau[sl], wt, wf)
+            covered = (k[sl] < nw) & (wr[kc] <= deadline)
+            f_at = interp(tau, wt, wf)
             if not covered.all():
-                mi = np.searchsorted(wr, deadline[sl], side="right") - 1
+                mi = np.searchsorted(wr, deadline, side="right") - 1
                 f_at = np.where(covered, f_at, wf[np.maximum(mi, 0)])
             late |= need & ~covered
             assert self.st.compliance is not None
@@ -224,39 +267,36 @@ class EstimationNode:
         else:
             zc = zp
             late |= need  # no force at all
-        lates = self.sides.late_per_estimator(late, stream_late)
-        out = self._estimate(sl, zc, late, lates)
-        self._tau_done = int(tau[m - 1])
-        self.sides.forget_before(int(recv[m - 1]) - 2 * self.st.bound_ns)
-        self._p.drop_front(m)
-        self.counters.late_poses += int(np.any(list(lates.values()), axis=0).sum()
-                                        if lates else late.sum())
-        return out
+        self._pc.append({"zc": zc, "late": late})
+        self.counters.late_poses += int(late.sum())
+        if self._smooth:
+            part = {"seq": self._p.col("seq")[sl].copy(), "src": self._p.col("src")[sl].copy(),
+                    "recv": recv.copy(), "tau": tau.copy(), "zc": zc, "late": late}
+            for parts in self._smooth.values():
+                parts.append(part)
 
-    def _estimate(self, sl: slice, zc: FloatArray, late: NDArray[np.bool_],
-                  lates: dict[str, NDArray[np.bool_]]) -> list[EstimateChunk]:
-        """Estimates of the poses ``sl``; ``late``: the poses' own late flags, ``lates``: a
-        causal estimator's, where its side streams made them late too."""
+    def _estimate(self, g: SideGroup, sl: slice, side_late: NDArray[np.bool_],
+                  force_late: NDArray[np.bool_]) -> list[EstimateChunk]:
+        """Group ``g``'s estimates of the poses ``sl``: flagged late where the pose is, where
+        the group's side streams were not there in time (``side_late``) and, for an estimator
+        that takes the force, where that was not (``force_late``)."""
         seq, src = self._p.col("seq")[sl].copy(), self._p.col("src")[sl].copy()
         recv, tau = self._p.col("recv")[sl].copy(), self._p.col("tau")[sl].copy()
+        zc = self._pc.col("zc")[sl].copy()
+        late = self._pc.col("late")[sl] | side_late
+        rows = self.sides.feed(g, tau, zc, self._w.col("t"), self._w.col("f"))
         m = len(zc)
-        causal = [nm for nm in self.bank.names if self.bank.causal(nm)]
-        res = np.empty((len(causal), m, 3))
-        if self.sides.active:
-            rows = self.sides.feed(tau, zc, self._w.col("t"), self._w.col("f"))
-        else:
-            update = self.bank.update
-            rows = [update(ti, zi) for ti, zi in zip(tau.tolist(), zc.tolist(), strict=True)]
+        res = np.empty((len(g.names), m, 3))
         for i, row in enumerate(rows):
             for j, (_name, pp, vv, aa) in enumerate(row):
                 res[j, i] = (pp, vv, aa)
-        out = [EstimateChunk(name, seq, src, recv, tau, zc, res[j, :, 0].copy(),
-                             res[j, :, 1].copy(), res[j, :, 2].copy(), lates.get(name, late),
-                             self.bank.delays_s[name], True) for j, name in enumerate(causal)]
-        for parts in self._smooth.values():
-            parts.append({"seq": seq, "src": src, "recv": recv, "tau": tau, "zc": zc,
-                          "late": late})
-        self.counters.estimates += m * len(causal)
+        out = []
+        for j, (name, est) in enumerate(zip(g.names, g.ests, strict=True)):
+            lj = late | force_late if "force" in est.side_inputs else late
+            out.append(EstimateChunk(name, seq, src, recv, tau, zc, res[j, :, 0].copy(),
+                                     res[j, :, 1].copy(), res[j, :, 2].copy(), lj,
+                                     self.bank.delays_s[name], True))
+        self.counters.estimates += m * len(g.names)
         return out
 
     def _trim_forces(self) -> None:

@@ -10,20 +10,23 @@ pose). The streams, all on the common timeline (integer ns):
 - ``accel``: the tool accelerometer's specific force along the tool axis, mm/s², up positive
   (free air at rest: +g), fed by whoever ingests the accelerometer (:meth:`SideFeed.add`).
 
-Determinism as for the force the compliance needs: a pose waits until each side stream it needs
-has a sample at or after τ, or has been received past the pose's deadline (receive time r +
-``bound`` B); a pose decided without its side samples is flagged late — for the estimators that
-take that stream only. So what an estimator sees depends on timestamps only, not on how the
-streams were cut or interleaved.
+The causal estimators are fed in groups, by the non-force streams they take (the EGM-only ones
+in one group, the accelerometer's in another): each group as far as its own streams allow, so
+a stream that is late holds back only the estimators that take it.
+
+Determinism as for the force the compliance needs: a group's pose waits until each side stream
+the group takes has a sample at or after τ, or has been received past the pose's deadline
+(receive time r + ``bound`` B); a pose decided without its side samples is flagged late for that
+group. So what an estimator sees depends on timestamps only, not on how the streams were cut
+or interleaved.
 
 A stream that is *out* holds no pose back: a non-force stream is out for the pose received at r
 when it received nothing in (r − 2B, r − B] — silent for a whole bound, judged on what is
 surely here when the pose is (what the node holds was received by r − B, the bound's own
 premise) — and the poses began before r − 2B (the first 2B of poses wait as before: a stream
-that starts with the poses is not out at its start). The estimates of its estimators for that
-pose are flagged late; the other estimators go on at once. So an accelerometer that never
-comes, or stops, costs the EGM-only estimators only the first 2B of the outage: those poses
-wait for it, and the compensator's own stall rule flags the forces that needed them.
+that starts with the poses is not out at its start). Its estimators' estimates for that pose are
+flagged late. So an accelerometer that never comes, or stops, costs the estimators that do not
+take it nothing, and those that do wait only through the outage's first 2B.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from numpy.typing import NDArray
 
 from loadcomp.processing.arrays import Columns
 from loadcomp.processing.estimation import EstimatorBank
+from loadcomp.processing.estimators.base import Estimator
 
 IntArray = NDArray[np.int64]
 FloatArray = NDArray[np.float64]
@@ -98,11 +102,36 @@ class SideStream:
         return int(np.searchsorted(self.buf.col("t"), self.given_t, side="right"))
 
 
+class SideGroup:
+    """The causal estimators that take the same non-force side streams: fed together, pose by
+    pose, each group as far as its own streams allow (``taken``: poses given so far)."""
+
+    def __init__(self, bank: EstimatorBank, names: list[str], streams: tuple[str, ...]) -> None:
+        self.names = tuple(names)
+        self.streams = streams
+        self.ests = [bank.estimators[n] for n in names]
+        self.takes_force = any("force" in e.side_inputs for e in self.ests)
+        self.takers = {s: [e for e in self.ests if s in e.side_inputs]
+                       for s in (*streams, "force")}
+        self.force_given_t = NEVER
+        self.taken = 0
+
+    @property
+    def plain(self) -> bool:
+        """No side input at all: each pose is one update of each estimator."""
+        return not self.streams and not self.takes_force
+
+    def update(self, t_ns: int, z_mm: float) -> list[tuple[str, float, float, float]]:
+        return [(n, *e.update(t_ns, z_mm)) for n, e in zip(self.names, self.ests, strict=True)]
+
+
 class SideFeed:
     """The side streams a bank's estimators need, fed to them pose by pose (module docstring).
 
-    The ``force`` stream's samples live in the estimation node's force buffer; the feed keeps
-    only how far it was given out (``force_given_t``) and the other streams themselves.
+    The causal estimators are grouped by the non-force streams they take (:class:`SideGroup`;
+    the EGM-only ones first): a group waits for its own streams only. The ``force`` stream's
+    samples live in the estimation node's force buffer; a group keeps only how far it gave
+    them out (``force_given_t``); the feed keeps the other streams themselves.
     """
 
     def __init__(self, bank: EstimatorBank) -> None:
@@ -110,20 +139,24 @@ class SideFeed:
         unknown = sorted(set(names) - set(SIDE_STREAMS))
         if unknown:
             raise ValueError(f"unknown side input(s) {unknown}; known: {list(SIDE_STREAMS)}")
-        self.bank = bank
-        self.needs_force = "force" in names
         self.streams = {n: SideStream() for n in names if n != "force"}
-        self.force_given_t = NEVER
-        self.takes = {n: tuple(e.side_inputs) for n, e in bank.estimators.items()
-                      if e.causal}
-        """Per causal estimator, the side streams it takes."""
+        by: dict[tuple[str, ...], list[str]] = {}
+        for n, e in bank.estimators.items():
+            if e.causal:
+                by.setdefault(tuple(sorted(set(e.side_inputs) - {"force"})), []).append(n)
+        self.groups = [SideGroup(bank, by[k], k) for k in sorted(by, key=lambda k: (len(k), k))]
         self.events: list[str] = []
         self._events_taken = 0
         self._out = dict.fromkeys(self.streams, False)
 
     @property
-    def active(self) -> bool:
-        return self.needs_force or bool(self.streams)
+    def needs_force(self) -> bool:
+        return any(g.takes_force for g in self.groups)
+
+    @property
+    def force_given_t(self) -> int:
+        """How far every group that takes the force has been given it (NEVER: not started)."""
+        return min((g.force_given_t for g in self.groups if g.takes_force), default=NEVER)
 
     def add(self, name: str, t: IntArray, recv: IntArray, v: FloatArray) -> None:
         """Samples of side stream ``name`` (ignored when no estimator needs it)."""
@@ -132,49 +165,30 @@ class SideFeed:
             s.add(t, recv, v)
 
     def known(self, tau: IntArray, recv: IntArray, bound_ns: int, first_ns: int
-              ) -> tuple[BoolArray, dict[str, BoolArray], dict[str, BoolArray]]:
-        """Per pose (τ, receive time): whether no non-force side stream holds it back (each has
-        its samples up to τ, or is out); per stream, whether it has them, and whether it is out
-        (module docstring; ``first_ns``: the first pose's receive time)."""
-        ok = np.ones(len(tau), dtype=bool)
-        have: dict[str, BoolArray] = {}
-        out: dict[str, BoolArray] = {}
-        for name, s in self.streams.items():
-            have[name] = s.known(tau, recv + bound_ns)
-            out[name] = s.out(recv, bound_ns, first_ns)
-            ok &= have[name] | out[name]
-        return ok, have, out
-
-    def late_per_estimator(self, late: BoolArray, stream_late: dict[str, BoolArray]
-                           ) -> dict[str, BoolArray]:
-        """Per causal estimator: ``late`` or late on any side stream it takes."""
-        res = {}
-        for name, takes in self.takes.items():
-            x = late
-            for s in takes:
-                if s in stream_late:
-                    x = x | stream_late[s]
-            res[name] = x
-        return res
+              ) -> tuple[dict[str, BoolArray], dict[str, BoolArray]]:
+        """Per non-force stream and pose (τ, receive time): whether it has its samples up to τ,
+        and whether it is out (module docstring; ``first_ns``: the first pose's receive
+        time)."""
+        have = {n: s.known(tau, recv + bound_ns) for n, s in self.streams.items()}
+        out = {n: s.out(recv, bound_ns, first_ns) for n, s in self.streams.items()}
+        return have, out
 
     def forget_before(self, recv_ns: int) -> None:
         for s in self.streams.values():
             s.forget_before(recv_ns)
 
-    def note_out(self, out: dict[str, BoolArray]) -> None:
-        """The decided poses' out flags, in order: an event each time a stream goes out or
-        comes back."""
-        for name, o in out.items():
-            flips = np.flatnonzero(np.diff(np.concatenate(([self._out[name]], o)).astype(int)))
-            for k in flips:
-                went = bool(o[k])
-                users = [e for e, takes in self.takes.items() if name in takes]
-                self.events.append(
-                    f"side stream {name} out (nothing received for a bound): the estimates of "
-                    f"{', '.join(users)} flagged late, the others go on" if went else
-                    f"side stream {name} back: {', '.join(users)} no longer flagged for it")
-            if len(o):
-                self._out[name] = bool(o[-1])
+    def note_out(self, name: str, out: BoolArray) -> None:
+        """The decided poses' out flags of stream ``name``, in order: an event each time it
+        goes out or comes back."""
+        flips = np.flatnonzero(np.diff(np.concatenate(([self._out[name]], out)).astype(int)))
+        users = [n for g in self.groups if name in g.streams for n in g.names]
+        for k in flips:
+            self.events.append(
+                f"side stream {name} out (nothing received for a bound): the estimates of "
+                f"{', '.join(users)} flagged late, the others go on" if out[k] else
+                f"side stream {name} back: {', '.join(users)} no longer flagged for it")
+        if len(out):
+            self._out[name] = bool(out[-1])
 
     def new_events(self) -> list[str]:
         """The events added since the previous call (the services log each one once)."""
@@ -182,42 +196,48 @@ class SideFeed:
         self._events_taken = len(self.events)
         return new
 
-    def feed(self, tau: IntArray, z: FloatArray, wt: IntArray, wf: FloatArray
+    def feed(self, g: SideGroup, tau: IntArray, z: FloatArray, wt: IntArray, wf: FloatArray
              ) -> list[list[tuple[str, float, float, float]]]:
-        """Run the bank over poses (τ, z): before each pose its side samples (forces from the
-        node's buffer ``wt``/``wf``); per pose the bank's outputs. The first pose gets none:
-        the side streams start with the pose stream."""
-        if len(tau) and self.force_given_t == NEVER:
-            self.force_given_t = int(tau[0])
-            for s in self.streams.values():
-                s.given_t = int(tau[0])
-        srcs: list[tuple[str, list[int], list[float], IntArray]] = []
-        if self.needs_force:
-            a = int(np.searchsorted(wt, self.force_given_t, side="right"))
-            srcs.append(("force", wt[a:].tolist(), wf[a:].tolist(),
+        """Run group ``g`` over poses (τ, z): before each pose its side samples (forces from the
+        node's buffer ``wt``/``wf``); per pose its estimators' outputs. The first pose gets
+        none: the side streams start with the pose stream."""
+        if g.plain:
+            return [g.update(ti, zi) for ti, zi in zip(tau.tolist(), z.tolist(), strict=True)]
+        if len(tau) and g.force_given_t == NEVER:
+            g.force_given_t = int(tau[0])
+            for name in g.streams:
+                self.streams[name].given_t = int(tau[0])
+        srcs: list[tuple[list[Estimator], list[int], list[float], IntArray]] = []
+        if g.takes_force:
+            a = int(np.searchsorted(wt, g.force_given_t, side="right"))
+            srcs.append((g.takers["force"], wt[a:].tolist(), wf[a:].tolist(),
                          np.searchsorted(wt[a:], tau, side="right")))
-        for name, s in self.streams.items():
+        for name in g.streams:
+            s = self.streams[name]
             a = s.first_new()
             t = s.buf.col("t")[a:]
-            srcs.append((name, t.tolist(), s.buf.col("v")[a:].tolist(),
+            srcs.append((g.takers[name], t.tolist(), s.buf.col("v")[a:].tolist(),
                          np.searchsorted(t, tau, side="right")))
+        names = ["force", *g.streams] if g.takes_force else list(g.streams)
         starts = [0] * len(srcs)
-        observe, update = self.bank.observe, self.bank.update
         out = []
         for i, (ti, zi) in enumerate(zip(tau.tolist(), z.tolist(), strict=True)):
-            for j, (name, ts, vs, ends) in enumerate(srcs):
+            for j, (takers, ts, vs, ends) in enumerate(srcs):
                 e = int(ends[i])
+                stream = names[j]
                 for k in range(starts[j], e):
-                    observe(name, ts[k], vs[k])
+                    for est in takers:
+                        est.observe(stream, ts[k], vs[k])
                 starts[j] = e
-            out.append(update(ti, zi))
+            out.append(g.update(ti, zi))
         if len(tau):
             last = int(tau[-1])
-            self.force_given_t = max(self.force_given_t, last)
-            for s in self.streams.values():
-                s.given_t = max(s.given_t, last)
-                s.buf.drop_front(s.first_new())
+            g.force_given_t = max(g.force_given_t, last)
+            for name in g.streams:
+                st = self.streams[name]
+                st.given_t = max(st.given_t, last)
+                st.buf.drop_front(st.first_new())
         return out
 
 
-__all__ = ["SIDE_STREAMS", "SideFeed", "SideStream"]
+__all__ = ["SIDE_STREAMS", "SideFeed", "SideGroup", "SideStream"]

@@ -130,10 +130,11 @@ def _accel_gap(inp: NodeInputs, lo_ns: int, hi_ns: int) -> NodeInputs:
 
 def test_an_accelerometer_that_stops_holds_back_only_its_own_estimator() -> None:
     """It stops for 3 s mid-run and comes back: after a bound of silence it is out — accel_kf's
-    estimates flagged late, kf_ss's never, and no pose waits for it; back, nothing is flagged.
-    Until it is out (the first 2B of the outage) the poses wait for it as for any late stream,
-    so the forces of that stretch are decided by the compensator's own stall rule: flagged
-    late, for every estimator, and the only samples where the cut of the streams shows."""
+    estimates flagged late and no pose waits for it; back, nothing is flagged. kf_ss, which
+    does not take it, never waits for it: its forces are never late, and the same bytes however
+    the streams are cut. Until the stream is out (the outage's first 2B) accel_kf's poses wait
+    for it as for any late stream, so its forces there are decided by the compensator's own
+    stall rule: flagged late, and the only samples where the cut of the streams shows."""
     inp = session("TA22-50mm-120cpm-8x").inputs
     st = calibrated().with_estimators(estimators("kf_ss", "accel_kf"))
     b = st.bound_ns
@@ -149,17 +150,15 @@ def test_an_accelerometer_that_stops_holds_back_only_its_own_estimator() -> None
                          np.concatenate([c.fz_comp_n for c in forces if c.estimator == n]),
                          np.concatenate([c.late for c in forces if c.estimator == n]))
                      for n in ("kf_ss", "accel_kf")})
-    for n in ("kf_ss", "accel_kf"):
-        (r, f1, l1), (r2, f2, l2) = cuts[0][n], cuts[1][n]
-        assert (r == r2).all()
-        differ = (f1 != f2) | (l1 != l2)
-        assert (l1 | l2)[differ].all()
-        # (a force sample takes the estimate for its time + the estimator's delay: from before
-        # the outage on)
-        onset = (r > lo - b) & (r <= lo + 2 * b + 50_000_000)
-        assert not differ[~onset].any()
-        if n == "kf_ss":  # the EGM-only estimator: late at the onset only
-            assert 0 < l2.sum() and not l2[~onset].any()
+    (r, f1, l1), (r2, f2, l2) = cuts[0]["kf_ss"], cuts[1]["kf_ss"]
+    assert (r == r2).all() and (f1 == f2).all() and not (l1 | l2).any()
+    (r, f1, l1), (r2, f2, l2) = cuts[0]["accel_kf"], cuts[1]["accel_kf"]
+    assert (r == r2).all()
+    differ = (f1 != f2) | (l1 != l2)
+    assert (l1 | l2)[differ].all()
+    # (a force sample takes the estimate for its time + the estimator's delay: from before the
+    # outage on)
+    assert not differ[(r <= lo - b) | (r > lo + 2 * b + 50_000_000)].any()
     res = run_node(gap, st)
     e, ref = res.estimates["accel_kf"], res.estimates["kf_ss"]
     r = e.recv_time_ns
@@ -177,19 +176,19 @@ def test_an_accelerometer_that_stops_holds_back_only_its_own_estimator() -> None
 
 @pytest.mark.usefixtures("witness")
 def test_an_accelerometer_that_never_comes_costs_the_others_nothing() -> None:
-    """No accelerometer at all: after the first 2B of poses (which wait for it, as a stream
-    that starts with the poses must not be out at its start) every pose goes out as soon as its
-    force is here, the fusion's estimates flagged late, the others' not; the service logs it."""
+    """No accelerometer at all: the EGM-only estimator's poses go out as soon as their force
+    is here; after the first 2B of poses (which wait for it, as a stream that starts with the
+    poses must not be out at its start) the fusion's too, flagged late; the service logs it."""
     sess = session("TA22-50mm-120cpm-8x")
     st = calibrated().with_estimators(estimators("diff", "witness"))
     node = EstimationNode(st, live=False)
     p = sess.inputs.pose
     node.on_wrenches(sess.inputs.wrench)
-    first = node.on_poses(slice_rows(p, 0, 40))  # 160 ms < 2B: they wait for the accelerometer
-    assert first == []
-    late_ones = node.on_poses(slice_rows(p, 40, 200))  # now out: everything goes, flagged
-    by = {c.estimator: c for c in late_ones}
-    assert len(by["diff"]) == len(by["witness"]) == 200
+    first = node.on_poses(slice_rows(p, 0, 40))  # 160 ms < 2B: the fusion waits for it
+    assert [(c.estimator, len(c), c.late.any()) for c in first] == [("diff", 40, False)]
+    then = node.on_poses(slice_rows(p, 40, 200))  # now out: everything goes, the fusion flagged
+    by = {c.estimator: c for c in then}
+    assert len(by["diff"]) == 160 and len(by["witness"]) == 200
     assert not by["diff"].late.any() and by["witness"].late.all()
     ev = node.sides.new_events()
     assert len(ev) == 1 and "accel out" in ev[0] and "witness" in ev[0] and "diff" not in ev[0]

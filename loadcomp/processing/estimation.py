@@ -122,16 +122,5 @@ class EstimatorBank:
         return tuple(sorted({s for e in self.estimators.values() if e.causal
                              for s in e.side_inputs}))
 
-    def observe(self, stream: str, t_ns: int, value: float) -> None:
-        """Feed one side sample to every estimator that takes ``stream``."""
-        for est in self.estimators.values():
-            if stream in est.side_inputs:
-                est.observe(stream, t_ns, value)
-
-    def update(self, t_ns: int, z_mm: float) -> list[tuple[str, float, float, float]]:
-        """Feed one corrected position to every causal estimator: [(name, p, v, a)]."""
-        return [(name, *est.update(t_ns, z_mm)) for name, est in self.estimators.items()
-                if est.causal]
-
 
 __all__ = ["EstimatorBank", "EstimatorConfig", "NonCausalEstimatorError", "check_estimators"]

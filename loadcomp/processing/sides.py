@@ -78,8 +78,8 @@ class SideStream:
         return began & ((j < 0) | (r[np.maximum(j, 0)] <= recv - 2 * bound_ns))
 
     def forget_before(self, recv_ns: int) -> None:
-        """Drop the receive times no pose received at or after ``recv_ns`` + 2B can need
-        (``recv_ns``: the oldest such pose's r − 2B)."""
+        """Forget (once there are many) the receive times at or before ``recv_ns`` but the last:
+        pass the oldest pose still to decide's r − 2B, and :meth:`out` needs none of them."""
         r = self.recv.col("r")
         k = int(np.searchsorted(r, recv_ns, side="right")) - 1
         if k > 1024:

@@ -1,16 +1,15 @@
 """compensator: wrenches + estimates (+ poses, test state, truth) → force and peak channels.
 
 Wiring of :class:`loadcomp.processing.live.LiveCompensator` (the
-:class:`~loadcomp.processing.node.CompensationNode`): the calibrated, de-filtered force, the tare
-(from a stationary free-air window before the test start; refused, with a diag event, when the
-window was not stationary), and per estimator ``F_comp = F_mes + m_tool·a_est(t)`` with the
-estimate for the force sample's own time t (delay-matched by timestamps only: a sample waits until
-an estimate with time ≥ t + delay exists, at most ``bound_ms``; one that hit the bound is flagged
-``late`` and counted) → ``<cell>/forces`` (what one message released, every estimator's, in one
-``ForceBatch``; recorded as ``force/<estimator>``, one message per sample); per compression the
-peaks of the raw and compensated forces, the depth and the reference (``sim/truth`` or a known
-spring) → ``<cell>/peak/<estimator>``.
-"""
+:class:`~loadcomp.processing.compensation_node.CompensationNode`): the calibrated, de-filtered
+force, the tare (from a stationary free-air window before the test start; refused, with a diag
+event, when the window was not stationary), and per estimator ``F_comp = F_mes + m_tool·a_est(t)``
+with the estimate for the force sample's own time t (delay-matched by timestamps only: a sample
+waits until an estimate with time ≥ t + delay exists, at most ``bound_ms``; one that hit the bound
+is flagged ``late`` and counted) → ``<cell>/forces`` (what one message released, every estimator's,
+in one ``ForceBatch``; recorded as ``force/<estimator>``, one message per sample); per compression
+the peaks of the raw and compensated forces, the depth and the reference (``sim/truth`` or a known
+spring) → ``<cell>/peak/<estimator>``. """
 
 from __future__ import annotations
 

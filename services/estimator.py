@@ -1,13 +1,12 @@
 """estimator: poses (+ wrenches, test state) → ``<cell>/estimates``, every estimator's estimates.
 
 Wiring of :class:`loadcomp.processing.live.LiveEstimator` (the
-:class:`~loadcomp.processing.node.EstimationNode`): both streams on the common (host) timeline,
-the force calibrated and de-filtered, the tare, and every configured estimator fed the
-compliance-corrected tool position z + δ(F) once the force at the pose's time is known (a wrench
-at or after it has arrived; ≤ 1 ms on a live cell). Each estimate carries the pose's mapped time
-(``time_ns``) and describes ``time_ns − delay_s``; those of one pose go out in one
-``EstimateBatch`` (recorded as ``estimate/<estimator>``, one message each). Non-causal estimators
-are refused here.
+:class:`~loadcomp.processing.estimation_node.EstimationNode`): both streams on the common (host)
+timeline, the force calibrated and de-filtered, the tare, and every configured estimator fed the
+compliance-corrected tool position z + δ(F) once the force at the pose's time is known (a wrench at
+or after it has arrived; ≤ 1 ms on a live cell). Each estimate carries the pose's mapped time
+(``time_ns``) and describes ``time_ns − delay_s``; those of one pose go out in one ``EstimateBatch``
+(recorded as ``estimate/<estimator>``, one message each). Non-causal estimators are refused here.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ from loadcomp.processing.compliance import Compliance
 from loadcomp.processing.estimation import EstimatorBank, EstimatorConfig
 from loadcomp.processing.loadcell import LoadCellCalibration
 from loadcomp.processing.peaks import PeakParams
-from loadcomp.processing.tare import TareSettings
+from loadcomp.processing.tare import TareKeeper, TareSettings
 from loadcomp.processing.timeline import TimelineSpec
 from loadcomp.runtime.calibration_file import CalibrationFile
 from loadcomp.runtime.config import PipelineConfig
@@ -157,6 +157,11 @@ class NodeSettings:
     def bank(self, *, live: bool) -> EstimatorBank:
         return EstimatorBank.build(self.estimators, self.ts_s, live=live,
                                    delay_matching=self.delay_matching)
+
+    def tare_keeper(self) -> TareKeeper:
+        """A fresh tare of these settings (each stage of the node keeps its own)."""
+        return TareKeeper(self.tare, mode=self.tare_mode,
+                          cycles=(self.peaks.hysteresis_mm, self.peaks.close_after_ns))
 
     def describe(self) -> dict[str, Any]:
         """JSON-able description (stored in recordings' metadata)."""

@@ -237,5 +237,9 @@ def slice_rows(chunk: C, a: int, b: int) -> C:
     return type(chunk)(*(getattr(chunk, f.name)[a:b] for f in fields(chunk)))  # type: ignore
 
 
-__all__ = ["EstimateChunk", "ForceChunk", "PoseChunk", "WrenchBuffer", "WrenchChunk", "concat",
-           "slice_rows"]
+Output = EstimateChunk | ForceChunk | pb.Peak
+"""What the node's stages publish."""
+
+
+__all__ = ["EstimateChunk", "ForceChunk", "Output", "PoseChunk", "WrenchBuffer", "WrenchChunk",
+           "concat", "slice_rows"]

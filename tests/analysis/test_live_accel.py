@@ -1,6 +1,7 @@
 """A live `loadcomp run` with the fusion estimator: the tool accelerometer comes from its own
 service (accel_ingest, on in the default pipeline), the estimator takes it as a side input, and
-the recording replayed offline gives the live estimates, forces and peaks value for value."""
+the recording replayed offline gives the live estimates, forces and peaks value for value; without
+the accelerometer only the fusion is held back."""
 
 from __future__ import annotations
 
@@ -43,3 +44,39 @@ def test_live_fusion_is_replayed_value_for_value(tmp_path: Path) -> None:
         a: list[Any] = [cls.FromString(b) for b in rec[topic]]
         b: list[Any] = [cls.FromString(x) for x in rep[topic]]
         assert len(a) == len(b) > 0 and a == b, topic
+
+
+def test_a_live_run_without_its_accelerometer_holds_back_only_the_fusion(tmp_path: Path) -> None:
+    """accel_kf deployed beside diff, accel_ingest off: the estimator logs the stream out and
+    counts it in its diag, the fusion's peaks are all uncounted, and diff's estimates, forces
+    and peaks are those of a replay of the recording with diff alone, value for value."""
+    from loadcomp.recording.reading import read_metadata, settings_from_metadata
+
+    cfg = write_pipeline(tmp_path, sim=SHORT_SIM,
+                         services={"accel_ingest": {"enabled": False}},
+                         estimator={"estimators": [{"name": "diff"}, {"name": "accel_kf"}]})
+    live = tmp_path / "run.mcap"
+    proc = subprocess.run(
+        [sys.executable, "-m", "loadcomp.commands.cli", "run", "--config", str(cfg),
+         "--duration", "12", "--quiet", "--output", str(live)],
+        capture_output=True, text=True, timeout=180, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    rec = payloads_by_topic(live)
+    assert "cell1/ref/accel" not in rec
+    log = (tmp_path / "run.logs" / "estimator.log").read_text()
+    assert "side stream accel out" in log and "accel_kf flagged late" in log, log[-2000:]
+    diag = [pb.Diag.FromString(b) for b in rec["cell1/diag/estimator"]]
+    assert diag[-1].extra["side_out_poses"] > 1000
+    fusion = [pb.Peak.FromString(b) for b in rec["cell1/peak/accel_kf"]]
+    assert fusion and not any(p.counted for p in fusion)
+    out = tmp_path / "diff.mcap"
+    used = settings_from_metadata(read_metadata(live))  # diff as it ran live: its delay
+    replay(live, out, estimators=[e for e in used.estimators if e.label == "diff"])
+    rep = payloads_by_topic(out)
+    for kind, cls in (("estimate", pb.Estimate), ("force", pb.Force), ("peak", pb.Peak)):
+        topic = f"cell1/{kind}/diff"
+        a: list[Any] = [cls.FromString(b) for b in rec[topic]]
+        b: list[Any] = [cls.FromString(x) for x in rep[topic]]
+        assert len(a) == len(b) > 0 and a == b, topic
+    assert sum(p.counted for p in (pb.Peak.FromString(b) for b in rec["cell1/peak/diff"])) > 0
+    assert not any(pb.Force.FromString(b).late for b in rec["cell1/force/diff"])

@@ -27,7 +27,8 @@ NEVER = -(1 << 62)
 
 
 class CompensationNode:
-    """Wrenches + estimates (+ poses, test state, reference) → force chunks and Peaks."""
+    """Wrenches + estimates (+ poses, test state, reference) → force chunks and Peaks
+    (:mod:`loadcomp.processing.node`)."""
 
     def __init__(self, st: NodeSettings, *, live: bool = True) -> None:
         self.st = st

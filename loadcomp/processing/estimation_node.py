@@ -28,7 +28,7 @@ MAX_FORCE_HISTORY = 100_000
 
 
 class EstimationNode:
-    """Poses (+ wrenches, test state) → estimate chunks (module docstring)."""
+    """Poses (+ wrenches, test state) → estimate chunks (:mod:`loadcomp.processing.node`)."""
 
     def __init__(self, st: NodeSettings, *, live: bool = True) -> None:
         self.st = st
@@ -42,7 +42,8 @@ class EstimationNode:
         self._w = Columns({"t": np.int64, "recv": np.int64, "f": np.float64})
         self._p = Columns({"seq": np.int64, "src": np.int64, "recv": np.int64, "tau": np.int64,
                            "z": np.float64})
-        self._pc = Columns({"zc": np.float64, "late": np.bool_})  # of the first _corrected
+        # the corrected position and own late flag of _p's first _corrected poses (_correct)
+        self._pc = Columns({"zc": np.float64, "late": np.bool_})
         self._corrected = 0
         self._w_last = NEVER
         self._p_last = NEVER

@@ -9,7 +9,8 @@ waits until an estimate with time ≥ t + delay exists, at most ``bound_ms``; on
 is flagged ``late`` and counted) → ``<cell>/forces`` (what one message released, every estimator's,
 in one ``ForceBatch``; recorded as ``force/<estimator>``, one message per sample); per compression
 the peaks of the raw and compensated forces, the depth and the reference (``sim/truth`` or a known
-spring) → ``<cell>/peak/<estimator>``. """
+spring) → ``<cell>/peak/<estimator>``.
+"""
 
 from __future__ import annotations
 

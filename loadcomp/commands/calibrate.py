@@ -118,8 +118,8 @@ def calibrate_command(
 
 def every_estimator(st: NodeSettings, *, accel: bool) -> list[EstimatorConfig]:
     """The configured estimators, then every other registered one with its defaults — those
-    that need the tool accelerometer only if the recording has it (``accel``): an estimator
-    waiting for a stream that never comes holds every estimator's forces back."""
+    that need the tool accelerometer only if the recording has it (``accel``): without its
+    readings such an estimator has nothing to fit a delay to, nor peaks to be ranked on."""
     from loadcomp.processing.estimation import EstimatorConfig
     from loadcomp.processing.estimators import EGM_FT, estimator_names, sensors
 

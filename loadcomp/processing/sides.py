@@ -180,15 +180,16 @@ class SideFeed:
     def note_out(self, name: str, out: BoolArray) -> None:
         """The decided poses' out flags of stream ``name``, in order: an event each time it
         goes out or comes back."""
+        if not len(out):
+            return
         flips = np.flatnonzero(np.diff(np.concatenate(([self._out[name]], out)).astype(int)))
-        users = [n for g in self.groups if name in g.streams for n in g.names]
+        users = [n for g in self.groups if name in g.streams for n in g.names] if len(flips) else []
         for k in flips:
             self.events.append(
                 f"side stream {name} out (nothing received for a bound): the estimates of "
                 f"{', '.join(users)} flagged late, the others go on" if out[k] else
                 f"side stream {name} back: {', '.join(users)} no longer flagged for it")
-        if len(out):
-            self._out[name] = bool(out[-1])
+        self._out[name] = bool(out[-1])
 
     def new_events(self) -> list[str]:
         """The events added since the previous call (the services log each one once)."""

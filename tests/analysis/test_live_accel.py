@@ -5,8 +5,6 @@ the accelerometer only the fusion is held back."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +13,7 @@ import pytest
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.reading import payloads_by_topic
 from loadcomp.recording.replay import replay
-from tests.helpers import ROOT, write_pipeline
+from tests.helpers import loadcomp, write_pipeline
 
 pytestmark = pytest.mark.slow
 SHORT_SIM = {"idle_before_s": 2.0, "idle_after_s": 1.0,
@@ -26,11 +24,8 @@ def test_live_fusion_is_replayed_value_for_value(tmp_path: Path) -> None:
     cfg = write_pipeline(tmp_path, sim=SHORT_SIM,
                          estimator={"estimators": [{"name": "accel_kf"}]})
     live = tmp_path / "run.mcap"
-    proc = subprocess.run(
-        [sys.executable, "-m", "loadcomp.commands.cli", "run", "--config", str(cfg),
-         "--duration", "12", "--quiet", "--output", str(live)],
-        capture_output=True, text=True, timeout=180, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
+    loadcomp("run", "--config", str(cfg), "--duration", "12", "--quiet", "--output", str(live),
+             timeout=180)
     rec = payloads_by_topic(live)
     assert len(rec["cell1/ref/accel"]) > 800  # 100 Hz from accel_ingest, ~12 s
     forces = [pb.Force.FromString(b) for b in rec["cell1/force/accel_kf"]]
@@ -56,11 +51,8 @@ def test_a_live_run_without_its_accelerometer_holds_back_only_the_fusion(tmp_pat
                          services={"accel_ingest": {"enabled": False}},
                          estimator={"estimators": [{"name": "diff"}, {"name": "accel_kf"}]})
     live = tmp_path / "run.mcap"
-    proc = subprocess.run(
-        [sys.executable, "-m", "loadcomp.commands.cli", "run", "--config", str(cfg),
-         "--duration", "12", "--quiet", "--output", str(live)],
-        capture_output=True, text=True, timeout=180, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
+    loadcomp("run", "--config", str(cfg), "--duration", "12", "--quiet", "--output", str(live),
+             timeout=180)
     rec = payloads_by_topic(live)
     assert "cell1/ref/accel" not in rec
     log = (tmp_path / "run.logs" / "estimator.log").read_text()

@@ -117,18 +117,18 @@ def test_a_bad_calibration_file_names_itself(tmp_path: Path) -> None:
         NodeSettings().with_calibration_file(bad)
 
 
-@pytest.mark.slow
 def test_calibrate_takes_every_estimator_the_recording_can_feed() -> None:
     from loadcomp.commands.calibrate import every_estimator
 
     st = NodeSettings.from_config(load_config(ROOT / "pipeline.yaml"))
     assert {e.label for e in every_estimator(st, accel=True)} == set(estimator_names())
-    # no accelerometer recorded: accel_kf would wait for it and hold every force back
+    # no accelerometer recorded: nothing to fit accel_kf's delay to, nor to rank it on
     assert {e.label for e in every_estimator(st, accel=False)} == set(estimator_names()) - {
         "accel_kf"}
     assert every_estimator(st, accel=False)[:len(st.estimators)] == list(st.estimators)
 
 
+@pytest.mark.slow
 def test_calibrate_command_on_recordings_of_the_procedure(tmp_path: Path) -> None:
     cal_run = tmp_path / "calibration.mcap"
     loadcomp("simulate", "--case", "calibration", "--seed", "2001", "--out", str(cal_run),

@@ -20,6 +20,15 @@ SHORT_SIM = {"idle_before_s": 2.0, "idle_after_s": 1.0,
              "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 10}]}
 
 
+def _same_streams(rec: dict[str, list[bytes]], rep: dict[str, list[bytes]], est: str) -> None:
+    """The estimator's estimates, forces and peaks in both recordings, value for value."""
+    for kind, cls in (("estimate", pb.Estimate), ("force", pb.Force), ("peak", pb.Peak)):
+        topic = f"cell1/{kind}/{est}"
+        a: list[Any] = [cls.FromString(b) for b in rec[topic]]
+        b: list[Any] = [cls.FromString(x) for x in rep[topic]]
+        assert len(a) == len(b) > 0 and a == b, topic
+
+
 def test_live_fusion_is_replayed_value_for_value(tmp_path: Path) -> None:
     cfg = write_pipeline(tmp_path, sim=SHORT_SIM,
                          estimator={"estimators": [{"name": "accel_kf"}]})
@@ -34,11 +43,7 @@ def test_live_fusion_is_replayed_value_for_value(tmp_path: Path) -> None:
     out = tmp_path / "replayed.mcap"
     replay(live, out)
     rep = payloads_by_topic(out)
-    for kind, cls in (("estimate", pb.Estimate), ("force", pb.Force), ("peak", pb.Peak)):
-        topic = f"cell1/{kind}/accel_kf"
-        a: list[Any] = [cls.FromString(b) for b in rec[topic]]
-        b: list[Any] = [cls.FromString(x) for x in rep[topic]]
-        assert len(a) == len(b) > 0 and a == b, topic
+    _same_streams(rec, rep, "accel_kf")
 
 
 def test_a_live_run_without_its_accelerometer_holds_back_only_the_fusion(tmp_path: Path) -> None:
@@ -65,10 +70,6 @@ def test_a_live_run_without_its_accelerometer_holds_back_only_the_fusion(tmp_pat
     used = settings_from_metadata(read_metadata(live))  # diff as it ran live: its delay
     replay(live, out, estimators=[e for e in used.estimators if e.label == "diff"])
     rep = payloads_by_topic(out)
-    for kind, cls in (("estimate", pb.Estimate), ("force", pb.Force), ("peak", pb.Peak)):
-        topic = f"cell1/{kind}/diff"
-        a: list[Any] = [cls.FromString(b) for b in rec[topic]]
-        b: list[Any] = [cls.FromString(x) for x in rep[topic]]
-        assert len(a) == len(b) > 0 and a == b, topic
+    _same_streams(rec, rep, "diff")
     assert sum(p.counted for p in (pb.Peak.FromString(b) for b in rec["cell1/peak/diff"])) > 0
     assert not any(pb.Force.FromString(b).late for b in rec["cell1/force/diff"])

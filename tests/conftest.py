@@ -8,6 +8,7 @@ from typing import Any
 
 import pytest
 
+from tests.live_runs import default_run, recorder_killed_run, split_run  # noqa: F401 - fixtures
 from tests.services.cellproc import Cell
 
 

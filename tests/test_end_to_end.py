@@ -13,13 +13,8 @@ import yaml
 from loadcomp.runtime.config import load_config
 from loadcomp.sim import CellModel, CellParams, cell_params
 from tests.helpers import start_run, wait_up, write_pipeline
+from tests.live_runs import SHORT_SIM, LiveRun
 from tests.mcap_check import decode_with_embedded_schemas
-
-SHORT_SIM = {
-    "idle_before_s": 2.0,
-    "idle_after_s": 1.0,
-    "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 10}],
-}
 
 
 def _assert_contiguous(seqs: list[int], what: str) -> None:
@@ -48,16 +43,11 @@ def _rate(samples: list[tuple[int, int, object]]) -> float:
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, list]]:
-    """The pipeline file and what `loadcomp run` recorded with it."""
-    tmp = tmp_path_factory.mktemp("e2e")
-    cfg = write_pipeline(tmp, sim=SHORT_SIM)
-    out = tmp / "run.mcap"
-    proc = start_run(cfg, out, 12)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 0, err
-    assert out.exists()
-    return cfg, decode_with_embedded_schemas(out)
+def run(default_run: LiveRun) -> tuple[Path, dict[str, list]]:
+    """The pipeline file and what `loadcomp run` recorded with it (the suite's default run)."""
+    assert default_run.returncode == 0, default_run.err
+    assert default_run.out.exists()
+    return default_run.cfg, default_run.decoded()
 
 
 @pytest.fixture(scope="module")

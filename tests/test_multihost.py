@@ -18,8 +18,8 @@ import pytest
 import yaml
 
 from tests.helpers import pipeline_dict, start_run, wait_up
+from tests.live_runs import SHORT_SIM
 from tests.mcap_check import decode_with_embedded_schemas
-from tests.test_end_to_end import SHORT_SIM
 
 pytestmark = pytest.mark.skipif(
     os.geteuid() != 0 or shutil.which("ip") is None,

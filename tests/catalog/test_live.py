@@ -14,10 +14,8 @@ from loadcomp.catalog.extract import software_version
 from loadcomp.catalog.live import RunEnds, run_files, session_files
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.mcapio import RecordingWriter
-from tests.helpers import loadcomp, start_run, wait_up, write_pipeline
-
-SHORT_SIM = {"idle_before_s": 2.0, "idle_after_s": 1.0,
-             "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 10}]}
+from tests.helpers import loadcomp
+from tests.live_runs import KilledRun, LiveRun
 
 
 def test_run_ends() -> None:
@@ -69,69 +67,48 @@ def _catalog(tmp: Path) -> Catalog:
     return Catalog.open(sqlite_url(tmp / "recordings" / "catalog.sqlite"), create=False)
 
 
-def test_a_default_run_ends_with_its_run_in_the_catalog(tmp_path: Path) -> None:
-    cfg = write_pipeline(tmp_path, sim=SHORT_SIM)
-    out = tmp_path / "recordings" / "session.mcap"
-    proc = start_run(cfg, out, 12)
-    _, err = proc.communicate(timeout=180)
-    assert proc.returncode == 0, err
-    assert "catalog (sqlite:///" in err and "← session.mcap" in err, err
-    with _catalog(tmp_path) as cat:
-        (run,) = cat.runs()
-        assert cat.detail(run["id"])["software_version"] == software_version()  # this one
-    assert run["recording"]["path"] == str(out.resolve()) and run["ended"]
-    assert run["origin"] == "live" and run["test_object"] == "TA22"
-    assert run["procedure"][0]["count"] == 10 and run["procedure"][0]["rate_cpm"] == 120
-    listed = json.loads(loadcomp("runs", "--json", "--config", str(cfg)).stdout)
+def test_a_default_run_ends_with_its_run_in_the_catalog(default_run: LiveRun) -> None:
+    run, out = default_run, default_run.out
+    assert run.returncode == 0, run.err
+    assert "catalog (sqlite:///" in run.err and f"← {out.name}" in run.err, run.err
+    with _catalog(run.tmp) as cat:
+        (entry,) = cat.runs()
+        assert cat.detail(entry["id"])["software_version"] == software_version()  # this one
+    assert entry["recording"]["path"] == str(out.resolve()) and entry["ended"]
+    assert entry["origin"] == "live" and entry["test_object"] == "TA22"
+    assert entry["procedure"][0]["count"] == 10 and entry["procedure"][0]["rate_cpm"] == 120
+    listed = json.loads(loadcomp("runs", "--json", "--config", str(run.cfg)).stdout)
     rep = json.loads(loadcomp("report", str(out), "--json").stdout)
     rep.pop("source")
     assert [r["report"] for r in listed] == [rep]
     assert rep["estimators"]["diff"]["n"] >= 5
 
 
-def test_with_one_file_per_run_the_run_is_catalogued_when_it_ends(tmp_path: Path) -> None:
-    cfg = write_pipeline(tmp_path, sim=SHORT_SIM, recorder={"split_runs": True})
-    out = tmp_path / "recordings" / "session.mcap"
-    proc = start_run(cfg, out, 15)
-    _, err = proc.communicate(timeout=180)
-    assert proc.returncode == 0, err
-    with _catalog(tmp_path) as cat:
-        (run,) = cat.runs()
-        rec = cat.known(run["recording"]["sha256"])
-        session = cat.known(cat.runs()[0]["recording"]["sha256"])
+def test_with_one_file_per_run_the_run_is_catalogued_when_it_ends(split_run: LiveRun) -> None:
+    run, out = split_run, split_run.out
+    assert run.returncode == 0, run.err
+    with _catalog(run.tmp) as cat:
+        (entry,) = cat.runs()
+        rec = cat.known(entry["recording"]["sha256"])
         counts = cat.counts()
-    assert rec is not None and session is not None
-    assert run["recording"]["role"] == "run" and run["recording"]["name"] != "session.mcap"
+    assert rec is not None
+    assert entry["recording"]["role"] == "run" and entry["recording"]["name"] != out.name
     assert counts["recordings"] == 2 and counts["runs"] == 1  # the session file: no run in it
     # added while the session went on: before the recorder finished the session file
-    assert rec.added_ns < out.stat().st_mtime_ns - 1_000_000_000, err
+    assert rec.added_ns < out.stat().st_mtime_ns - 1_000_000_000, run.err
 
 
 def test_a_killed_recorder_leaves_a_damaged_file_catalogued_with_what_recover_said(
-        tmp_path: Path) -> None:
-    import signal
-
-    import psutil
-
-    cfg = write_pipeline(tmp_path, sim=SHORT_SIM)
-    out = tmp_path / "recordings" / "session.mcap"
-    proc = start_run(cfg, out, 14)
-    try:
-        wait_up(proc)
-        time.sleep(4.0)  # into the run
-        (rec,) = [c for c in psutil.Process(proc.pid).children(recursive=True)
-                  if "services.recorder" in " ".join(c.cmdline())]
-        os.kill(rec.pid, signal.SIGKILL)  # the launcher restarts it: session.1.mcap
-        _, err = proc.communicate(timeout=180)
-    finally:
-        proc.kill()
-    assert proc.returncode == 0, err
-    assert "← session.mcap (damaged: read through recover)" in err, err
-    assert "← session.1.mcap" in err, err
-    with _catalog(tmp_path) as cat:
+        recorder_killed_run: KilledRun) -> None:
+    run = recorder_killed_run
+    assert run.returncode == 0, run.err
+    assert f"← {run.out.name} (damaged: read through recover)" in run.err, run.err
+    assert f"← {run.continuation.name}" in run.err, run.err
+    with _catalog(run.tmp) as cat:
         runs = {r["recording"]["name"]: r for r in cat.runs()}
-        killed = cat.detail(runs["session.mcap"]["id"])
-    assert killed["recording"]["damaged"] and not runs["session.1.mcap"]["recording"]["damaged"]
+        killed = cat.detail(runs[run.out.name]["id"])
+    assert killed["recording"]["damaged"]
+    assert not runs[run.continuation.name]["recording"]["damaged"]
     lines = killed["recording"]["recover"]["lines"]
     assert any(line.startswith("lost:") for line in lines), lines
     assert not killed["ended"]  # the run's end went to the continuation

@@ -130,10 +130,13 @@ def doctor_summaries(doctor: Path, paths: list[Path]) -> list[dict[str, object]]
 
 @pytest.mark.slow
 def test_recordings_pass_a_third_party_mcap_doctor(doctor: Path, tmp_path: Path) -> None:
-    from tests.helpers import loadcomp
+    from tests.helpers import loadcomp, write_pipeline
 
     sim, rep, rec = tmp_path / "sim.mcap", tmp_path / "rep.mcap", tmp_path / "rec.mcap"
-    loadcomp("simulate", "--case", "TA22-50mm-120cpm-3x", "--out", str(sim), "-e", "diff")
+    # a short session (the checker takes ≈ 0.3 ms a message), with every kind of record in it
+    cfg = write_pipeline(tmp_path, sim={"idle_before_s": 1.5, "idle_after_s": 0.5})
+    loadcomp("simulate", "--case", "TA22-50mm-120cpm-2x", "--config", str(cfg), "--out", str(sim),
+             "-e", "diff")
     loadcomp("replay", str(sim), "--out", str(rep), "-e", "ldd")
     cut = tmp_path / "cut.mcap"
     _write(cut, finish=False)
@@ -142,6 +145,7 @@ def test_recordings_pass_a_third_party_mcap_doctor(doctor: Path, tmp_path: Path)
     for path, d in zip(paths, doctor_summaries(doctor, paths), strict=True):
         s = d["summary"]
         assert isinstance(s, dict)
+        assert s["complete"] and s["chunks"] >= 1 and s["messages"] >= 2000, (path.name, s)
         assert s["errors"] == 0 and s["warnings"] == 0, (path.name, d["problems"])
 
 

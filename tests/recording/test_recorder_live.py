@@ -5,15 +5,11 @@ folder and full disk reported on diag while the recorder keeps running."""
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import psutil
 import pytest
 from foxglove_schemas_protobuf.Log_pb2 import Log as FoxgloveLog
 from google.protobuf import descriptor_pb2
@@ -22,27 +18,10 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.mcapio import file_info
-from loadcomp.recording.recover import recover
 from loadcomp.runtime.bus import Publisher
-from tests.helpers import ROOT, write_pipeline
+from tests.live_runs import KilledRun, LiveRun
 from tests.recording.conftest import T0_NS
 from tests.services.cellproc import Cell
-
-# estimation and compensation are not what these tests are about: off (and less CPU on 2 cores)
-ONLY_RECORDING = {"estimator": {"enabled": False}, "compensator": {"enabled": False}}
-SHORT_SIM = {
-    "idle_before_s": 2.0,
-    "idle_after_s": 1.0,
-    "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 8}],
-}
-
-
-def _run(cfg: Path, out: Path, duration: float) -> subprocess.Popen[str]:
-    return subprocess.Popen(
-        [sys.executable, "-m", "loadcomp.commands.cli", "run", "--config", str(cfg), "--duration",
-         str(duration), "--quiet", "--output", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
-    )
 
 
 def third_party_decode(path: Path) -> list[tuple[str, str, int, int, Any]]:
@@ -55,21 +34,16 @@ def third_party_decode(path: Path) -> list[tuple[str, str, int, int, Any]]:
 
 
 @pytest.fixture(scope="module")
-def split_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    tmp = tmp_path_factory.mktemp("split")
-    cfg = write_pipeline(tmp, sim=SHORT_SIM, services=ONLY_RECORDING,
-                         recorder={"split_runs": True, "flush_s": 0.5})
-    out = tmp / "rec" / "session.mcap"
-    proc = _run(cfg, out, 10)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 0, err
-    return out.parent
+def split_dir(split_run: LiveRun) -> Path:
+    """The folder of the suite's one-file-per-run run (estimation off)."""
+    assert split_run.returncode == 0, split_run.err
+    return split_run.out.parent
 
 
-def test_one_file_per_run_plus_the_idle_session_file(split_run: Path) -> None:
-    files = sorted(p.name for p in split_run.glob("*.mcap"))
+def test_one_file_per_run_plus_the_idle_session_file(split_dir: Path) -> None:
+    files = sorted(p.name for p in split_dir.glob("*.mcap"))
     assert len(files) == 2 and "session.mcap" in files, files
-    run_file = split_run / next(f for f in files if f != "session.mcap")
+    run_file = split_dir / next(f for f in files if f != "session.mcap")
     run = third_party_decode(run_file)
     states = [(t, d) for topic, _, t, _, d in run if topic == "cell1/test/state"]
     (t_before, before), (rise, first), *_ = states
@@ -83,7 +57,7 @@ def test_one_file_per_run_plus_the_idle_session_file(split_run: Path) -> None:
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), "no pose lost inside the run"
     wrenches = [d for topic, _, _, _, d in run if topic == "cell1/ft/wrench"]
     assert max(w.force_n for w in wrenches) > 500  # 50 mm into TA22: the compressions are in it
-    session = third_party_decode(split_run / "session.mcap")
+    session = third_party_decode(split_dir / "session.mcap")
     s_poses = [t for topic, _, t, _, _ in session if topic == "cell1/robot/pose"]
     # outside the run only — except the few poses that reached the recorder before the run's start
     # state did (the file is switched on the state's arrival; poses are received at once, the state
@@ -91,8 +65,8 @@ def test_one_file_per_run_plus_the_idle_session_file(split_run: Path) -> None:
     assert s_poses and all(t < rise + 100_000_000 or t > poses[-1][0] for t in s_poses)
 
 
-def test_files_are_chunked_compressed_indexed_and_fully_decodable(split_run: Path) -> None:
-    for path in split_run.glob("*.mcap"):
+def test_files_are_chunked_compressed_indexed_and_fully_decodable(split_dir: Path) -> None:
+    for path in split_dir.glob("*.mcap"):
         info = file_info(path)  # needs the summary: the file was finished on SIGTERM
         assert info.chunks >= 3 and set(info.compression) == {"zstd"}, (path, info.compression)
         assert {"pipeline", "recording"} <= set(info.metadata)
@@ -110,8 +84,8 @@ def test_files_are_chunked_compressed_indexed_and_fully_decodable(split_run: Pat
                 assert set(fd.dependency) <= names, (schema.name, fd.dependency)
 
 
-def test_service_logs_are_recorded_as_foxglove_log(split_run: Path) -> None:
-    session = third_party_decode(split_run / "session.mcap")
+def test_service_logs_are_recorded_as_foxglove_log(split_dir: Path) -> None:
+    session = third_party_decode(split_dir / "session.mcap")
     logs = [(topic, schema, t, d) for topic, schema, t, _, d in session
             if topic.startswith("cell1/log/")]
     services = {topic.rsplit("/", 1)[1] for topic, _, _, _ in logs}
@@ -125,35 +99,14 @@ def test_service_logs_are_recorded_as_foxglove_log(split_run: Path) -> None:
     assert not any("robotics" in m for m in texts)  # the RWS password never reaches the bus
 
 
-def test_kill_9_then_recover_and_count_against_diag(tmp_path: Path) -> None:
-    cfg = write_pipeline(tmp_path, sim=SHORT_SIM, services=ONLY_RECORDING,
-                         recorder={"flush_s": 0.5})
-    out = tmp_path / "run.mcap"
-    proc = _run(cfg, out, 9)
-    try:
-        assert proc.stderr is not None
-        seen: list[str] = []
-        for line in proc.stderr:
-            seen.append(line)
-            if "all services up" in line:
-                break
-        else:
-            raise AssertionError("loadcomp run did not start:\n" + "".join(seen))
-        time.sleep(4.0)  # mid-run
-        recorder = [c for c in psutil.Process(proc.pid).children(recursive=True)
-                    if "services.recorder" in " ".join(c.cmdline())]
-        assert len(recorder) == 1
-        size_at_kill = out.stat().st_size
-        os.kill(recorder[0].pid, signal.SIGKILL)
-        _, err = proc.communicate(timeout=90)
-    finally:
-        proc.kill()
-    assert proc.returncode in (0, 1), err  # the launcher reports the crash of the killed child
-    assert out.stat().st_size >= size_at_kill  # the restarted recorder did not overwrite it
+def test_kill_9_then_recover_and_count_against_diag(recorder_killed_run: KilledRun) -> None:
+    run = recorder_killed_run
+    out, err, report = run.out, run.err, run.recovered
+    assert run.returncode in (0, 1), err  # the launcher reports the crash of the killed child
+    assert out.stat().st_size >= run.size_at_kill  # the restarted recorder did not overwrite it
     with pytest.raises(Exception):  # noqa: B017 - unfinished: no summary, readers refuse it
         file_info(out)
 
-    report = recover(out)
     assert report.messages > 1000 and report.anything_lost and not report.complete
     got = third_party_decode(report.output)
     # the last egm_ingest diag that made it into the file: every pose it counts is before it
@@ -164,8 +117,8 @@ def test_kill_9_then_recover_and_count_against_diag(tmp_path: Path) -> None:
     assert len(poses_before) == published, "every pose egm_ingest had published was recorded"
     seqs = [d.seq for topic, d in order if topic == "cell1/robot/pose"]
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
-    # the restarted recorder went on in run.1.mcap (finished on SIGTERM)
-    cont = tmp_path / "run.1.mcap"
+    # the restarted recorder went on in the continuation (finished on SIGTERM)
+    cont = run.continuation
     later = third_party_decode(cont)
     assert file_info(cont).messages == len(later)
     later_poses = [(t, d.seq) for topic, _, t, _, d in later if topic == "cell1/robot/pose"]

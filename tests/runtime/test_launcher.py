@@ -13,10 +13,9 @@ import psutil
 import pytest
 from mcap.reader import make_reader
 
-from loadcomp.recording.recover import recover
 from tests.helpers import ROOT, loadcomp, start_run, wait_up, write_pipeline
+from tests.live_runs import SHORT_SIM, KilledRun
 from tests.mcap_check import decode_with_embedded_schemas
-from tests.test_end_to_end import SHORT_SIM
 
 
 def _child(proc: subprocess.Popen[str], service: str) -> psutil.Process:
@@ -94,37 +93,22 @@ def test_only_without_a_recorder_says_nothing_is_recorded(tmp_path: Path) -> Non
     assert not out.exists()
 
 
-def test_a_restarted_recorder_names_its_file_and_starts_it_with_the_state(tmp_path: Path) -> None:
+def test_a_restarted_recorder_names_its_file_and_starts_it_with_the_state(
+        recorder_killed_run: KilledRun) -> None:
     """SIGKILL the recorder while the test runs: the launcher restarts it and names both files;
     the new recorder logs the file it really writes, which starts with the current TestState and
     the simulators' epoch at their original times (latched topics), each once."""
-    # the test runs 12 s: the restarted recorder (a few seconds on a loaded machine) comes up while
-    # it runs, so the state as of its start is running
-    sim = {**SHORT_SIM, "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 24}]}
-    cfg = write_pipeline(tmp_path, sim=sim)
-    out, second = tmp_path / "r.mcap", tmp_path / "r.1.mcap"
-    proc = start_run(cfg, out, 25.0)
-    try:
-        wait_up(proc)
-        rws_log = tmp_path / "r.logs" / "rws_supervisor.log"
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline and not (
-                rws_log.exists() and "test running" in rws_log.read_text()):
-            time.sleep(0.1)
-        time.sleep(4.0)  # past the approach: the state holds still until the test ends
-        os.kill(_child(proc, "recorder").pid, signal.SIGKILL)
-        _, err = proc.communicate(timeout=90)
-    finally:
-        proc.kill()
-    assert proc.returncode in (0, 1), err  # the killed child's exit code is reported
+    run = recorder_killed_run
+    out, second, err = run.out, run.continuation, run.err
+    assert run.returncode in (0, 1), err  # the killed child's exit code is reported
     assert "recorder restarted (restart 1)" in err
     assert f"recording: {out} (unfinished: `loadcomp recover {out}`)" in err  # killed: no footer
     assert f"recording: {second}\n" in err
-    ups = [line for line in (tmp_path / "r.logs" / "recorder.log").read_text().splitlines()
+    ups = [line for line in (out.with_suffix(".logs") / "recorder.log").read_text().splitlines()
            if "recorder up: session file" in line]
     assert len(ups) == 2 and ups[0].endswith(str(out)) and ups[1].endswith(str(second)), ups
 
-    first = decode_with_embedded_schemas(recover(out).output)
+    first = decode_with_embedded_schemas(run.recovered.output)
     new = decode_with_embedded_schemas(second)
     epoch = [(lt, m.SerializeToString()) for lt, _, m in first["cell1/sim/epoch"]]
     assert len(epoch) == 1

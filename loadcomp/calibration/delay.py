@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from loadcomp.calibration.identify import grid_argmin
 from loadcomp.processing.offline import NodeResult
 from loadcomp.processing.pairing import interp
 from loadcomp.processing.peaks import detect_cycles
@@ -38,9 +39,9 @@ def identify_delay(name: str, t_f: IntArray, f_mes: FloatArray, m_kg: float, tau
                    hi_samples: float = 40.0, step_samples: float = 0.05) -> DelayFit:
     """Fit D (module docstring): the minimum of the cost over the grid lo, lo + step, … ≤ hi
     samples, then a parabola through the best three grid points. The grid is searched coarse to
-    fine (every tenth point, then every point around the best until the best is inside): the
-    cost is smooth over a coarse step (0.5 samples ≈ 2 ms, against a compression's ≈ 125
-    samples), so this finds the fine grid's minimum at a tenth of the evaluations. The caller
+    fine (:func:`grid_argmin`, every tenth point): the cost is smooth over a coarse step (0.5
+    samples ≈ 2 ms, against a compression's ≈ 125 samples), so this finds the fine grid's
+    minimum at a tenth of the evaluations. The caller
     selects the samples (moving, in free air, tared)."""
     if len(t_f) < 100:
         raise ValueError(f"{name}: too few free-air force samples to identify a delay")
@@ -55,15 +56,7 @@ def identify_delay(name: str, t_f: IntArray, f_mes: FloatArray, m_kg: float, tau
             cost[i] = float(np.mean(r * r))
         return float(cost[i])
 
-    coarse = 10
-    k = min(range(0, len(grid), coarse), key=at)
-    lo_i, hi_i = max(k - coarse, 0), min(k + coarse, len(grid) - 1)
-    while True:
-        k = min(range(lo_i, hi_i + 1), key=at)
-        if (k == lo_i and lo_i > 0) or (k == hi_i and hi_i < len(grid) - 1):
-            lo_i, hi_i = max(k - coarse, 0), min(k + coarse, len(grid) - 1)
-            continue
-        break
+    k = grid_argmin(at, len(grid), coarse=10)
     best = float(grid[k])
     if 0 < k < len(grid) - 1:
         c0, c1, c2 = at(k - 1), at(k), at(k + 1)

@@ -241,10 +241,33 @@ def fit_arm_mode(tau_ns: IntArray, y_mm: FloatArray, t_f_ns: IntArray, f_tared_n
 
 
 def _best_delay(c: Callable[[float], float], ts_s: float) -> float:
+    """The delay (s) of least ``c`` on the grid −5 … 20 EGM samples by 0.1, searched coarse to
+    fine (every fifth point: the cost is smooth over half a sample)."""
     grid = np.arange(-5.0, 20.0, 0.1) * ts_s
-    vals = [c(float(d)) for d in grid]
-    return float(grid[int(np.argmin(vals))])
+    vals: dict[int, float] = {}
+
+    def at(i: int) -> float:
+        if i not in vals:
+            vals[i] = c(float(grid[i]))
+        return vals[i]
+
+    return float(grid[grid_argmin(at, len(grid), coarse=5)])
 
 
-__all__ = ["ArmFit", "FilterFit", "PeriodFit", "fit_arm_mode", "loadcell_filter",
+def grid_argmin(at: Callable[[int], float], n: int, *, coarse: int) -> int:
+    """The index of the least of ``at(0) … at(n − 1)``, searched coarse to fine: every
+    ``coarse``-th point, then every point around the best until the best is inside its
+    neighbourhood. For a cost smooth over ``coarse`` points (one minimum at that scale) this is
+    the fine grid's minimum; ``at`` should cache (points are asked again)."""
+    k = min(range(0, n, coarse), key=at)
+    lo_i, hi_i = max(k - coarse, 0), min(k + coarse, n - 1)
+    while True:
+        k = min(range(lo_i, hi_i + 1), key=at)
+        if (k == lo_i and lo_i > 0) or (k == hi_i and hi_i < n - 1):
+            lo_i, hi_i = max(k - coarse, 0), min(k + coarse, n - 1)
+            continue
+        return k
+
+
+__all__ = ["ArmFit", "FilterFit", "PeriodFit", "fit_arm_mode", "grid_argmin", "loadcell_filter",
            "stationary_stretch", "stationary_stretches", "stream_period"]

@@ -257,9 +257,10 @@ def input_window(items: Sequence[Recorded]) -> InputWindow:
 
 
 def node_inputs(path: str | Path) -> NodeInputs:
-    """A recording's raw streams as the node's inputs (whole file)."""
-    w = input_window([r for r in iter_recorded(path)
-                      if relative(r.topic) in NODE_INPUTS])
+    """A recording's raw streams as the node's inputs (whole file; the chunks' message indexes
+    skip every other topic's messages unread)."""
+    w = input_window(list(iter_recorded(
+        path, [t for t in topics_of(path) if relative(t) in NODE_INPUTS])))
     empty_p = concat(PoseChunk, [])
     empty_w = concat(WrenchChunk, [])
     return NodeInputs(w.pose if w.pose is not None else empty_p,

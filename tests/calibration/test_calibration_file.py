@@ -130,13 +130,17 @@ def test_calibrate_takes_every_estimator_the_recording_can_feed() -> None:
 
 @pytest.mark.slow
 def test_calibrate_command_on_recordings_of_the_procedure(tmp_path: Path) -> None:
-    cal_run = tmp_path / "calibration.mcap"
-    loadcomp("simulate", "--case", "calibration", "--seed", "2001", "--out", str(cal_run),
-             timeout=600)
+    from concurrent.futures import ThreadPoolExecutor
+
+    cal_run, step = tmp_path / "calibration.mcap", tmp_path / "step.mcap"
     out = tmp_path / "cell.calibration.yaml"
-    step = tmp_path / "step.mcap"
-    loadcomp("simulate", "--case", "calibration-step", "--seed", "2002", "--out", str(step),
-             timeout=600)
+    with ThreadPoolExecutor(2) as pool:  # the two recordings side by side (two processes)
+        runs = [pool.submit(loadcomp, "simulate", "--case", case, "--seed", seed, "--out", str(p),
+                            timeout=600)
+                for case, seed, p in (("calibration", "2001", cal_run),
+                                      ("calibration-step", "2002", step))]
+        for r in runs:
+            r.result()
     loadcomp("calibrate", "--static", str(ROOT / "tests/data/spring_rate_ta22.csv"),
              "--free-air", str(cal_run), "--step", str(step), "--out", str(out), timeout=600)
     f = load_calibration(out)

@@ -97,6 +97,31 @@ class ArmModel(Estimator):
         self._z, self._zd, self._y = z1, zd1, y_mm
         return z1, zd1, self._w2 * (y_mm - z1) + self._zw * (s - zd1)
 
+    def batch(
+        self, t_ns: NDArray[np.int64], y_mm: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """:meth:`update`'s recursion over whole arrays in modal form (relative to the first
+        sample: the model is translation-invariant); the loop where the mode is critically
+        damped (ζ = 1: a repeated pole, no modal form)."""
+        from loadcomp.processing.estimators._lti import ModalRunner
+
+        y = np.asarray(y_mm, dtype=np.float64)
+        if len(y) < 2:
+            return super().batch(t_ns, y)
+        try:
+            runner = ModalRunner(np.array(self._phi).reshape(2, 2),
+                                 np.array(self._g).reshape(2, 2), np.eye(2))
+        except ValueError:
+            return super().batch(t_ns, y)
+        self.reset()
+        y0 = float(y[0])
+        s = np.diff(y) / self.ts_s
+        z, zd = runner.run_rows(np.zeros(2), np.vstack((y[:-1] - y0, s)))
+        p = np.concatenate(([0.0], z)) + y0
+        v = np.concatenate(([0.0], zd))
+        a = np.concatenate(([0.0], self._w2 * (y[1:] - y0 - z) + self._zw * (s - zd)))
+        return p, v, a
+
 
 def arm_acceleration(y_mm: FloatArray, ts_s: float, f_hz: float | None,
                      zeta: float) -> NDArray[np.float64]:

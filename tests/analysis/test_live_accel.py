@@ -1,7 +1,6 @@
-"""A live `loadcomp run` with the fusion estimator: the tool accelerometer comes from its own
-service (accel_ingest, on in the default pipeline), the estimator takes it as a side input, and
-the recording replayed offline gives the live estimates, forces and peaks value for value; without
-the accelerometer only the fusion is held back."""
+"""A live `loadcomp run` with the fusion estimator and without its accelerometer (accel_ingest
+off): only the fusion is held back. (With it, the fusion's live run replayed value for value is in
+:mod:`tests.analysis.test_live_replay`.)"""
 
 from __future__ import annotations
 
@@ -27,23 +26,6 @@ def _same_streams(rec: dict[str, list[bytes]], rep: dict[str, list[bytes]], est:
         a: list[Any] = [cls.FromString(b) for b in rec[topic]]
         b: list[Any] = [cls.FromString(x) for x in rep[topic]]
         assert len(a) == len(b) > 0 and a == b, topic
-
-
-def test_live_fusion_is_replayed_value_for_value(tmp_path: Path) -> None:
-    cfg = write_pipeline(tmp_path, sim=SHORT_SIM,
-                         estimator={"estimators": [{"name": "accel_kf"}]})
-    live = tmp_path / "run.mcap"
-    loadcomp("run", "--config", str(cfg), "--duration", "12", "--quiet", "--output", str(live),
-             timeout=180)
-    rec = payloads_by_topic(live)
-    assert len(rec["cell1/ref/accel"]) > 800  # 100 Hz from accel_ingest, ~12 s
-    forces = [pb.Force.FromString(b) for b in rec["cell1/force/accel_kf"]]
-    late = sum(f.late for f in forces)
-    assert late == 0, f"{late} force samples hit the bound on this machine"
-    out = tmp_path / "replayed.mcap"
-    replay(live, out)
-    rep = payloads_by_topic(out)
-    _same_streams(rec, rep, "accel_kf")
 
 
 def test_a_live_run_without_its_accelerometer_holds_back_only_the_fusion(tmp_path: Path) -> None:

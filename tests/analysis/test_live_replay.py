@@ -2,8 +2,9 @@
 
 The live estimator and compensator pair samples by timestamps only and wait (bounded) for what
 they need, so replaying the recording with the estimators and parameters used live gives the
-recorded estimates, compensated forces and peaks value for value; on an idle machine no force
-sample hits the bound.
+recorded estimates, compensated forces and peaks value for value — the fusion's too, with the
+tool accelerometer's readings as accel_ingest published them; on an idle machine no force sample
+hits the bound.
 """
 
 from __future__ import annotations
@@ -22,7 +23,10 @@ from tests.helpers import ROOT, write_pipeline
 
 SHORT_SIM = {"idle_before_s": 2.0, "idle_after_s": 1.0,
              "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 10}]}
-ESTIMATORS = {"estimators": [{"name": "diff"}, {"name": "kf"}, {"name": "arm"}]}
+# the EGM-only kinds and the fusion, which takes the tool accelerometer from accel_ingest (on in
+# the default pipeline) as a side input
+ESTIMATORS = {"estimators": [{"name": "diff"}, {"name": "kf"}, {"name": "arm"},
+                             {"name": "accel_kf"}]}
 CALIBRATION = {"calibration": str(ROOT / "cell1.calibration.yaml")}  # cascade de-filter, the
 # identified EGM period, the arm mode: what the replay must take from the recording
 
@@ -47,10 +51,11 @@ def _decoded(path: Path, kind: str) -> dict[str, list[bytes]]:
 def test_replay_reproduces_the_live_estimates_forces_and_peaks(live: Path,
                                                                tmp_path: Path) -> None:
     forces = _decoded(live, "force")
-    assert set(forces) == {"cell1/force/diff", "cell1/force/kf", "cell1/force/arm"}
+    assert set(forces) == {f"cell1/force/{e}" for e in ("diff", "kf", "arm", "accel_kf")}
     late = sum(pb.Force.FromString(b).late for v in forces.values() for b in v)
     assert late == 0, f"{late} force samples hit the bound on this machine"
     assert all(pb.Force.FromString(v[-1]).tared for v in forces.values())
+    assert len(payloads_by_topic(live, ["cell1/ref/accel"]).get("cell1/ref/accel", [])) > 800
     from loadcomp.recording.reading import read_metadata, settings_from_metadata
 
     meta = read_metadata(live)
@@ -58,7 +63,7 @@ def test_replay_reproduces_the_live_estimates_forces_and_peaks(live: Path,
     assert settings_from_metadata(meta).calibration.filter_stages == 2
     out = tmp_path / "replayed.mcap"
     res = replay(live, out)
-    assert res.estimators == ["diff", "kf", "arm"]
+    assert res.estimators == ["diff", "kf", "arm", "accel_kf"]
     for kind in ("estimate", "force", "peak"):
         rec, rep = _decoded(live, kind), _decoded(out, kind)
         assert rec.keys() == rep.keys(), kind

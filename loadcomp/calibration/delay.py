@@ -39,10 +39,10 @@ def identify_delay(name: str, t_f: IntArray, f_mes: FloatArray, m_kg: float, tau
                    hi_samples: float = 40.0, step_samples: float = 0.05) -> DelayFit:
     """Fit D (module docstring): the minimum of the cost over the grid lo, lo + step, … ≤ hi
     samples, then a parabola through the best three grid points. The grid is searched coarse to
-    fine (:func:`grid_argmin`, every tenth point): the cost is smooth over a coarse step (0.5
-    samples ≈ 2 ms, against a compression's ≈ 125 samples), so this finds the fine grid's
-    minimum at a tenth of the evaluations. The caller
-    selects the samples (moving, in free air, tared)."""
+    fine (:func:`~loadcomp.calibration.identify.grid_argmin`, every tenth point): the cost is
+    smooth over a coarse step (0.5 samples ≈ 2 ms, against a compression's ≈ 125 samples), so
+    this finds the fine grid's minimum at a tenth of the evaluations. The caller selects the
+    samples (moving, in free air, tared)."""
     if len(t_f) < 100:
         raise ValueError(f"{name}: too few free-air force samples to identify a delay")
     ts_ns = ts_s * 1e9

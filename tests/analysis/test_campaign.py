@@ -15,7 +15,7 @@ from tests.helpers import loadcomp
 def test_campaign_rows_and_ablations() -> None:
     cfg = PipelineConfig.model_validate({})
     res = run_campaign(cfg, cases=["TA22-80mm-120cpm-40x", "free-50mm-100cpm-40x"],
-                       estimators=("diff", "kf", "rts"), jobs=1)
+                       estimators=("diff", "kf", "rts"), jobs=2)  # the same rows as jobs=1
     rows = res.rows
     assert {"case", "estimator", "causal", "mean_dev_kgf", "mean_dev_pct", "u95_kgf",
             "correction"} <= set(rows[0])

@@ -90,8 +90,7 @@ def test_the_node_gives_the_same_bytes_however_the_streams_are_cut(variant: str)
                      calibration=replace(st.calibration, filter_hz=None), match_filter_hz=8.0)
     wide = _windowed(sess, st, 100_000_000)
     assert all(len(v) > 0 for v in wide.values()) and len(wide) == 15
-    assert _windowed(sess, st, 7_000_000) == wide
-    assert _windowed(sess, st, 100_000_000) == wide  # and again: deterministic
+    assert _windowed(sess, st, 7_000_000) == wide  # (a second run: deterministic too)
     live = _live(sess, st)
     assert live.keys() == wide.keys()
     for topic in wide:

@@ -10,8 +10,9 @@ each starting its own:
 - :func:`recorder_killed_run`: the recorder SIGKILLed in the middle of the test; the launcher
   restarts it and the run goes on in a second file.
 
-The fixtures only run and collect; every assertion is in the tests that take them. None of those
-tests writes into a run's folder except through ``loadcomp`` commands that leave the run as it is.
+The fixtures only run and collect (the killed run's damaged file recovered once, beside the
+recordings folder); every assertion is in the tests that take them, and none of those tests
+writes into a run's folder except through ``loadcomp`` commands that leave the run as it is.
 """
 
 from __future__ import annotations

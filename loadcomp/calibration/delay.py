@@ -47,23 +47,21 @@ def identify_delay(name: str, t_f: IntArray, f_mes: FloatArray, m_kg: float, tau
         raise ValueError(f"{name}: too few free-air force samples to identify a delay")
     ts_ns = ts_s * 1e9
     grid = np.arange(lo_samples, hi_samples + 1e-9, step_samples)
-    cost = np.full(len(grid), np.nan)
 
     def at(i: int) -> float:
-        if math.isnan(cost[i]):
-            target = t_f + np.int64(round(grid[i] * ts_ns))
-            r = f_mes + interp(target, tau, a_mm_s2) * 1e-3 * m_kg
-            cost[i] = float(np.mean(r * r))
-        return float(cost[i])
+        target = t_f + np.int64(round(grid[i] * ts_ns))
+        r = f_mes + interp(target, tau, a_mm_s2) * 1e-3 * m_kg
+        return float(np.mean(r * r))
 
     k = grid_argmin(at, len(grid), coarse=10)
     best = float(grid[k])
+    c1 = at(k)
     if 0 < k < len(grid) - 1:
-        c0, c1, c2 = at(k - 1), at(k), at(k + 1)
+        c0, c2 = at(k - 1), at(k + 1)
         den = c0 - 2 * c1 + c2
         if den > 0:
             best += 0.5 * step_samples * (c0 - c2) / den
-    return DelayFit(name, best * ts_s, best, math.sqrt(float(cost[k])), len(t_f))
+    return DelayFit(name, best * ts_s, best, math.sqrt(c1), len(t_f))
 
 
 def fit_delays(res: NodeResult, pose_z_mm: FloatArray) -> list[DelayFit]:

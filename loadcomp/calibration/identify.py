@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -244,25 +245,19 @@ def _best_delay(c: Callable[[float], float], ts_s: float) -> float:
     """The delay (s) of least ``c`` on the grid −5 … 20 EGM samples by 0.1, searched coarse to
     fine (every fifth point: the cost is smooth over half a sample)."""
     grid = np.arange(-5.0, 20.0, 0.1) * ts_s
-    vals: dict[int, float] = {}
-
-    def at(i: int) -> float:
-        if i not in vals:
-            vals[i] = c(float(grid[i]))
-        return vals[i]
-
-    return float(grid[grid_argmin(at, len(grid), coarse=5)])
+    return float(grid[grid_argmin(lambda i: c(float(grid[i])), len(grid), coarse=5)])
 
 
 def grid_argmin(at: Callable[[int], float], n: int, *, coarse: int) -> int:
     """The index of the least of ``at(0) … at(n − 1)``, searched coarse to fine: every
     ``coarse``-th point, then every point around the best until the best is inside its
-    neighbourhood. For a cost smooth over ``coarse`` points (one minimum at that scale) this is
-    the fine grid's minimum; ``at`` should cache (points are asked again)."""
-    k = min(range(0, n, coarse), key=at)
+    neighbourhood (``at`` taken once per point). For a cost smooth over ``coarse`` points (one
+    minimum at that scale) this is the fine grid's minimum."""
+    cost = cache(at)
+    k = min(range(0, n, coarse), key=cost)
     lo_i, hi_i = max(k - coarse, 0), min(k + coarse, n - 1)
     while True:
-        k = min(range(lo_i, hi_i + 1), key=at)
+        k = min(range(lo_i, hi_i + 1), key=cost)
         if (k == lo_i and lo_i > 0) or (k == hi_i and hi_i < n - 1):
             lo_i, hi_i = max(k - coarse, 0), min(k + coarse, n - 1)
             continue

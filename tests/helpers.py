@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import psutil
 import yaml
 
 from loadcomp.runtime.testbed import free_ports, loopback_pipeline
@@ -79,6 +80,14 @@ def start_run(
     return subprocess.Popen(
         argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT
     )
+
+
+def service_child(proc: subprocess.Popen[str], service: str) -> psutil.Process:
+    """The process of ``service`` among a `loadcomp run`'s children."""
+    for c in psutil.Process(proc.pid).children(recursive=True):
+        if f"services.{service}" in " ".join(c.cmdline()):
+            return c
+    raise AssertionError(f"no {service} child")
 
 
 def wait_up(proc: subprocess.Popen[str]) -> None:

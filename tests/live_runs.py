@@ -19,19 +19,17 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import psutil
 import pytest
 
 from loadcomp.recording.recover import RecoverReport, recover
 from loadcomp.runtime.config import load_config
 from loadcomp.sim import CellModel, cell_params
-from tests.helpers import start_run, wait_up, write_pipeline
+from tests.helpers import service_child, start_run, wait_up, write_pipeline
 from tests.mcap_check import decode_with_embedded_schemas
 
 SHORT_SIM: dict[str, Any] = {
@@ -70,13 +68,6 @@ class KilledRun(LiveRun):
     @property
     def continuation(self) -> Path:
         return self.out.with_name(f"{self.out.stem}.1.mcap")
-
-
-def _child(proc: subprocess.Popen[str], service: str) -> psutil.Process:
-    for c in psutil.Process(proc.pid).children(recursive=True):
-        if f"services.{service}" in " ".join(c.cmdline()):
-            return c
-    raise AssertionError(f"no {service} child")
 
 
 def _finished(tmp: Path, cfg: Path, out: Path, duration: float) -> LiveRun:
@@ -120,7 +111,7 @@ def recorder_killed_run(tmp_path_factory: pytest.TempPathFactory) -> KilledRun:
             time.sleep(0.1)
         time.sleep(4.0)
         size_at_kill = out.stat().st_size
-        os.kill(_child(proc, "recorder").pid, signal.SIGKILL)
+        os.kill(service_child(proc, "recorder").pid, signal.SIGKILL)
         _, err = proc.communicate(timeout=120)
     finally:
         proc.kill()

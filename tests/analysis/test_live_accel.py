@@ -13,10 +13,9 @@ from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.reading import payloads_by_topic
 from loadcomp.recording.replay import replay
 from tests.helpers import loadcomp, write_pipeline
+from tests.live_runs import SHORT_SIM
 
 pytestmark = pytest.mark.slow
-SHORT_SIM = {"idle_before_s": 2.0, "idle_after_s": 1.0,
-             "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 10}]}
 
 
 def _same_streams(rec: dict[str, list[bytes]], rep: dict[str, list[bytes]], est: str) -> None:

@@ -20,9 +20,8 @@ from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.reading import payloads_by_topic
 from loadcomp.recording.replay import replay
 from tests.helpers import ROOT, write_pipeline
+from tests.live_runs import SHORT_SIM
 
-SHORT_SIM = {"idle_before_s": 2.0, "idle_after_s": 1.0,
-             "procedure": [{"depth_mm": 50, "rate_cpm": 120, "count": 10}]}
 # the EGM-only kinds and the fusion, which takes the tool accelerometer from accel_ingest (on in
 # the default pipeline) as a side input
 ESTIMATORS = {"estimators": [{"name": "diff"}, {"name": "kf"}, {"name": "arm"},

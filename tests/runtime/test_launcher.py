@@ -4,25 +4,16 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
 import time
 from pathlib import Path
 from typing import Any
 
-import psutil
 import pytest
 from mcap.reader import make_reader
 
-from tests.helpers import ROOT, loadcomp, start_run, wait_up, write_pipeline
+from tests.helpers import ROOT, loadcomp, service_child, start_run, wait_up, write_pipeline
 from tests.live_runs import SHORT_SIM, KilledRun
 from tests.mcap_check import decode_with_embedded_schemas
-
-
-def _child(proc: subprocess.Popen[str], service: str) -> psutil.Process:
-    for c in psutil.Process(proc.pid).children(recursive=True):
-        if f"services.{service}" in " ".join(c.cmdline()):
-            return c
-    raise AssertionError(f"no {service} child")
 
 
 def test_a_killed_service_is_restarted_and_the_restart_is_recorded(tmp_path: Path) -> None:
@@ -31,7 +22,7 @@ def test_a_killed_service_is_restarted_and_the_restart_is_recorded(tmp_path: Pat
     proc = start_run(cfg, out, 9.0)
     try:
         wait_up(proc)
-        victim = _child(proc, "estimator")
+        victim = service_child(proc, "estimator")
         t_kill = time.time_ns()
         os.kill(victim.pid, signal.SIGKILL)
         _, err = proc.communicate(timeout=90)

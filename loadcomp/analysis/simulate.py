@@ -208,13 +208,18 @@ class SimSession:
         return take
 
 
+OFFLINE_CACHE_S = 600.0
+"""Motion an offline simulation keeps integrated (s; ≈ 90 MB at most, taken only as the session
+needs it): a session up to this long is integrated once, not once per stream."""
+
+
 def simulate_session(params: CellParams, cfg: PipelineConfig, *, links: Links | None = None,
                      epoch_ns: int = SIM_EPOCH_NS, duration_s: float | None = None,
                      with_raw: bool = True) -> SimSession:
     """The raw streams of a simulated session (module docstring); ``with_raw``: also the
     serialized messages (for a file; the campaign needs only the node's inputs)."""
     links = links or Links()
-    model = CellModel(params)
+    model = CellModel(params, cache_s=OFFLINE_CACHE_S)  # four streams walk it: integrated once
     dur = model.timeline_s if duration_s is None else duration_s
     egm = model.egm_arrays(dur)
     ft = model.ft_arrays(duration_s=dur)

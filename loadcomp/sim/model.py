@@ -31,7 +31,7 @@ from loadcomp.sim.loadcell import STATUS_SATURATED, NetFtBox
 from loadcomp.sim.motion import HOLD, QUINTIC, Segment, joints_deg, quintic
 from loadcomp.sim.objects import spring_for
 from loadcomp.sim.params import G_M_S2, CellParams
-from loadcomp.sim.trajectory import Sampled, Trajectory
+from loadcomp.sim.trajectory import BLOCK_S, CACHE_BLOCKS, Sampled, Trajectory
 from loadcomp.sim.types import (
     CompressionInfo,
     EgmArrays,
@@ -75,12 +75,16 @@ class CellModel:
     to its end).
     """
 
-    def __init__(self, params: CellParams | None = None, *,
+    def __init__(self, params: CellParams | None = None, *, cache_s: float | None = None,
                  _controller: Controller | None = None) -> None:
+        """``cache_s``: keep up to that much integrated motion (s; None: ≈ 100 s,
+        :data:`~loadcomp.sim.trajectory.CACHE_BLOCKS`) — an offline session that fits is
+        integrated once instead of once per stream."""
         self.params = p = params if params is not None else CellParams()
         self.ctrl = _controller if _controller is not None else Controller(p)
         self.spring = spring_for(p)
-        self.trajectory = Trajectory(p, self.ctrl, self.spring)
+        blocks = CACHE_BLOCKS if cache_s is None else max(1, math.ceil(cache_s / BLOCK_S))
+        self.trajectory = Trajectory(p, self.ctrl, self.spring, cache_blocks=blocks)
         if self._may_overload():  # a halt changes the timeline: find it now
             self.trajectory.integrate_until(self.ctrl.t_running_off_s + 1.0)
 

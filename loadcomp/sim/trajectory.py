@@ -2,9 +2,10 @@
 
 The arm (:mod:`loadcomp.sim.arm`) is integrated on t_k = k·Δt in blocks of ``BLOCK_STEPS``
 steps, block b from the end state of block b − 1, on demand and in order; blocks are cached
-(least recently used) and recomputed from their stored start state when evicted, so every
-consumer — the EGM stream, the Net F/T, the instruments, offline arrays, the two simulator
-processes — sees the same bits.
+(least recently used, ``cache_blocks`` of them) and recomputed from their stored start state
+when evicted, so every consumer — the EGM stream, the Net F/T, the instruments, offline arrays,
+the two simulator processes — sees the same bits. An offline session that fits in the cache is
+integrated once; a longer one once per stream that walks it (four).
 
 Overload: when the noise-free gauge reading (before the box's filter) first exceeds the full
 scale during the test, the RAPID program halts ``halt_delay_s`` later (:meth:`Controller.halt`);
@@ -34,7 +35,10 @@ FloatArray = NDArray[np.float64]
 BLOCK_STEPS = 512
 """Grid steps per integration block (0.256 s; ≈ 2 ms of CPU each)."""
 CACHE_BLOCKS = 384
-"""Integrated blocks kept in memory (≈ 100 s of motion, ≈ 17 MB)."""
+"""Integrated blocks kept in memory by default (≈ 100 s of motion, ≈ 15 MB: 9 float arrays of
+BLOCK_STEPS per block)."""
+BLOCK_S = BLOCK_STEPS * DT_S
+"""True time one block spans, s."""
 
 
 @dataclass(frozen=True)
@@ -71,8 +75,12 @@ class Sampled:
 class Trajectory:
     """Block-wise integrated motion of one session (module docstring)."""
 
-    def __init__(self, p: CellParams, ctrl: Controller, spring: Spring | None) -> None:
+    def __init__(self, p: CellParams, ctrl: Controller, spring: Spring | None, *,
+                 cache_blocks: int = CACHE_BLOCKS) -> None:
+        if cache_blocks < 1:
+            raise ValueError(f"cache_blocks must be >= 1, got {cache_blocks}")
         self.p = p
+        self.cache_blocks = int(cache_blocks)
         self.ctrl = ctrl
         self.spring = spring
         self.arm = Arm(p, spring)
@@ -103,7 +111,7 @@ class Trajectory:
         if len(self._starts) == b + 1:
             self._starts.append(end)
         self._cache[b] = blk
-        if len(self._cache) > CACHE_BLOCKS:
+        if len(self._cache) > self.cache_blocks:
             self._cache.popitem(last=False)
         return blk
 

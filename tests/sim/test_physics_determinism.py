@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from loadcomp.sim import CellModel, case_params
-from loadcomp.sim import trajectory as traj
 
 
 def test_robot_and_netft_simulators_see_the_same_motion() -> None:
@@ -23,23 +22,17 @@ def test_robot_and_netft_simulators_see_the_same_motion() -> None:
     assert np.array_equal(ft_a.truth.contact_force_n, ft_b.truth.contact_force_n)
 
 
-def test_evicted_blocks_are_recomputed_bit_for_bit(monkeypatch: object) -> None:
+def test_evicted_blocks_are_recomputed_bit_for_bit() -> None:
     p = case_params("free-80mm-100cpm-30x")
-    ref = CellModel(p).trajectory
+    ref = CellModel(p, cache_s=60.0).trajectory  # the whole 20 s kept
     ref.integrate_until(20.0)
-    small = CellModel(p).trajectory
-    import pytest
-
-    mp = pytest.MonkeyPatch()
-    mp.setattr(traj, "CACHE_BLOCKS", 2)
-    try:
-        small.integrate_until(20.0)
-        assert len(small._cache) <= 2
-        for b in (1, 5, 12):  # evicted long ago: recomputed from its stored start
-            x, y = small.block(b), ref.block(b)
-            assert np.array_equal(x.z2, y.z2) and np.array_equal(x.a2, y.a2)
-    finally:
-        mp.undo()
+    small = CellModel(p, cache_s=0.5).trajectory  # two blocks kept
+    small.integrate_until(20.0)
+    assert small.cache_blocks == 2 and len(small._cache) <= 2
+    assert len(ref._cache) == len(ref._starts) - 1 > 70
+    for b in (1, 5, 12):  # evicted long ago: recomputed from its stored start
+        x, y = small.block(b), ref.block(b)
+        assert np.array_equal(x.z2, y.z2) and np.array_equal(x.a2, y.a2)
 
 
 def test_a_different_seed_changes_noise_and_strokes_not_the_arm() -> None:

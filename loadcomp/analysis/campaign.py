@@ -12,8 +12,9 @@ Steps (all deterministic; seeds fixed per case):
    lag D fitted to F_mes = −m·a with zero delays (:func:`loadcomp.calibration.delay.fit_delays`)
    on a single-rate free-air session (80 mm, 120 cpm, 20 compressions, its own seed: the
    harmonic estimators need one rate); the load cell's settling from the procedure's spring
-   step (``calibration-step``: TA22, a rapid 50 mm press and an 18 s hold, its own seed;
-   :func:`loadcomp.calibration.settling.identify_settling`), inverted in every case.
+   step (``calibration-step``: TA22, a rapid 50 mm press and a 300 s hold, its own seed;
+   :func:`loadcomp.calibration.settling.identify_settling`: the settling and the creep),
+   inverted in every case.
 3. **Cases**: free air 50/80 mm, TA22 50/80 mm, TA48 50 mm, each at 80/100/120 cpm, 60
    compressions, the last 30 counted; every case simulated (:mod:`loadcomp.analysis.simulate`:
    physics, stream latency and jitter, RWS polling) and run through the node with every
@@ -65,8 +66,8 @@ CORRECTIONS: dict[str, Callable[[NodeSettings], NodeSettings]] = {
         s, calibration=replace(s.calibration, gain=1.0, offset_n=0.0)),
     "no-filter-inversion": lambda s: replace(s, calibration=replace(s.calibration,
                                                                     filter_hz=None)),
-    "no-settling-inversion": lambda s: replace(s, calibration=replace(s.calibration,
-                                                                      settle_fraction=0.0)),
+    "no-settling-inversion": lambda s: replace(s, calibration=replace(
+        s.calibration, settle_fraction=0.0, creep_fraction=0.0)),
     "filter-like-with-like": lambda s: replace(
         s, calibration=replace(s.calibration, filter_hz=None),
         match_filter_hz=s.calibration.filter_hz),
@@ -346,7 +347,9 @@ def print_campaign(res: CampaignResult, tol: float, console: Any = None) -> None
               f"{i.arm.rms_n:.2f} N, rigid {i.arm.rms_rigid_n:.2f} N)")
     se = i.settings.calibration
     con.print(f"settling identified on {CALIBRATION_STEP_CASE} (seed {IDENTIFY_SEED + 2}): "
-              f"{se.settle_fraction * 100:.3f} % of a load change, τ {se.settle_time_s} s"
+              f"{se.settle_fraction * 100:.3f} % of a load change, τ {se.settle_time_s} s; creep "
+              + (f"{se.creep_fraction * 100:.4f} %, τ {se.creep_time_s} s"
+                 if se.creep_time_s is not None else "not resolved")
               if se.settle_time_s is not None else "settling: not identified, not inverted")
     con.print(f"identified delays on {IDENTIFY_CASE} (seed {IDENTIFY_SEED}; samples of "
               f"{i.egm.period_s * 1e3:.3f} ms): {d}")

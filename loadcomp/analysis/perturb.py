@@ -79,7 +79,11 @@ def run_perturb(cfg: PipelineConfig, *, cases: Sequence[str] = PERTURB_CASES,
                                     "settle_fraction": ident.settings.calibration
                                     .settle_fraction,
                                     "settle_time_s": ident.settings.calibration
-                                    .settle_time_s},
+                                    .settle_time_s,
+                                    "creep_fraction": ident.settings.calibration
+                                    .creep_fraction,
+                                    "creep_time_s": ident.settings.calibration
+                                    .creep_time_s},
                      "method": "loadcomp", "sensors": "egm+ft"})
     return rows
 

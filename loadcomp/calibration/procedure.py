@@ -8,8 +8,9 @@ cell's low-pass, tool mass, arm mode), a single-rate free-air recording for the 
 matching delays (:func:`loadcomp.calibration.delay.fit_delays`; the calibration recording itself
 when none is given — then estimators fitted to one rate, like ``harmonic``, get a poor delay)
 and the procedure's spring step (:func:`loadcomp.calibration.settling.identify_settling`: the
-load cell's settling, inverted from then on — in the free-air identification and the delay fit
-too; without a step the file has no settling and none is inverted). When the free-air recording
+load cell's settling and, on a long enough hold, its creep, inverted from then on — in the
+free-air identification and the delay fit too; without a step the file has neither and none is
+inverted). When the free-air recording
 has the tool accelerometer (``ref/accel``), its axis is identified from the stationary stretch
 (:func:`loadcomp.calibration.accel.identify_accel`; tilt, bias and lag in the provenance) and
 the node projects its readings on that axis from then on. Last, the free-air recording is
@@ -86,7 +87,11 @@ def calibrate_cell(base: NodeSettings, gain: float, u_gain: float,
     st0 = replace(base, calibration=replace(
         base.calibration, gain=gain,
         settle_fraction=0.0 if settling is None else round(settling.fraction, 7),
-        settle_time_s=None if settling is None else round(settling.time_s, 5)),
+        settle_time_s=None if settling is None else round(settling.time_s, 5),
+        creep_fraction=0.0 if settling is None or settling.creep_fraction is None
+        else round(settling.creep_fraction, 7),
+        creep_time_s=None if settling is None or settling.creep_time_s is None
+        else round(settling.creep_time_s, 3)),
                   compliance=Compliance.from_table(compliance))
     ident = identify_free_air(free_air, st0,
                               reported_filter_hz=reported_filter_hz(free_air,
@@ -124,7 +129,10 @@ def calibrate_cell(base: NodeSettings, gain: float, u_gain: float,
                                  regularise_hz=cal.regularise_hz,
                                  settling=None if cal.settle_time_s is None else
                                  SettlingSection(fraction=cal.settle_fraction,
-                                                 time_s=cal.settle_time_s)),
+                                                 time_s=cal.settle_time_s),
+                                 creep=None if cal.creep_time_s is None else
+                                 SettlingSection(fraction=cal.creep_fraction,
+                                                 time_s=cal.creep_time_s)),
         compliance_table=[(float(f), float(d)) for f, d in compliance],
         tool_mass_kg=round(ident.tool_mass_kg, 5),
         arm=ArmSection(f_hz=round(ident.arm.f_hz, 5), zeta=round(ident.arm.zeta, 5)),

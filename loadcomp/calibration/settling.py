@@ -1,11 +1,12 @@
-"""The load cell's settling identified from the calibration procedure's spring step.
+"""The load cell's settling and creep identified from the calibration procedure's spring step.
 
 The step (``loadcomp simulate --case calibration-step``; on the real cell the same RAPID row: a
 rapid press into the static test's spring, a hold, the release) gives a load that is constant
 while the robot holds still, once the arm has settled. The gauges' relaxation
-(:class:`~loadcomp.processing.loadcell.Settle`: the reading responds at once and then loses the
-fraction ρ of the change with the time constant τ) is then the only thing that still moves the
-reading. :func:`identify_settling`:
+(:class:`~loadcomp.processing.loadcell.Settling`: the reading responds at once and then loses
+the fraction ρ of the change with the time constant τ, and a further fraction ρ_c with the
+creep's τ_c of minutes) is then the only thing that still moves the reading.
+:func:`identify_settling`:
 
 1. **The hold**: the deepest stationary stretch of the EGM poses (z within 0.05 mm, ≥ 5 s); the
    release's check: the next stationary stretch after it (≥ 3 s), if any.
@@ -17,16 +18,22 @@ reading. :func:`identify_settling`:
    decay. A slow, non-oscillating settling of the arm would not be seen by this test: the fit's
    start is moved 0.25 s and 0.5 s later and the spread of the results is part of the
    uncertainty.
-3. **The fit**: for a trial (ρ, τ) the inverse (the very ``Settle`` the processing runs) is
-   applied to the box's readings from the start of the recording (its state carries the press's
-   whole history; the recording starts at rest, taken as settled), and the result must be
-   constant over the fit window: residual = 0.1 s block means of it − (c + d·t), c and d by
-   linear least squares (d takes a slow drift, e.g. the gauges' creep, which an 18 s hold does
-   not resolve), (ρ, ln τ) by ``scipy.optimize.least_squares`` from three starts. The readings
-   are the box's filtered ones: the inverse and the box's low-pass are both linear and
-   time-invariant, so they commute, and the low-pass's transient is long over by the window.
-   Uncertainty (1σ): the covariance of the block-mean fit (blocks ≫ the filter's correlation
-   time, so nearly independent) combined with the spread over the three fit starts.
+3. **The fit**: for trial terms the inverse (the very ``Settling`` the processing runs) is
+   applied to the box's readings from 1 s before the press (at rest: taken as settled; its
+   state then carries the press's whole history), and the result must be constant over the fit
+   window: residual = 0.1 s block means of it − (c + d·t), c and d by linear least squares (d
+   takes a slow drift: a creep too slow for the hold, a thermal drift), the terms' (ρ, ln τ) by
+   ``scipy.optimize.least_squares``. Past the arm's ringing the inverse is fed the blocks' means
+   (:func:`_decimated`: exact for a held load, and ≈ 100× fewer records). First the settling
+   alone over the hold's first ``FIRST_FIT_S`` (18 s, three starts τ = 0.3, 1, 3 s); then, if
+   the hold lasts ``CREEP_HOLD_MIN_S`` (120 s) past the arm, settling and creep together over
+   all of it (from that result and τ_c = a tenth and a third of the hold; the settling's τ
+   below ``CREEP_SPLIT_S``, the creep's above). The readings are the box's filtered ones: the
+   inverse and the box's low-pass are both linear and time-invariant, so they commute, and the
+   low-pass's transient is long over by the window. Uncertainty (1σ): the covariance of the
+   block-mean fit (blocks ≫ the filter's correlation time, so nearly independent) combined with
+   the spread over the fits from later starts. The release's check fits the settling alone,
+   with the hold's creep inverted as found.
 
 Units: N (compression positive), s on the box's clock (``ft_sequence`` / 7000 Hz), mm.
 """
@@ -34,6 +41,7 @@ Units: N (compression positive), s on the box's clock (``ft_sequence`` / 7000 Hz
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,7 +49,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from loadcomp.calibration.identify import stationary_stretches
-from loadcomp.processing.loadcell import FT_CLOCK_HZ, Settle, step_ticks
+from loadcomp.processing.loadcell import FT_CLOCK_HZ, Settling, step_ticks
 from loadcomp.processing.offline import NodeInputs
 
 FloatArray = NDArray[np.float64]
@@ -54,24 +62,44 @@ RELEASE_MIN_S = 3.0
 QUIET_FACTOR = 3.0
 QUIET_FOR_S = 0.5
 LATER_STARTS_S = (0.25, 0.5)
+FIRST_FIT_S = 18.0
+"""The settling alone is fitted first over this much of the hold (its start for the joint fit
+with the creep)."""
+CREEP_HOLD_MIN_S = 120.0
+"""The creep is fitted when the hold lasts this long after the arm has settled (shorter: only
+its onset shows, taken by the drift d)."""
+CREEP_SPLIT_S = 10.0
+"""Time constants below this are the settling, above it the creep (both fitted: bounds), s."""
 
 
 @dataclass(frozen=True, slots=True)
 class WindowFit:
-    """One fit window's result: ρ ± u, τ ± u (s), drift d (N/s), block residual RMS with the
-    fitted settling and without any (N), blocks used, window start/end after the stretch's
-    start (s)."""
+    """One fit window's result: the settling ρ ± u, τ ± u (s); the creep likewise (None: not
+    fitted in this window); drift d (N/s), block residual RMS with the fitted terms and without
+    any (N), blocks used, window start/end after the stretch's start (s)."""
 
     fraction: float
     u_fraction: float
     time_s: float
     u_time_s: float
+    creep_fraction: float | None
+    u_creep_fraction: float | None
+    creep_time_s: float | None
+    u_creep_time_s: float | None
     drift_n_s: float
     rms_n: float
     rms_none_n: float
     blocks: int
     start_s: float
     end_s: float
+
+    @property
+    def terms(self) -> tuple[tuple[float, float], ...]:
+        """(ρ, τ) of the settling, then of the creep if fitted (:class:`Settling`'s order)."""
+        out = [(self.fraction, self.time_s)]
+        if self.creep_fraction is not None and self.creep_time_s is not None:
+            out.append((self.creep_fraction, self.creep_time_s))
+        return tuple(out)
 
     def describe(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self.__slots__}
@@ -80,15 +108,20 @@ class WindowFit:
 @dataclass(frozen=True, slots=True)
 class SettlingFit:
     """The settling (module docstring): ``fraction`` ± ``u_fraction``, ``time_s`` ±
-    ``u_time_s`` (statistical and fit-start spread combined); ``hold``: the main fit, ``later``:
-    the fits from later starts, ``release``: the check on the release (None: no stretch after
-    the hold); ``step_n``: the reading's step into the hold (N); ``depth_mm``: the hold's depth
-    below the pose before the press."""
+    ``u_time_s`` (statistical and fit-start spread combined); the creep the same way (None: the
+    hold does not resolve it); ``hold``: the main fit, ``later``: the fits from later starts,
+    ``release``: the check on the release (None: no stretch after the hold); ``step_n``: the
+    reading's step into the hold (N); ``depth_mm``: the hold's depth below the pose before the
+    press."""
 
     fraction: float
     u_fraction: float
     time_s: float
     u_time_s: float
+    creep_fraction: float | None
+    u_creep_fraction: float | None
+    creep_time_s: float | None
+    u_creep_time_s: float | None
     hold: WindowFit
     later: tuple[WindowFit, ...]
     release: WindowFit | None
@@ -99,11 +132,15 @@ class SettlingFit:
         """JSON-able summary (figures, uncertainties, residuals, windows)."""
         return {"fraction": self.fraction, "u_fraction": self.u_fraction,
                 "time_s": self.time_s, "u_time_s": self.u_time_s,
+                "creep_fraction": self.creep_fraction, "u_creep_fraction": self.u_creep_fraction,
+                "creep_time_s": self.creep_time_s, "u_creep_time_s": self.u_creep_time_s,
                 "step_n": self.step_n, "depth_mm": self.depth_mm,
                 "hold": self.hold.describe(), "later_starts": [w.describe() for w in self.later],
                 "release_check": None if self.release is None else self.release.describe(),
-                "method": "calibration.settling.identify_settling: the Settle inverse made "
-                          "constant over the hold (0.1 s blocks, c + d·t), arm settling excluded"}
+                "method": "calibration.settling.identify_settling: the Settling inverse made "
+                          "constant over the hold (0.1 s blocks, c + d·t), arm settling "
+                          "excluded; creep fitted when the hold is "
+                          f"≥ {CREEP_HOLD_MIN_S:g} s after the arm"}
 
 
 def box_time_s(ft_sequence: IntArray) -> FloatArray:
@@ -154,10 +191,36 @@ def _profile(s: FloatArray, tb: FloatArray) -> tuple[FloatArray, FloatArray]:
     return s - A @ coef, coef
 
 
+def _decimated(y: FloatArray, seq: IntArray, k: IntArray, n: int, i0: int
+               ) -> tuple[FloatArray, IntArray]:
+    """The readings as the fit feeds them to the inverse: every record before index ``i0`` (the
+    press and the arm's ringing), then one per block — its mean, at the box tick of the block's
+    middle record. The inverse is exact for a load held between two records whatever the ticks
+    between them, and the window's load is held (only noise and the slow terms move it): the
+    result on block means and the block means of the full-rate result differ by far less than
+    the noise (a 300 s hold goes from 0.3 M records to 3 000 per trial)."""
+    idx = np.flatnonzero(k >= 0)
+    kk = k[idx]
+    first = np.full(n, -1, dtype=np.int64)
+    last = np.full(n, -1, dtype=np.int64)
+    first[kk[::-1]] = idx[::-1]  # the first and last record of each block
+    last[kk] = idx
+    if (last < 0).any() or idx[0] < i0:
+        raise ValueError("a fit block of the hold has no record (a gap in the recording)")
+    means = _block_means(y, k, n)
+    return (np.concatenate((y[:i0], means)),
+            np.concatenate((seq[:i0], seq[(first + last) // 2])))
+
+
 def fit_window(y: FloatArray, seq: IntArray, t: FloatArray, a: float, b: float,
-               start_s: float) -> WindowFit:
-    """(ρ, τ) that make the inverse of the readings ``y`` (N, at box ticks ``seq``, box time
-    ``t`` s) constant from ``a + start_s`` to ``b`` (s) (module docstring, 3)."""
+               start_s: float, *, starts: Sequence[Sequence[float]],
+               fixed: Sequence[tuple[float, float]] = ()) -> WindowFit:
+    """The terms that make the inverse of the readings ``y`` (N, at box ticks ``seq``, box
+    time ``t`` s) constant from ``a + start_s`` to ``b`` (s) (module docstring, 3).
+
+    ``starts``: the fit's starting points, each (ρ, τ s) for the settling alone or
+    (ρ, τ, ρ_c, τ_c s) with the creep; ``fixed``: terms taken as known, inverted after the
+    fitted ones (the hold's creep, for the release's check)."""
     from scipy.optimize import least_squares
 
     end = int(np.searchsorted(t, b, side="right"))
@@ -166,34 +229,44 @@ def fit_window(y: FloatArray, seq: IntArray, t: FloatArray, a: float, b: float,
     if n < 10:
         raise ValueError("the hold is too short for a settling fit (< 1 s after the arm)")
     tb = np.asarray(a + start_s + (np.arange(n) + 0.5) * BLOCK_S, dtype=np.float64)
+    yd, sd = _decimated(y, seq, k, n, int(np.searchsorted(t, a + start_s)))
+    creep = len(starts[0]) == 4
+    lo, hi = [0.0, math.log(0.02)], [0.2, math.log(CREEP_SPLIT_S if creep else 60.0)]
+    if creep:
+        lo, hi = lo + [0.0, math.log(CREEP_SPLIT_S)], hi + [0.2, math.log(3600.0)]
+
+    def terms(p: FloatArray) -> list[tuple[float, float]]:
+        return [(float(p[i]), math.exp(float(p[i + 1]))) for i in range(0, len(p), 2)]
+
+    def inverse(p: FloatArray) -> FloatArray:
+        return Settling(terms(p) + list(fixed)).run(yd, sd)[-n:]
 
     def res(p: FloatArray) -> FloatArray:
-        rho, tau = float(p[0]), math.exp(float(p[1]))
-        s = Settle(rho, tau).run(y, seq)
-        return _profile(_block_means(s, k, n), tb)[0]
+        return _profile(inverse(p), tb)[0]
 
-    none = res(np.array([0.0, 0.0]))
+    none = _profile(Settling(list(fixed)).run(yd, sd)[-n:], tb)[0]
     best = None
-    for tau0 in (0.3, 1.0, 3.0):
-        r = least_squares(res, np.array([0.003, math.log(tau0)]),
-                          bounds=([0.0, math.log(0.02)], [0.2, math.log(60.0)]),
-                          x_scale=np.array([1e-3, 1.0]))
+    for x0 in starts:
+        p0 = np.array([v if i % 2 == 0 else math.log(v) for i, v in enumerate(x0)])
+        r = least_squares(res, np.clip(p0, np.array(lo) + 1e-12, np.array(hi) - 1e-12),
+                          bounds=(lo, hi), x_scale=np.array([1e-3, 1.0] * (len(p0) // 2)))
         if best is None or r.cost < best.cost:
             best = r
     assert best is not None
-    rho, tau = float(best.x[0]), math.exp(float(best.x[1]))
     r = best.fun
-    dof = max(1, n - 4)
+    dof = max(1, n - 2 - len(best.x))
     s2 = float(r @ r) / dof
     J = best.jac
     try:
-        cov = np.linalg.inv(J.T @ J) * s2
-        u_rho, u_ln = math.sqrt(max(cov[0, 0], 0.0)), math.sqrt(max(cov[1, 1], 0.0))
+        u = np.sqrt(np.maximum(np.diag(np.linalg.inv(J.T @ J) * s2), 0.0))
     except np.linalg.LinAlgError:
-        u_rho = u_ln = math.inf
-    s = Settle(rho, tau).run(y, seq)
-    _, coef = _profile(_block_means(s, k, n), tb)
-    return WindowFit(rho, u_rho, tau, tau * u_ln, float(coef[1]),
+        u = np.full(len(best.x), math.inf)
+    (rho, tau), *rest = terms(best.x)
+    _, coef = _profile(inverse(best.x), tb)
+    c_rho, c_tau = rest[0] if rest else (None, None)
+    return WindowFit(rho, float(u[0]), tau, tau * float(u[1]), c_rho,
+                     None if not rest else float(u[2]),
+                     c_tau, None if c_tau is None else c_tau * float(u[3]), float(coef[1]),
                      float(np.sqrt(np.mean(r * r))), float(np.sqrt(np.mean(none * none))), n,
                      start_s, b - a)
 
@@ -225,25 +298,42 @@ def identify_settling(inp: NodeInputs) -> SettlingFit:
         return float(t[min(i0, len(t) - 1)]), float(t[max(i1 - 1, 0)])
 
     a, b = box_span(runs[h])
-    q = _quiet_start(t, y, a, b)
-    hold = fit_window(y, seq, t, a, b, q)
-    later = tuple(fit_window(y, seq, t, a, b, q + d) for d in LATER_STARTS_S)
-    rel = None
-    if h + 1 < len(runs):
-        ra, rb = box_span(runs[h + 1])
-        try:
-            rel = fit_window(y, seq, t, ra, rb, _quiet_start(t, y, ra, rb))
-        except ValueError:
-            rel = None
-    fr = [hold.fraction] + [x.fraction for x in later]
-    ta = [hold.time_s] + [x.time_s for x in later]
-    u_fr = math.hypot(hold.u_fraction, max(abs(f - hold.fraction) for f in fr))
-    u_ta = math.hypot(hold.u_time_s, max(abs(x - hold.time_s) for x in ta))
     pb = box_span(runs[before[-1]])
     pre = y[(t >= pb[1] - 1.0) & (t <= pb[1])]
     post = y[(t >= b - 1.0) & (t <= b)]
-    return SettlingFit(hold.fraction, u_fr, hold.time_s, u_ta, hold, later, rel,
-                       float(np.mean(post) - np.mean(pre)), depth)
+    after = box_span(runs[h + 1]) if h + 1 < len(runs) else None
+    i0 = int(np.searchsorted(t, pb[1] - 1.0))  # at rest before the press: taken as settled
+    y, seq, t = y[i0:], seq[i0:], t[i0:]
+    q = _quiet_start(t, y, a, b)
+    alone = [(0.003, tau0) for tau0 in (0.3, 1.0, 3.0)]
+    hold = fit_window(y, seq, t, a, min(b, a + q + FIRST_FIT_S), q, starts=alone)
+    if b - a - q >= CREEP_HOLD_MIN_S:
+        span = b - a - q
+        hold = fit_window(y, seq, t, a, b, q, starts=[
+            (hold.fraction, hold.time_s, 0.3 * hold.fraction, tc) for tc in (span / 10, span / 3)])
+    again = [tuple(v for term in hold.terms for v in term)] if hold.creep_fraction is not None \
+        else alone
+    later = tuple(fit_window(y, seq, t, a, b, q + d, starts=again) for d in LATER_STARTS_S)
+    rel = None
+    if after is not None:
+        ra, rb = after
+        try:
+            rel = fit_window(y, seq, t, ra, rb, _quiet_start(t, y, ra, rb), starts=alone,
+                             fixed=hold.terms[1:])
+        except ValueError:
+            rel = None
 
+    def spread(name: str) -> float | None:
+        """The hold's 1σ of ``name`` combined with the later starts' spread (None: not fitted)."""
+        v0, u = getattr(hold, name), getattr(hold, "u_" + name)
+        if v0 is None or u is None:
+            return None
+        return math.hypot(u, max([abs(v - v0) for v in (getattr(x, name) for x in later)
+                                  if v is not None], default=0.0))
+
+    return SettlingFit(hold.fraction, float(spread("fraction") or 0.0), hold.time_s,
+                       float(spread("time_s") or 0.0), hold.creep_fraction,
+                       spread("creep_fraction"), hold.creep_time_s, spread("creep_time_s"),
+                       hold, later, rel, float(np.mean(post) - np.mean(pre)), depth)
 
 __all__ = ["SettlingFit", "WindowFit", "box_time_s", "fit_window", "identify_settling"]

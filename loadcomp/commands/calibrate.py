@@ -5,8 +5,9 @@ STEP.mcap] --out cell1.calibration.yaml``: the load-cell gain (and, unless ``pip
 a deflection table, the linear compliance) from the static spring test; the EGM period, the load
 cell's low-pass, the tool mass and the arm's mode from the calibration procedure's free-air
 recording; the estimators' matching delays from ``--delay-run`` (a single-rate free-air run;
-default the free-air recording); the load cell's settling from ``--step`` (the procedure's
-spring step; without it none is inverted). Delays are fitted for every registered estimator
+default the free-air recording); the load cell's settling and creep from ``--step`` (the
+procedure's spring step; the creep only from a hold ≥ 2 min past the arm's ringing; without it
+neither is inverted). Delays are fitted for every registered estimator
 (the configured ones with their parameters; those needing the tool accelerometer only when the
 recording has it), and the free-air recording ranks them: the file's
 ``provenance.estimators.deploy`` names the one to deploy per sensor set. Then point
@@ -39,7 +40,7 @@ def calibrate_command(
     delay_run: Annotated[Path | None, typer.Option("--delay-run", help="single-rate free-air "
                                                    "recording for the delays")] = None,
     step: Annotated[Path | None, typer.Option("--step", help="the spring step's recording "
-                                              "(the load cell's settling; MCAP)")] = None,
+                                              "(the load cell's settling and creep; MCAP)")] = None,
     config: Annotated[Path | None, typer.Option("--config", "-c", help="pipeline file "
                                                 "(default: ./pipeline.yaml)")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print the file's content as JSON")]
@@ -47,6 +48,7 @@ def calibrate_command(
 ) -> None:
     """Calibrate the cell from its measurements: static test + free-air identification."""
     from loadcomp.calibration.procedure import calibrate_cell, uncalibrated
+    from loadcomp.calibration.settling import CREEP_HOLD_MIN_S
     from loadcomp.processing.compliance import Compliance
     from loadcomp.processing.settings import NodeSettings
     from loadcomp.processing.static_data import load_static_csv
@@ -106,6 +108,13 @@ def calibrate_command(
               f"settling: {se['fraction'] * 100:.3f} ± {se['u_fraction'] * 100:.3f} % of a load "
               f"change, τ {se['time_s']:.2f} ± {se['u_time_s']:.2f} s (hold residual "
               f"{se['hold']['rms_n']:.3f} N, without it {se['hold']['rms_none_n']:.3f} N)")
+    if not isinstance(se, str):
+        con.print("creep: not resolved (the hold is shorter than "
+                  f"{CREEP_HOLD_MIN_S:g} s past the arm): not inverted"
+                  if se["creep_fraction"] is None else
+                  f"creep: {se['creep_fraction'] * 100:.4f} ± {se['u_creep_fraction'] * 100:.4f} "
+                  f"% of a load change, τ {se['creep_time_s']:.0f} ± "
+                  f"{se['u_creep_time_s']:.0f} s")
     con.print(f"delays (samples): {cal.delays_samples}")
     rank = cal.provenance["estimators"]
     worst = rank["worst_step_kgf"]

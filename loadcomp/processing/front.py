@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from loadcomp.processing.loadcell import Defilter, Settle, step_ticks
+from loadcomp.processing.loadcell import Defilter, Settling, step_ticks
 from loadcomp.processing.peak_stage import CONFIG
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import WrenchChunk
@@ -19,8 +19,8 @@ FloatArray = NDArray[np.float64]
 
 class ForceFront:
     """Wrench chunks → (t on the common timeline ns, F_cal N, flags): shared by both stages.
-    F_cal: the box's reading de-filtered, its settling inverted (the settled-equivalent
-    reading), then gain and offset removed (:mod:`loadcomp.processing.loadcell`).
+    F_cal: the box's reading de-filtered, its settling and creep inverted (the
+    settled-equivalent reading), then gain and offset removed (:mod:`loadcomp.processing.loadcell`).
 
     The box must run as the configuration says; else its samples are flagged
     :data:`~loadcomp.processing.peak_stage.CONFIG` (not compensated) and an event says why:
@@ -34,7 +34,7 @@ class ForceFront:
         self.cal = st.calibration
         self._def = Defilter(st.calibration.filter_hz, st.calibration.filter_stages,
                              st.calibration.regularise_hz)
-        self._settle = Settle(st.calibration.settle_fraction, st.calibration.settle_time_s)
+        self._settle = Settling(st.calibration.settling_terms)
         r = st.calibration.rate_hz
         self._want = None if r is None else round(FT_CLOCK_HZ / r)
         self._prev: int | None = None

@@ -43,15 +43,21 @@ held over the step (exact then, whatever the number of box ticks n_j between rec
 so F_cal = (s − b)/G is the load on the reference scale. A held load gives s = x once settled
 (DC gain 1, so a constant offset passes unchanged); the first record and a restart are taken as
 settled (r = ρ·x/(1 − ρ)). A step of the reading that is no load (a software bias taken while
-streaming) leaves a transient of ρ times that step, decaying with τ. The gauges' slow creep
-(minutes) is not modelled: the static gain includes it, so a fast load still reads high by
-that fraction (the step's hold shows only its onset, as a drift). ρ and τ come from the
-calibration procedure's spring step (:func:`loadcomp.calibration.settling.identify_settling`).
+streaming) leaves a transient of ρ times that step, decaying with τ.
+
+**Creep** is a second such term, slow (minutes; strain-gauge datasheets' "creep"): the static
+gain, taken on settled loads, includes it, so without it a fast load reads high by its fraction
+too. :class:`Settling` inverts the terms in turn, the faster first — in series, where the
+gauges lose both in parallel (x = G_i·(F − R₁ − R₂)): the two differ by ρ₁·ρ₂ of a load change
+(≈ 2·10⁻⁶ for the cell's figures, < 0.002 N at 730 N). Both terms come from the calibration
+procedure's spring step (:func:`loadcomp.calibration.settling.identify_settling`; the creep
+only when its hold is long enough to resolve it).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,7 +74,8 @@ class LoadCellCalibration:
     """Static gain/offset, the box's low-pass to invert (``filter_hz`` None: none), the RDT
     rate the configuration expects (``rate_hz`` None: whatever the box streams) and the gauges'
     settling to invert (fraction ρ ``settle_fraction``, time constant ``settle_time_s`` s;
-    ρ = 0 or no time: none)."""
+    ρ = 0 or no time: none) and their slow creep (``creep_fraction``, ``creep_time_s``, the
+    same way)."""
 
     gain: float = 1.0
     offset_n: float = 0.0
@@ -78,6 +85,14 @@ class LoadCellCalibration:
     regularise_hz: float | None = None
     settle_fraction: float = 0.0
     settle_time_s: float | None = None
+    creep_fraction: float = 0.0
+    creep_time_s: float | None = None
+
+    @property
+    def settling_terms(self) -> tuple[tuple[float, float | None], ...]:
+        """(ρ, τ s) of the settling, then of the creep (:class:`Settling`'s order)."""
+        return ((self.settle_fraction, self.settle_time_s),
+                (self.creep_fraction, self.creep_time_s))
 
     def calibrate(self, x: FloatArray) -> FloatArray:
         """De-filtered reading → force on the reference scale, N."""
@@ -180,6 +195,28 @@ class Settle:
         return (1.0 - rho) * (x + r)
 
 
+class Settling:
+    """The gauges' settling terms (:class:`Settle` each, (ρ, τ s); ρ = 0 or no τ: none)
+    inverted in turn over successive chunks, in the order given (the faster first: module
+    docstring)."""
+
+    __slots__ = ("_terms",)
+
+    def __init__(self, terms: Sequence[tuple[float, float | None]]) -> None:
+        self._terms = [s for s in (Settle(f, t) for f, t in terms) if s.active]
+
+    @property
+    def active(self) -> bool:
+        return bool(self._terms)
+
+    def run(self, x: FloatArray, ft_sequence: IntArray) -> FloatArray:
+        """The settled-equivalent readings for de-filtered readings ``x`` (N) at box ticks
+        ``ft_sequence`` (no term: ``x`` itself)."""
+        for term in self._terms:
+            x = term.run(x, ft_sequence)
+        return x
+
+
 def _invert(y: FloatArray, before0: float, beta: FloatArray, ticks: IntArray) -> FloatArray:
     """One section's input x from its outputs y (y before them: ``before0``)."""
     before = np.empty(len(y))
@@ -216,4 +253,5 @@ def _recursion(a: FloatArray, c: FloatArray, prev: float) -> FloatArray:
     return np.asarray(out[:, 0])
 
 
-__all__ = ["FT_CLOCK_HZ", "Defilter", "LoadCellCalibration", "Settle", "stage_hz", "step_ticks"]
+__all__ = ["FT_CLOCK_HZ", "Defilter", "LoadCellCalibration", "Settle", "Settling", "stage_hz",
+           "step_ticks"]

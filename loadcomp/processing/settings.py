@@ -123,7 +123,7 @@ class NodeSettings:
 
     def with_calibration(self, f: CalibrationFile, source: str) -> NodeSettings:
         """These settings with what a calibration file measured (EGM period, load-cell gain,
-        filter and settling, compliance, expected tool mass, the ``arm`` mode, the
+        filter, settling and creep, compliance, expected tool mass, the ``arm`` mode, the
         accelerometer's axis, delays of estimators that have none); ``source``: where it came
         from (recorded in the metadata)."""
         lc = f.loadcell
@@ -147,7 +147,9 @@ class NodeSettings:
                                 settle_fraction=0.0 if lc.settling is None else
                                 lc.settling.fraction,
                                 settle_time_s=None if lc.settling is None else
-                                lc.settling.time_s),
+                                lc.settling.time_s,
+                                creep_fraction=0.0 if lc.creep is None else lc.creep.fraction,
+                                creep_time_s=None if lc.creep is None else lc.creep.time_s),
             compliance=Compliance.from_table(f.compliance_table), tare=tare,
             calibration_source=source, accel_axis=axis)
 
@@ -177,7 +179,9 @@ class NodeSettings:
                             "filter_stages": cal.filter_stages,
                             "regularise_hz": cal.regularise_hz,
                             "settle_fraction": cal.settle_fraction,
-                            "settle_time_s": cal.settle_time_s},
+                            "settle_time_s": cal.settle_time_s,
+                            "creep_fraction": cal.creep_fraction,
+                            "creep_time_s": cal.creep_time_s},
             "compliance_table": comp,
             "tare": {"window_ns": tr.window_ns, "margin_ns": tr.margin_ns,
                      "apply_after_ns": tr.apply_after_ns, "max_std_n": tr.max_std_n,
@@ -211,7 +215,9 @@ class NodeSettings:
                                             cal["rate_hz"], int(cal.get("filter_stages", 1)),
                                             cal.get("regularise_hz"),
                                             float(cal.get("settle_fraction", 0.0)),
-                                            cal.get("settle_time_s")),
+                                            cal.get("settle_time_s"),
+                                            float(cal.get("creep_fraction", 0.0)),
+                                            cal.get("creep_time_s")),
             compliance=None if comp is None else Compliance(tuple(float(p[0]) for p in comp),
                                                             tuple(float(p[1]) for p in comp)),
             tare=TareSettings(**tr),

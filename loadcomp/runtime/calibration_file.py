@@ -22,9 +22,9 @@ class _Strict(BaseModel):
 
 
 class SettlingSection(_Strict):
-    """The gauges' settling after a load change (first-order relaxation: the reading responds
-    at once, then loses ``fraction`` of the change with the time constant ``time_s``), fitted on
-    the calibration procedure's spring step."""
+    """The gauges' settling (or creep) after a load change (first-order relaxation: the reading
+    responds at once, then loses ``fraction`` of the change with the time constant ``time_s``),
+    fitted on the calibration procedure's spring step."""
 
     fraction: float = Field(ge=0, lt=0.2, description="fraction ρ of a load change lost, 1")
     time_s: float = Field(gt=0, description="its time constant τ, s (box clock)")
@@ -40,6 +40,9 @@ class LoadCellSection(_Strict):
         None, gt=0, description="first-order section after each inverted one, Hz")
     settling: SettlingSection | None = Field(
         None, description="the gauges' settling, inverted (identified; null: not inverted)")
+    creep: SettlingSection | None = Field(
+        None, description="the gauges' slow creep, inverted after the settling (identified on "
+                          "a hold long enough to resolve it; null: not inverted)")
 
 
 class ArmSection(_Strict):

@@ -41,16 +41,17 @@ stationary hold of 20 s after the first row (the load cell's noise spectrum: its
 CALIBRATION_STEP_CASE = "calibration-step"
 CALIBRATION_STEP_OBJECT = "TA22"
 CALIBRATION_STEP = (
-    ProcedureStep(depth_mm=50.0, rate_cpm=120.0, count=1, hold_s=18.0, pause_s=8.0),
+    ProcedureStep(depth_mm=50.0, rate_cpm=120.0, count=1, hold_s=300.0, pause_s=8.0),
 )
 """The calibration procedure's step against the spring of the static test (TA22, 50 mm: the
-static test's load, ≈ 730 N): one press in 0.25 s, a hold of 18 s, the release in 0.25 s and
-8 s at the contact zero point. The hold is what the load cell's settling is identified from
-(:mod:`loadcomp.calibration.settling`): §6.2.4 saw the reading respond at once and settle 3 N
-below, with no time given; 18 s is ≥ 4 time constants for any settling up to ≈ 4 s (what an
-operator calls "settled" by eye), and short against the static test's hold and the gauges' slow
-creep (minutes), which it does not resolve. The pause after the release gives the opposite step,
-a check of the same fit."""
+static test's load, ≈ 730 N): one press in 0.25 s, a hold of 300 s, the release in 0.25 s and
+8 s at the contact zero point. The hold is what the load cell's settling and creep are
+identified from (:mod:`loadcomp.calibration.settling`): §6.2.4 saw the reading respond at once
+and settle 3 N below, with no time given — its first 18 s are ≥ 4 time constants for any
+settling up to ≈ 4 s (what an operator calls "settled" by eye); the gauges' slow creep
+(strain-gauge datasheets: minutes) needs the rest, 5 min resolving time constants up to ≈ 2–3
+min (a slower creep shows only as a drift). The pause after the release gives the opposite
+step, a check of the same fit."""
 
 
 def case_params(name: str, base: CellParams | None = None) -> CellParams:

@@ -76,8 +76,8 @@ class ProcedureStep(BaseModel):
             "press-and-hold instead: a quintic move from the contact zero point to ``depth_mm`` "
             "in half a period of ``rate_cpm`` (rapid: 0.25 s at 120 cpm), a hold there of "
             "``hold_s`` s (the RAPID program's WaitTime at the bottom; the load cell's settling, "
-            "§6.2.4), the same move back. No depth regulation (a MoveL to the depth). The "
-            "calibration procedure's spring step."
+            "§6.2.4, and creep), the same move back. No depth regulation (a MoveL to the "
+            "depth). The calibration procedure's spring step."
         ),
     )
 

@@ -1,6 +1,8 @@
 """The inverse of the gauges' settling (``Settle``) against an independent forward model: exact
 for a load held over each step, close for a smooth one, the same however the samples come in
-chunks, and in its place in the force front (after the filter inversion, before the gain)."""
+chunks, and in its place in the force front (after the filter inversion, before the gain); the
+settling and the slow creep inverted in series (``Settling``) against the gauges losing both in
+parallel."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from loadcomp.processing.loadcell import Settle
+from loadcomp.processing.loadcell import Settle, Settling
 
 RHO, TAU = 0.0032, 1.5
 G_I = 1.0056 / (1.0 - RHO)  # immediate gain; the settled (static) one is 1.0056
@@ -123,3 +125,67 @@ def test_the_force_front_inverts_the_filter_then_the_settling_then_the_gain() ->
     plain = replace(st, calibration=replace(st.calibration, settle_fraction=0.0))
     _, f_plain, _ = ForceFront(plain)(w)
     assert f_plain[600] - f_tick[pick][600] > 1.5  # without it: ρ·790 N too high, decaying
+
+
+CREEP, CREEP_TAU = 0.0005, 120.0
+
+
+def _gauges_creeping(f: np.ndarray) -> np.ndarray:
+    """Forward model with the creep: R₁ and R₂ relax in parallel towards ρ₁·F and ρ₂·F, the
+    gauges read G_i·(F − R₁ − R₂), G_i = G/(1 − ρ₁ − ρ₂); settled at the start."""
+    terms = ((RHO, TAU), (CREEP, CREEP_TAU))
+    a = [1.0 - math.exp(-1.0 / (7000.0 * tau)) for _, tau in terms]
+    r = [rho * f[0] for rho, _ in terms]
+    g_i = 1.0056 / (1.0 - RHO - CREEP)
+    out = np.empty(len(f))
+    for m, fm in enumerate(f):
+        if m:
+            r = [rk + ak * (rho * fm - rk) for rk, ak, (rho, _) in zip(r, a, terms, strict=True)]
+        out[m] = g_i * (fm - r[0] - r[1])
+    return out
+
+
+def test_settling_and_creep_in_series_give_the_settled_reading_of_the_parallel_gauges() -> None:
+    f_tick = _step_load(20000, 7)  # 20 s: the press, then a hold the creep is still moving in
+    g = _gauges_creeping(f_tick)
+    pick = np.arange(6, len(f_tick), 7)
+    seq = (40 + pick).astype(np.int64)
+    both = Settling([(RHO, TAU), (CREEP, CREEP_TAU)])
+    s = both.run(g[pick], seq)
+    settled = 1.0056 * f_tick[pick]
+    # in series instead of in parallel: off by ρ₁·ρ₂ of the 790 N step at most
+    assert np.max(np.abs(s - settled)) < 2.0 * RHO * CREEP * 790.0
+    only = Settling([(RHO, TAU)]).run(g[pick], seq)  # the creep left in: high by ≈ ρ₂·step
+    assert 0.8 < (only[-1] - settled[-1]) / (CREEP * 1.0056 * 790.0) < 1.0
+    chunked = Settling([(RHO, TAU), (CREEP, CREEP_TAU)])
+    parts = [chunked.run(g[pick][a:a + 997], seq[a:a + 997]) for a in range(0, len(seq), 997)]
+    assert np.array_equal(np.concatenate(parts), s)
+    # terms without a fraction or a time are left out; none at all: the readings themselves
+    off = Settling([(0.0, TAU), (CREEP, None)])
+    assert not off.active
+    assert np.array_equal(off.run(g[pick], seq), g[pick])
+
+
+def test_the_force_front_inverts_the_creep_the_calibration_names() -> None:
+    from dataclasses import replace
+
+    from loadcomp.processing.front import ForceFront
+    from loadcomp.processing.loadcell import LoadCellCalibration
+    from loadcomp.processing.settings import NodeSettings
+    from loadcomp.processing.streams import WrenchChunk
+
+    f_tick = _step_load(12000, 7)
+    g = _gauges_creeping(f_tick)
+    pick = np.arange(6, len(g), 7)
+    seq = (pick + 70).astype(np.int64)
+    n = len(pick)
+    t = seq * 1_000_000_000 // 7000
+    w = WrenchChunk(np.arange(1, n + 1, dtype=np.int64), t, t, seq, g[pick],
+                    np.zeros(n, np.int64), np.zeros(n, np.int64))
+    cal = LoadCellCalibration(1.0056, 0.0, None, settle_fraction=RHO, settle_time_s=TAU,
+                              creep_fraction=CREEP, creep_time_s=CREEP_TAU)
+    _, f_cal, _ = ForceFront(replace(NodeSettings(), calibration=cal))(w)
+    assert np.max(np.abs(f_cal - f_tick[pick])) < 2.0 * RHO * CREEP * 790.0
+    no_creep = replace(cal, creep_fraction=0.0)
+    _, f_plain, _ = ForceFront(replace(NodeSettings(), calibration=no_creep))(w)
+    assert f_plain[-1] - f_tick[pick][-1] > 0.8 * CREEP * 790.0

@@ -55,6 +55,10 @@ def test_the_default_calibration_file_is_the_procedure_run_on_the_simulated_cell
     assert fit["fraction"] == pytest.approx(se.fraction, abs=1e-7)
     assert fit["hold"]["rms_n"] < 0.3 * fit["hold"]["rms_none_n"]
     assert "calibration-step" in shipped.provenance["step"]
+    cr = shipped.loadcell.creep  # the 5 min hold resolves the creep: inverted after it
+    assert cr is not None and ident.settings.calibration.creep_fraction == cr.fraction
+    assert fit["creep_fraction"] == pytest.approx(cr.fraction, abs=1e-7)
+    assert cr.time_s > 10 * se.time_s
     # the accelerometer's axis from the calibration run's stationary stretch: the mounting tilt
     from loadcomp.sim import cell_params
 
@@ -146,6 +150,7 @@ def test_calibrate_command_on_recordings_of_the_procedure(tmp_path: Path) -> Non
     f = load_calibration(out)
     assert f.loadcell.settling is not None and str(step) in f.provenance["step"]
     assert 0 < f.loadcell.settling.fraction < 0.02 and f.loadcell.settling.time_s > 0
+    assert f.loadcell.creep is not None and f.loadcell.creep.time_s > f.loadcell.settling.time_s
     assert f.egm_period_s == pytest.approx(4.032e-3, rel=1e-3)
     assert f.loadcell.filter_stages == 2 and f.loadcell.filter_hz == 8.0
     assert 4.0 < f.arm.f_hz < 16.0

@@ -21,7 +21,7 @@ from loadcomp.sim import CellParams, cell_params
 PERTURBED = ("arm_link_mass_kg", "arm_wrist_mass_kg", "arm_gear_stiffness_n_mm",
              "arm_wrist_stiffness_n_mm", "arm_mode1_damping", "arm_mode2_damping",
              "backlash_mm", "servo_delay_s", "accel_limit_mm_s2", "ft_relax_fraction",
-             "ft_relax_time_s")
+             "ft_relax_time_s", "ft_creep_fraction", "ft_creep_time_s")
 """The cell's dynamic parameters ``--perturb`` moves (besides ``ft_filter_stages``)."""
 
 PERTURB_CASES = ("free-80mm-120cpm", "free-50mm-80cpm", "TA22-50mm-100cpm", "TA22-80mm-120cpm")

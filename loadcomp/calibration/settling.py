@@ -25,15 +25,15 @@ creep's τ_c of minutes) is then the only thing that still moves the reading.
    takes a slow drift: a creep too slow for the hold, a thermal drift), the terms' (ρ, ln τ) by
    ``scipy.optimize.least_squares``. Past the arm's ringing the inverse is fed the blocks' means
    (:func:`_decimated`: exact for a held load, and ≈ 100× fewer records). First the settling
-   alone over the hold's first ``FIRST_FIT_S`` (18 s, three starts τ = 0.3, 1, 3 s); then, if
-   the hold lasts ``CREEP_HOLD_MIN_S`` (120 s) past the arm, settling and creep together over
-   all of it (from that result and τ_c = a tenth and a third of the hold; the settling's τ
-   below ``CREEP_SPLIT_S``, the creep's above). The readings are the box's filtered ones: the
-   inverse and the box's low-pass are both linear and time-invariant, so they commute, and the
-   low-pass's transient is long over by the window. Uncertainty (1σ): the covariance of the
-   block-mean fit (blocks ≫ the filter's correlation time, so nearly independent) combined with
-   the spread over the fits from later starts. The release's check fits the settling alone,
-   with the hold's creep inverted as found.
+   alone (three starts τ = 0.3, 1, 3 s) over the hold, or, if the hold lasts
+   ``CREEP_HOLD_MIN_S`` (120 s) past the arm, over its first ``FIRST_FIT_S`` (18 s); then, for
+   such a hold, settling and creep together over all of it (from that result and τ_c = a tenth
+   and a third of the hold; the settling's τ below ``CREEP_SPLIT_S``, the creep's above). The
+   readings are the box's filtered ones: the inverse and the box's low-pass are both linear and
+   time-invariant, so they commute, and the low-pass's transient is long over by the window.
+   Uncertainty (1σ): the covariance of the block-mean fit (blocks ≫ the filter's correlation
+   time, so nearly independent) combined with the spread over the fits from later starts. The
+   release's check fits the settling alone, with the hold's creep inverted as found.
 
 Units: N (compression positive), s on the box's clock (``ft_sequence`` / 7000 Hz), mm.
 """
@@ -63,8 +63,8 @@ QUIET_FACTOR = 3.0
 QUIET_FOR_S = 0.5
 LATER_STARTS_S = (0.25, 0.5)
 FIRST_FIT_S = 18.0
-"""The settling alone is fitted first over this much of the hold (its start for the joint fit
-with the creep)."""
+"""On a hold long enough for the creep, the settling alone is fitted first over this much of it
+(the start of the joint fit), s."""
 CREEP_HOLD_MIN_S = 120.0
 """The creep is fitted when the hold lasts this long after the arm has settled (shorter: only
 its onset shows, taken by the drift d)."""
@@ -205,7 +205,7 @@ def _decimated(y: FloatArray, seq: IntArray, k: IntArray, n: int, i0: int
     last = np.full(n, -1, dtype=np.int64)
     first[kk[::-1]] = idx[::-1]  # the first and last record of each block
     last[kk] = idx
-    if (last < 0).any() or idx[0] < i0:
+    if (last < 0).any():
         raise ValueError("a fit block of the hold has no record (a gap in the recording)")
     means = _block_means(y, k, n)
     return (np.concatenate((y[:i0], means)),
@@ -306,8 +306,9 @@ def identify_settling(inp: NodeInputs) -> SettlingFit:
     y, seq, t = y[i0:], seq[i0:], t[i0:]
     q = _quiet_start(t, y, a, b)
     alone = [(0.003, tau0) for tau0 in (0.3, 1.0, 3.0)]
-    hold = fit_window(y, seq, t, a, min(b, a + q + FIRST_FIT_S), q, starts=alone)
-    if b - a - q >= CREEP_HOLD_MIN_S:
+    long = b - a - q >= CREEP_HOLD_MIN_S
+    hold = fit_window(y, seq, t, a, min(b, a + q + FIRST_FIT_S) if long else b, q, starts=alone)
+    if long:
         span = b - a - q
         hold = fit_window(y, seq, t, a, b, q, starts=[
             (hold.fraction, hold.time_s, 0.3 * hold.fraction, tc) for tc in (span / 10, span / 3)])

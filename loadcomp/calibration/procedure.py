@@ -10,13 +10,12 @@ when none is given — then estimators fitted to one rate, like ``harmonic``, ge
 and the procedure's spring step (:func:`loadcomp.calibration.settling.identify_settling`: the
 load cell's settling and, on a long enough hold, its creep, inverted from then on — in the
 free-air identification and the delay fit too; without a step the file has neither and none is
-inverted). When the free-air recording
-has the tool accelerometer (``ref/accel``), its axis is identified from the stationary stretch
-(:func:`loadcomp.calibration.accel.identify_accel`; tilt, bias and lag in the provenance) and
-the node projects its readings on that axis from then on. Last, the free-air recording is
-replayed through every estimator with the fitted delays, and their free-air peaks rank them
-(:mod:`loadcomp.calibration.ranking`; ``provenance.estimators.deploy``: the one to deploy per
-sensor set).
+inverted). When the free-air recording has the tool accelerometer (``ref/accel``), its axis is
+identified from the stationary stretch (:func:`loadcomp.calibration.accel.identify_accel`;
+tilt, bias and lag in the provenance) and the node projects its readings on that axis from then
+on. Last, the free-air recording is replayed through every estimator with the fitted delays,
+and their free-air peaks rank them (:mod:`loadcomp.calibration.ranking`;
+``provenance.estimators.deploy``: the one to deploy per sensor set).
 """
 
 from __future__ import annotations

@@ -137,6 +137,8 @@ class Defilter:
         y = np.asarray(y, dtype=np.float64)
         if len(y) == 0:
             return y
+        if len(y) == 1 and self._prev_y is not None and self._prev_seq is not None:
+            return self._one(float(y[0]), int(ft_sequence[0]))
         ticks = step_ticks(ft_sequence, self._prev_seq)
         self._prev_seq = int(ft_sequence[-1])
         prev = self._prev_y
@@ -152,6 +154,30 @@ class Defilter:
             levels.append(float(x[-1]))
         self._prev_y = levels
         return x
+
+    def _one(self, y: float, seq: int) -> FloatArray:
+        """:meth:`run` for a single record after the first (the live path: one per message),
+        the same operations in the same order on floats — the same bits — without the arrays'
+        fixed cost."""
+        assert self._prev_seq is not None and self._prev_y is not None
+        ticks = (seq - self._prev_seq) % WRAP32
+        if ticks > DEFAULT_MAX_JUMP:
+            ticks = 0  # a restart: the record taken as it is
+        self._prev_seq = seq
+        prev = self._prev_y
+        levels: list[float] = []
+        x = y
+        for i, k in enumerate(self._inv):
+            levels.append(x)
+            if ticks:
+                beta = float(np.exp(k * ticks))
+                x = (x - beta * prev[i]) / (1.0 - beta)
+        for i, k in enumerate(self._reg):
+            b = float(np.exp(k * ticks)) if ticks else 0.0
+            x = (1.0 - b) * x + b * prev[len(self._inv) + i]
+            levels.append(x)
+        self._prev_y = levels
+        return np.array([x])
 
 
 class Settle:
@@ -180,6 +206,8 @@ class Settle:
         x = np.asarray(x, dtype=np.float64)
         if not self.active or len(x) == 0:
             return x  # nothing inverted: the readings themselves (not written here)
+        if len(x) == 1 and self._prev_r is not None and self._prev_seq is not None:
+            return self._one(float(x[0]), int(ft_sequence[0]))
         ticks = step_ticks(ft_sequence, self._prev_seq)
         self._prev_seq = int(ft_sequence[-1])
         rho = self._rho
@@ -193,6 +221,23 @@ class Settle:
         r = _recursion(a, c, 0.0 if self._prev_r is None else self._prev_r)
         self._prev_r = float(r[-1])
         return (1.0 - rho) * (x + r)
+
+    def _one(self, x: float, seq: int) -> FloatArray:
+        """:meth:`run` for a single record after the first (the live path: one per message),
+        the same operations in the same order on floats — the same bits — without the arrays'
+        fixed cost."""
+        assert self._prev_seq is not None and self._prev_r is not None
+        ticks = (seq - self._prev_seq) % WRAP32
+        self._prev_seq = seq
+        rho, prev = self._rho, self._prev_r
+        if ticks == 0 or ticks > DEFAULT_MAX_JUMP:  # a restart: taken as settled
+            r = rho / (1.0 - rho) * x + 0.0 * prev
+        else:
+            beta = float(np.exp(self._k * ticks))
+            d = 1.0 - (1.0 - beta) * rho
+            r = (1.0 - beta) * rho / d * x + beta / d * prev
+        self._prev_r = r
+        return np.array([(1.0 - rho) * (x + r)])
 
 
 class Settling:

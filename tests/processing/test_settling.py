@@ -189,3 +189,29 @@ def test_the_force_front_inverts_the_creep_the_calibration_names() -> None:
     no_creep = replace(cal, creep_fraction=0.0)
     _, f_plain, _ = ForceFront(replace(NodeSettings(), calibration=no_creep))(w)
     assert f_plain[-1] - f_tick[pick][-1] > 0.8 * CREEP * 790.0
+
+
+def test_one_record_at_a_time_gives_the_bits_of_the_whole_chunk() -> None:
+    """The live path feeds one record per message: the settling terms and the filter inversion
+    take it apart from the arrays, and must give the same bits as any other chunking — across
+    lost records, counter wraps, restarts and a repeated tick."""
+    from loadcomp.processing.loadcell import Defilter
+
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        n = int(rng.integers(2, 300))
+        step = rng.choice([1, 7, 70], size=n)
+        seq = (np.cumsum(step) + int(rng.integers(0, 2**32 - 5000))) % 2**32  # may wrap
+        k = int(rng.integers(1, n))
+        seq[k:] = (seq[k:] - seq[k] + 3) % 2**32  # the box restarts
+        j = int(rng.integers(1, n))
+        seq[j] = seq[j - 1]  # a repeated tick
+        seq = seq.astype(np.int64)
+        x = rng.normal(300.0, 200.0, n)
+        stages = int(rng.integers(1, 4))
+        for make in (lambda: Settling([(RHO, TAU), (CREEP, CREEP_TAU)]),
+                     lambda s=stages: Defilter(8.0, s, 100.0), lambda: Defilter(18.0, 1)):
+            whole = make().run(x, seq)
+            one = make()
+            single = np.concatenate([one.run(x[i:i + 1], seq[i:i + 1]) for i in range(n)])
+            assert np.array_equal(single, whole)

@@ -24,8 +24,8 @@ def _quintic(x: np.ndarray) -> np.ndarray:
 def _step_inputs(rho: float, tau: float, seed: int = 0, hold_s: float = 18.0,
                  ring_n: float = 12.0, creep: tuple[float, float] | None = None) -> NodeInputs:
     """Free air 4 s, a 0.25 s press of 50 mm into a 15.6 N/mm spring, a hold, the release, 8 s:
-    EGM at 250 Hz, the box at 7 kHz (relaxation, then the creep (ρ_c, τ_c) if given, in
-    parallel; 2 × 8 Hz low-pass, noise) sampled at 1 kHz."""
+    EGM at 250 Hz, the box at 7 kHz (the relaxation and, if given, the creep (ρ_c, τ_c), lost
+    in parallel; 2 × 8 Hz low-pass, noise) sampled at 1 kHz."""
     rng = np.random.default_rng(seed)
     t_press, move = 4.0, 0.25
     t_rel = t_press + move + hold_s

@@ -59,6 +59,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -67,6 +68,8 @@ from loadcomp.processing.timeline import DEFAULT_MAX_JUMP, FT_CLOCK_HZ, WRAP32
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+Num = TypeVar("Num", float, FloatArray)
+"""A float, or a float64 array (the formulas below take either)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -170,11 +173,10 @@ class Defilter:
         for i, k in enumerate(self._inv):
             levels.append(x)
             if ticks:
-                beta = float(np.exp(k * ticks))
-                x = (x - beta * prev[i]) / (1.0 - beta)
+                x = _section_input(x, prev[i], float(np.exp(k * ticks)))
         for i, k in enumerate(self._reg):
             b = float(np.exp(k * ticks)) if ticks else 0.0
-            x = (1.0 - b) * x + b * prev[len(self._inv) + i]
+            x = _step(b, _input_share(b, x), prev[len(self._inv) + i])
             levels.append(x)
         self._prev_y = levels
         return np.array([x])
@@ -211,16 +213,15 @@ class Settle:
         ticks = step_ticks(ft_sequence, self._prev_seq)
         self._prev_seq = int(ft_sequence[-1])
         rho = self._rho
-        beta = np.exp(self._k * ticks)
         fresh = ticks == 0
         if self._prev_r is None:
             fresh[0] = True
-        d = 1.0 - (1.0 - beta) * rho
-        a = np.where(fresh, 0.0, beta / d)
-        c = np.where(fresh, rho / (1.0 - rho), (1.0 - beta) * rho / d) * x
+        a, share = _settle_coefficients(np.exp(self._k * ticks), rho)
+        a = np.where(fresh, 0.0, a)
+        c = np.where(fresh, _settled_share(rho), share) * x
         r = _recursion(a, c, 0.0 if self._prev_r is None else self._prev_r)
         self._prev_r = float(r[-1])
-        return (1.0 - rho) * (x + r)
+        return _settled(x, r, rho)
 
     def _one(self, x: float, seq: int) -> FloatArray:
         """:meth:`run` for a single record after the first (the live path: one per message),
@@ -229,15 +230,14 @@ class Settle:
         assert self._prev_seq is not None and self._prev_r is not None
         ticks = (seq - self._prev_seq) % WRAP32
         self._prev_seq = seq
-        rho, prev = self._rho, self._prev_r
+        rho = self._rho
         if ticks == 0 or ticks > DEFAULT_MAX_JUMP:  # a restart: taken as settled
-            r = rho / (1.0 - rho) * x + 0.0 * prev
+            a, share = 0.0, _settled_share(rho)
         else:
-            beta = float(np.exp(self._k * ticks))
-            d = 1.0 - (1.0 - beta) * rho
-            r = (1.0 - beta) * rho / d * x + beta / d * prev
+            a, share = _settle_coefficients(float(np.exp(self._k * ticks)), rho)
+        r = _step(a, share * x, self._prev_r)
         self._prev_r = r
-        return np.array([(1.0 - rho) * (x + r)])
+        return np.array([_settled(x, r, rho)])
 
 
 class Settling:
@@ -262,13 +262,48 @@ class Settling:
         return x
 
 
+# The formulas, each written once. They take floats or float64 arrays alike (the arrays of a
+# chunk, or one record's floats on the live path: the same operations in the same order, so the
+# same bits). β: a step's decay factor (module docstring).
+
+def _section_input(y: Num, before: Num, beta: Num) -> Num:
+    """A first-order section's input from its output ``y`` and its output ``before`` it."""
+    return (y - beta * before) / (1.0 - beta)
+
+
+def _input_share(beta: Num, x: Num) -> Num:
+    """A first-order section's output share of its input ``x`` over a step of decay β."""
+    return (1.0 - beta) * x
+
+
+def _settle_coefficients(beta: Num, rho: float) -> tuple[Num, Num]:
+    """(a, k) of the settling's recursion r_j = a·r_{j−1} + k·x_j over a step of decay β."""
+    d = 1.0 - (1.0 - beta) * rho
+    return beta / d, (1.0 - beta) * rho / d
+
+
+def _settled_share(rho: float) -> float:
+    """k of a record taken as settled (the first, or after a restart: r = ρ·x/(1 − ρ))."""
+    return rho / (1.0 - rho)
+
+
+def _settled(x: Num, r: Num, rho: float) -> Num:
+    """The settled-equivalent reading from the reading ``x`` and the lost part ``r``."""
+    return (1.0 - rho) * (x + r)
+
+
+def _step(a: Num, c: Num, prev: Num) -> Num:
+    """One step of u_j = a_j·u_{j−1} + c_j."""
+    return c + a * prev
+
+
 def _invert(y: FloatArray, before0: float, beta: FloatArray, ticks: IntArray) -> FloatArray:
     """One section's input x from its outputs y (y before them: ``before0``)."""
     before = np.empty(len(y))
     before[1:] = y[:-1]
     before[0] = before0
     with np.errstate(divide="ignore", invalid="ignore"):
-        x = (y - beta * before) / (1.0 - beta)
+        x = _section_input(y, before, beta)
     return np.where(ticks == 0, y, x)
 
 
@@ -278,7 +313,7 @@ def _forward(x: FloatArray, prev: float | None, beta: FloatArray, ticks: IntArra
     b = np.where(ticks == 0, 0.0, beta)
     if prev is None:
         b[0] = 0.0
-    return _recursion(b, (1.0 - b) * x, 0.0 if prev is None else prev)
+    return _recursion(b, _input_share(b, x), 0.0 if prev is None else prev)
 
 
 def _recursion(a: FloatArray, c: FloatArray, prev: float) -> FloatArray:
@@ -287,7 +322,7 @@ def _recursion(a: FloatArray, c: FloatArray, prev: float) -> FloatArray:
     from scipy.linalg.lapack import dtbtrs
 
     rhs = c.copy()
-    rhs[0] += a[0] * prev
+    rhs[0] = _step(a[0], c[0], prev)
     ab = np.empty((2, len(c)))
     ab[0] = 1.0
     ab[1, :-1] = -a[1:]

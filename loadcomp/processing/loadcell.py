@@ -70,6 +70,8 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 Num = TypeVar("Num", float, FloatArray)
 """A float, or a float64 array (the formulas below take either)."""
+Ticks = TypeVar("Ticks", int, IntArray)
+"""An int, or an int64 array."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,10 +117,16 @@ def step_ticks(ft_sequence: IntArray, previous: int | None) -> IntArray:
     the first record, or a restart of the box)."""
     n = len(ft_sequence)
     d = np.empty(n, dtype=np.int64)
-    d[0] = 0 if previous is None else (int(ft_sequence[0]) - previous) % WRAP32
-    d[1:] = (ft_sequence[1:] - ft_sequence[:-1]) % WRAP32
-    d[d > DEFAULT_MAX_JUMP] = 0
+    d[0] = 0 if previous is None else _ticks(int(ft_sequence[0]), previous)
+    d[1:] = _ticks(ft_sequence[1:], ft_sequence[:-1])
     return d
+
+
+def _ticks(seq: Ticks, before: Ticks) -> Ticks:
+    """Box ticks from the record at ``before`` to the one at ``seq`` (0 when the counter jumped
+    back or far ahead: a restart); ints or int64 arrays alike."""
+    d = (seq - before) % WRAP32
+    return d * (d <= DEFAULT_MAX_JUMP)
 
 
 class Defilter:
@@ -163,9 +171,7 @@ class Defilter:
         the same operations in the same order on floats — the same bits — without the arrays'
         fixed cost."""
         assert self._prev_seq is not None and self._prev_y is not None
-        ticks = (seq - self._prev_seq) % WRAP32
-        if ticks > DEFAULT_MAX_JUMP:
-            ticks = 0  # a restart: the record taken as it is
+        ticks = _ticks(seq, self._prev_seq)  # 0 (a restart): the record taken as it is
         self._prev_seq = seq
         prev = self._prev_y
         levels: list[float] = []
@@ -228,10 +234,10 @@ class Settle:
         the same operations in the same order on floats — the same bits — without the arrays'
         fixed cost."""
         assert self._prev_seq is not None and self._prev_r is not None
-        ticks = (seq - self._prev_seq) % WRAP32
+        ticks = _ticks(seq, self._prev_seq)
         self._prev_seq = seq
         rho = self._rho
-        if ticks == 0 or ticks > DEFAULT_MAX_JUMP:  # a restart: taken as settled
+        if ticks == 0:  # a restart: taken as settled
             a, share = 0.0, _settled_share(rho)
         else:
             a, share = _settle_coefficients(float(np.exp(self._k * ticks)), rho)

@@ -69,21 +69,18 @@ def run_perturb(cfg: PipelineConfig, *, cases: Sequence[str] = PERTURB_CASES,
         if label == "nominal":
             nominal = dict(worst)
         ident = res.identification
+        cal = ident.settings.calibration
         rows.append({"perturbation": label, "overrides": over, "best": res.best,
                      "worst_kgf": worst,
                      "shift_kgf": {k: v - nominal.get(k, v) for k, v in worst.items()},
                      "identified": {"filter_stages": ident.filter.stages,
-                                    "filter_hz": ident.settings.calibration.filter_hz,
+                                    "filter_hz": cal.filter_hz,
                                     "arm_f_hz": ident.arm.f_hz, "arm_zeta": ident.arm.zeta,
                                     "egm_period_s": ident.egm.period_s,
-                                    "settle_fraction": ident.settings.calibration
-                                    .settle_fraction,
-                                    "settle_time_s": ident.settings.calibration
-                                    .settle_time_s,
-                                    "creep_fraction": ident.settings.calibration
-                                    .creep_fraction,
-                                    "creep_time_s": ident.settings.calibration
-                                    .creep_time_s},
+                                    "settle_fraction": cal.settle_fraction,
+                                    "settle_time_s": cal.settle_time_s,
+                                    "creep_fraction": cal.creep_fraction,
+                                    "creep_time_s": cal.creep_time_s},
                      "method": "loadcomp", "sensors": "egm+ft"})
     return rows
 

@@ -303,23 +303,24 @@ def identify_settling(inp: NodeInputs) -> SettlingFit:
     post = y[(t >= b - 1.0) & (t <= b)]
     after = box_span(runs[h + 1]) if h + 1 < len(runs) else None
     i0 = int(np.searchsorted(t, pb[1] - 1.0))  # at rest before the press: taken as settled
-    y, seq, t = y[i0:], seq[i0:], t[i0:]
-    q = _quiet_start(t, y, a, b)
+    fy, fseq, ft = y[i0:], seq[i0:], t[i0:]  # what the fits run over
+    q = _quiet_start(ft, fy, a, b)
     alone = [(0.003, tau0) for tau0 in (0.3, 1.0, 3.0)]
     long = b - a - q >= CREEP_HOLD_MIN_S
-    hold = fit_window(y, seq, t, a, min(b, a + q + FIRST_FIT_S) if long else b, q, starts=alone)
+    hold = fit_window(fy, fseq, ft, a, min(b, a + q + FIRST_FIT_S) if long else b, q,
+                      starts=alone)
     if long:
         span = b - a - q
-        hold = fit_window(y, seq, t, a, b, q, starts=[
+        hold = fit_window(fy, fseq, ft, a, b, q, starts=[
             (hold.fraction, hold.time_s, 0.3 * hold.fraction, tc) for tc in (span / 10, span / 3)])
     again = [tuple(v for term in hold.terms for v in term)] if hold.creep_fraction is not None \
         else alone
-    later = tuple(fit_window(y, seq, t, a, b, q + d, starts=again) for d in LATER_STARTS_S)
+    later = tuple(fit_window(fy, fseq, ft, a, b, q + d, starts=again) for d in LATER_STARTS_S)
     rel = None
     if after is not None:
         ra, rb = after
         try:
-            rel = fit_window(y, seq, t, ra, rb, _quiet_start(t, y, ra, rb), starts=alone,
+            rel = fit_window(fy, fseq, ft, ra, rb, _quiet_start(ft, fy, ra, rb), starts=alone,
                              fixed=hold.terms[1:])
         except ValueError:
             rel = None

@@ -17,17 +17,20 @@ RHO, TAU = 0.0032, 1.5
 G_I = 1.0056 / (1.0 - RHO)  # immediate gain; the settled (static) one is 1.0056
 
 
-def _gauges(f: np.ndarray, rho: float = RHO, tau: float = TAU, g_i: float = G_I
+def _gauges(f: np.ndarray, terms: tuple[tuple[float, float], ...] = ((RHO, TAU),)
             ) -> np.ndarray:
-    """Forward model at 7 kHz ticks, written out sample by sample: R relaxes towards ρ·F with
-    τ (the load held over each tick), the gauges read G_i·(F − R); settled at the start."""
-    a = 1.0 - math.exp(-1.0 / (7000.0 * tau))
-    r = rho * f[0]
+    """Forward model at 7 kHz ticks, written out sample by sample: each R_k relaxes towards
+    ρ_k·F with τ_k (the load held over each tick), in parallel, and the gauges read
+    G_i·(F − ΣR_k), G_i = 1.0056/(1 − Σρ_k) (the settled, static gain 1.0056); settled at the
+    start."""
+    a = [1.0 - math.exp(-1.0 / (7000.0 * tau)) for _, tau in terms]
+    r = [rho * f[0] for rho, _ in terms]
+    g_i = 1.0056 / (1.0 - sum(rho for rho, _ in terms))
     out = np.empty(len(f))
     for m, fm in enumerate(f):
         if m:
-            r = r + a * (rho * fm - r)
-        out[m] = g_i * (fm - r)
+            r = [rk + ak * (rho * fm - rk) for rk, ak, (rho, _) in zip(r, a, terms, strict=True)]
+        out[m] = g_i * (fm - sum(r))
     return out
 
 
@@ -130,24 +133,9 @@ def test_the_force_front_inverts_the_filter_then_the_settling_then_the_gain() ->
 CREEP, CREEP_TAU = 0.0005, 120.0
 
 
-def _gauges_creeping(f: np.ndarray) -> np.ndarray:
-    """Forward model with the creep: R₁ and R₂ relax in parallel towards ρ₁·F and ρ₂·F, the
-    gauges read G_i·(F − R₁ − R₂), G_i = G/(1 − ρ₁ − ρ₂); settled at the start."""
-    terms = ((RHO, TAU), (CREEP, CREEP_TAU))
-    a = [1.0 - math.exp(-1.0 / (7000.0 * tau)) for _, tau in terms]
-    r = [rho * f[0] for rho, _ in terms]
-    g_i = 1.0056 / (1.0 - RHO - CREEP)
-    out = np.empty(len(f))
-    for m, fm in enumerate(f):
-        if m:
-            r = [rk + ak * (rho * fm - rk) for rk, ak, (rho, _) in zip(r, a, terms, strict=True)]
-        out[m] = g_i * (fm - r[0] - r[1])
-    return out
-
-
 def test_settling_and_creep_in_series_give_the_settled_reading_of_the_parallel_gauges() -> None:
     f_tick = _step_load(20000, 7)  # 20 s: the press, then a hold the creep is still moving in
-    g = _gauges_creeping(f_tick)
+    g = _gauges(f_tick, ((RHO, TAU), (CREEP, CREEP_TAU)))
     pick = np.arange(6, len(f_tick), 7)
     seq = (40 + pick).astype(np.int64)
     both = Settling([(RHO, TAU), (CREEP, CREEP_TAU)])
@@ -175,7 +163,7 @@ def test_the_force_front_inverts_the_creep_the_calibration_names() -> None:
     from loadcomp.processing.streams import WrenchChunk
 
     f_tick = _step_load(12000, 7)
-    g = _gauges_creeping(f_tick)
+    g = _gauges(f_tick, ((RHO, TAU), (CREEP, CREEP_TAU)))
     pick = np.arange(6, len(g), 7)
     seq = (pick + 70).astype(np.int64)
     n = len(pick)

@@ -28,13 +28,8 @@ from numpy.typing import NDArray
 from loadcomp.processing.peak_stage import LATE, UNTARED
 from loadcomp.processing.peaks import KGF_N, PeakSummary, summarize
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.recording.reading import (
-    iter_recorded,
-    node_inputs,
-    read_metadata,
-    settings_from_metadata,
-    topics_of,
-)
+from loadcomp.recording.reading import node_inputs, settings_from_metadata
+from loadcomp.recording.stored import iter_recorded, read_metadata, topics_of
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.topics import FORCE, PEAK, TRUTH, leaf, relative
 

@@ -55,8 +55,8 @@ from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.protocols.egm import cycle_tm_ms
 from loadcomp.protocols.netft_xml import NetFtCalibration
 from loadcomp.recording.mcapio import RecordingWriter
-from loadcomp.recording.reading import Recorded
 from loadcomp.recording.replay import SessionWriter
+from loadcomp.recording.stored import Recorded
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.redaction import recorded_config_json
 from loadcomp.runtime.topics import (

@@ -29,13 +29,8 @@ from numpy.typing import NDArray
 from loadcomp.analysis.reference import bottom_depths, zero_offset
 from loadcomp.processing.peaks import KGF_N, Cycle, detect_cycles
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.recording.reading import (
-    iter_recorded,
-    node_inputs,
-    read_metadata,
-    settings_from_metadata,
-    topics_of,
-)
+from loadcomp.recording.reading import node_inputs, settings_from_metadata
+from loadcomp.recording.stored import iter_recorded, read_metadata, topics_of
 from loadcomp.runtime.topics import ESTIMATE, PEAK, REF_DEPTH, leaf, relative
 
 FloatArray = NDArray[np.float64]

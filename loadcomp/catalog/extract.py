@@ -197,7 +197,7 @@ def read_recording(path: str | Path, *, digest: tuple[str, int] | None = None,
 
 def _entry(readable: Path, original: Path, sha: str, size: int, *, damaged: bool,
            recover_info: dict[str, Any] | None, live: bool) -> RecordingEntry:
-    from loadcomp.recording.reading import read_metadata
+    from loadcomp.recording.stored import read_metadata
 
     meta = read_metadata(readable)
     cfg_json = meta.get("pipeline", {}).get("config_json")
@@ -259,7 +259,7 @@ def _library(path: Path) -> str:
 
 
 def _channels(path: Path) -> list[str]:
-    from loadcomp.recording.reading import topics_of
+    from loadcomp.recording.stored import topics_of
 
     return topics_of(path)
 
@@ -270,7 +270,8 @@ def _cell_of(path: Path) -> str:
 
 
 def _test_states(path: Path) -> list[pb.TestState]:
-    from loadcomp.recording.reading import decode, iter_recorded
+    from loadcomp.recording.reading import decode
+    from loadcomp.recording.stored import iter_recorded
 
     topics = [t for t in _channels(path) if relative(t) == TEST_STATE]
     if not topics:

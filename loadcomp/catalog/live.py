@@ -55,7 +55,7 @@ class RunEnds:
 
 def run_files(directory: Path, run_id: str, since_ns: int) -> list[Path]:
     """Finished recordings in ``directory`` (modified since ``since_ns``) of run ``run_id``."""
-    from loadcomp.recording.reading import read_metadata
+    from loadcomp.recording.stored import read_metadata
 
     out = []
     for p in sorted(directory.glob("*.mcap")):

@@ -103,7 +103,7 @@ def _recorded_rate(file: Path, estimators: list[EstimatorConfig]) -> tuple[float
     ran with a ``rate_cpm``, else its test state when every running state has the same rate;
     otherwise (None, why not)."""
     from loadcomp.proto import loadcomp_pb2 as pb
-    from loadcomp.recording.reading import iter_recorded, topics_of
+    from loadcomp.recording.stored import iter_recorded, topics_of
     from loadcomp.runtime.topics import TEST_STATE
 
     for e in estimators:
@@ -211,8 +211,9 @@ def replay_command(
     as_json: Annotated[bool, typer.Option("--json", help="the peak table as JSON")] = False,
 ) -> None:
     """Replay a recording offline through the node; writes raw + new estimate/force/peak."""
-    from loadcomp.recording.reading import read_metadata, settings_from_metadata
+    from loadcomp.recording.reading import settings_from_metadata
     from loadcomp.recording.replay import replay
+    from loadcomp.recording.stored import read_metadata
 
     if not file.exists():
         err.print(f"[red]{file}: no such file[/red]")
@@ -384,7 +385,8 @@ def identify_delay_command(
 
     from loadcomp.calibration.delay import fit_delays
     from loadcomp.processing.offline import run_node
-    from loadcomp.recording.reading import node_inputs, read_metadata, settings_from_metadata
+    from loadcomp.recording.reading import node_inputs, settings_from_metadata
+    from loadcomp.recording.stored import read_metadata
 
     if not file.exists():
         err.print(f"[red]{file}: no such file[/red]")

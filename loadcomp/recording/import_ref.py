@@ -41,7 +41,7 @@ from scipy import signal
 
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.mcapio import RecordingWriter
-from loadcomp.recording.reading import Recorded, iter_recorded, read_metadata, topics_of
+from loadcomp.recording.stored import Recorded, iter_recorded, read_metadata, topics_of
 from loadcomp.runtime.topics import POSE, REF_DEPTH, message_class, relative
 
 FloatArray = NDArray[np.float64]

@@ -28,13 +28,15 @@ from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.mcapio import RecordingWriter
 from loadcomp.recording.reading import (
     NODE_INPUTS,
-    Recorded,
     input_window,
     is_derived,
+    settings_from_metadata,
+)
+from loadcomp.recording.stored import (
+    Recorded,
     iter_recorded,
     iter_recorded_prefetched,
     read_metadata,
-    settings_from_metadata,
     topics_of,
 )
 from loadcomp.runtime.topics import ESTIMATE, FORCE, PEAK, POSE, message_class, relative
@@ -105,11 +107,12 @@ class SessionWriter:
             self.counts[names[int(k)]] = self.counts.get(names[int(k)], 0) + int(c)
 
 
-PREFETCH_MIN_BYTES = 64 << 20
-"""Files this large (bytes) are read in a second process unless told otherwise: measured on this
-2-core machine, a 10 MB recording (38 s, 4 estimators) replays in the same time either way (six
-runs each, 2.86 s vs 2.95 s: the reading process's start-up eats the gain), 1200 s of cell
-1.38× faster (``loadcomp bench replay``)."""
+PREFETCH_MIN_BYTES = 4 << 20
+"""Files this large (bytes) are read in a second process unless told otherwise
+(:func:`~loadcomp.recording.stored.iter_recorded_prefetched`). Measured on this 2-core machine,
+4 estimators, in-process: a 12.7 MB recording (38 s of cell) replays in 1.91–1.98 s instead of
+2.37–2.42 s, a 5 MB one in 1.09 s instead of 1.19–1.23 s; a 2.5 MB one gains nothing (0.62–0.68
+against 0.63–0.66 s): the reading process's start-up and first batch cost ≈ 0.08 s."""
 
 
 def _windows(path: str | Path, width: int, prefetch: bool = False

@@ -10,8 +10,8 @@ from typing import Any
 import pytest
 
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.recording.reading import payloads_by_topic
 from loadcomp.recording.replay import replay
+from loadcomp.recording.stored import payloads_by_topic
 from tests.helpers import loadcomp, write_pipeline
 from tests.live_runs import SHORT_SIM
 
@@ -31,7 +31,8 @@ def test_a_live_run_without_its_accelerometer_holds_back_only_the_fusion(tmp_pat
     """accel_kf deployed beside diff, accel_ingest off: the estimator logs the stream out and
     counts it in its diag, the fusion's peaks are all uncounted, and diff's estimates, forces
     and peaks are those of a replay of the recording with diff alone, value for value."""
-    from loadcomp.recording.reading import read_metadata, settings_from_metadata
+    from loadcomp.recording.reading import settings_from_metadata
+    from loadcomp.recording.stored import read_metadata
 
     cfg = write_pipeline(tmp_path, sim=SHORT_SIM,
                          services={"accel_ingest": {"enabled": False}},

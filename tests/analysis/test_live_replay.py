@@ -17,8 +17,8 @@ from typing import Any
 import pytest
 
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.recording.reading import payloads_by_topic
 from loadcomp.recording.replay import replay
+from loadcomp.recording.stored import payloads_by_topic
 from tests.helpers import ROOT, write_pipeline
 from tests.live_runs import SHORT_SIM
 
@@ -55,7 +55,8 @@ def test_replay_reproduces_the_live_estimates_forces_and_peaks(live: Path,
     assert late == 0, f"{late} force samples hit the bound on this machine"
     assert all(pb.Force.FromString(v[-1]).tared for v in forces.values())
     assert len(payloads_by_topic(live, ["cell1/ref/accel"]).get("cell1/ref/accel", [])) > 800
-    from loadcomp.recording.reading import read_metadata, settings_from_metadata
+    from loadcomp.recording.reading import settings_from_metadata
+    from loadcomp.recording.stored import read_metadata
 
     meta = read_metadata(live)
     assert meta["calibration"]["file_sha256"]  # which calibration the run used

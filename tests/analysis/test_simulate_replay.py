@@ -10,8 +10,8 @@ import pytest
 from loadcomp.analysis.report import peaks_from_forces, read_peaks
 from loadcomp.processing.estimation import EstimatorConfig
 from loadcomp.recording.mcapio import RecordingWriter
-from loadcomp.recording.reading import iter_recorded, read_metadata, topics_of
 from loadcomp.recording.replay import replay
+from loadcomp.recording.stored import iter_recorded, read_metadata, topics_of
 from loadcomp.runtime.topics import message_class
 from tests.helpers import loadcomp
 

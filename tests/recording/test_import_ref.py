@@ -18,7 +18,7 @@ from loadcomp.recording.import_ref import (
     read_ids_export,
     write_ids_export,
 )
-from loadcomp.recording.reading import iter_recorded, read_metadata
+from loadcomp.recording.stored import iter_recorded, read_metadata
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.topics import REF_DEPTH, relative
 from tests.helpers import loadcomp

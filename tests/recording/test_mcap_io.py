@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.mcapio import RecordingWriter, file_info
-from loadcomp.recording.reading import iter_recorded, payloads_by_topic, read_metadata
+from loadcomp.recording.stored import iter_recorded, payloads_by_topic, read_metadata
 from tests.mcap_check import decode_with_embedded_schemas
 from tests.recording.conftest import write_synthetic
 
@@ -151,7 +151,7 @@ def test_recordings_pass_a_third_party_mcap_doctor(doctor: Path, tmp_path: Path)
 
 def test_reading_in_a_second_process_gives_the_same_messages_in_the_same_order(
         tmp_path: Path) -> None:
-    from loadcomp.recording.reading import iter_recorded_prefetched
+    from loadcomp.recording.stored import iter_recorded_prefetched
 
     path = tmp_path / "s.mcap"
     write_synthetic(path, 3.0, checkpoint_every=500)  # several chunks
@@ -162,3 +162,18 @@ def test_reading_in_a_second_process_gives_the_same_messages_in_the_same_order(
         assert list(iter_recorded_prefetched(path, sel)) == want
     with pytest.raises(FileNotFoundError):  # the reading process's error, raised here
         list(iter_recorded_prefetched(tmp_path / "missing.mcap"))
+
+
+def test_the_reading_process_imports_only_the_mcap_library_of_what_is_slow_to_import() -> None:
+    """Its start-up is what a replay pays before the overlap pays back: a child that imported
+    the numerics or the configuration (≈ 0.5 s) would make reading in a second process slower
+    than reading in line, as it was with ``multiprocessing``."""
+    import subprocess
+    import sys
+
+    code = ("import sys; import loadcomp.recording.stored; "
+            "print(' '.join(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('loadcomp', 'numpy', 'scipy', 'pydantic', 'google', 'foxglove', 'zenoh'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["loadcomp", "loadcomp.recording", "loadcomp.recording.stored"]

@@ -70,6 +70,7 @@ delays_samples:
   arm: -0.8034
   rts: -1.2486
   accel_kf: 1.1848
+  accel_kfl: 3.1736
 provenance:
   static: analysis.lab.static_calibration (simulated static tests, seed 7)
   free_air: simulated calibration, seed 1001
@@ -202,8 +203,9 @@ provenance:
       at the bottom (free air: zero expected), kgf; score: the worst step''s |mean|'
     deploy:
       egm+ft: arm
-      egm+ft+accel: accel_kf
+      egm+ft+accel: accel_kfl
     worst_step_kgf:
+      accel_kfl: 0.1103
       accel_kf: 0.156
       arm: 0.4253
       harmonic: 1.5215
@@ -216,6 +218,13 @@ provenance:
       kf_ss: 2.8201
       harmonic_kf: 2.9027
     steps_kgf:
+      accel_kfl:
+        '0': 0.0213
+        '1': 0.1103
+        '2': 0.0118
+        '3': 0.025
+        '4': 0.1072
+        '5': 0.046
       accel_kf:
         '0': 0.0126
         '1': 0.153

@@ -29,7 +29,8 @@ run and its ablations. Rows: ``case``, ``estimator`` (``none``: uncompensated), 
 ``correction`` (None: all on), ``n``, ``mean_dev_n``, ``mean_dev_kgf``, ``mean_dev_pct`` (null in
 free air), ``u95_kgf``, ``pass``, ``method`` (``loadcomp``; ``thesis`` for
 :func:`loadcomp.analysis.thesis.run_thesis_campaign`, the study's method), ``sensors``
-(``egm+ft``; ``egm+ft+accel`` for an estimator that fuses the tool accelerometer, ``accel_kf``).
+(``egm+ft``; ``egm+ft+accel`` for an estimator that fuses the tool accelerometer, ``accel_kf``,
+``accel_kfl``).
 The best causal estimator (ablations, the target) is chosen among the ``egm+ft`` ones; the best
 fused one is reported beside it.
 """
@@ -77,7 +78,7 @@ CORRECTIONS: dict[str, Callable[[NodeSettings], NodeSettings]] = {
 }
 
 DEFAULT_ESTIMATORS = ("diff", "ldd", "fcfe", "kf", "kf_ss", "savgol", "harmonic", "harmonic_kf",
-                      "arm", "rts", "accel_kf")
+                      "arm", "rts", "accel_kf", "accel_kfl")
 RATE_PARAM = ("harmonic", "harmonic_kf")
 CALIBRATION_CASE = "calibration"
 IDENTIFY_CASE = "free-80mm-120cpm-20x"

@@ -69,7 +69,7 @@ def test_the_default_calibration_file_is_the_procedure_run_on_the_simulated_cell
                                  abs=0.05)
     # the free-air run ranks the estimators: the rigid ones miss the arm's lag at the bottom
     rank = shipped.provenance["estimators"]
-    assert rank["deploy"] == {"egm+ft": "arm", "egm+ft+accel": "accel_kf"}
+    assert rank["deploy"] == {"egm+ft": "arm", "egm+ft+accel": "accel_kfl"}
     worst = rank["worst_step_kgf"]
     assert worst["arm"] < 0.5 * min(worst[n] for n in ("diff", "ldd", "fcfe", "kf"))
 
@@ -126,9 +126,9 @@ def test_calibrate_takes_every_estimator_the_recording_can_feed() -> None:
 
     st = NodeSettings.from_config(load_config(ROOT / "pipeline.yaml"))
     assert {e.label for e in every_estimator(st, accel=True)} == set(estimator_names())
-    # no accelerometer recorded: nothing to fit accel_kf's delay to, nor to rank it on
+    # no accelerometer recorded: nothing to fit the fusion's delays to, nor to rank it on
     assert {e.label for e in every_estimator(st, accel=False)} == set(estimator_names()) - {
-        "accel_kf"}
+        "accel_kf", "accel_kfl"}
     assert every_estimator(st, accel=False)[:len(st.estimators)] == list(st.estimators)
 
 

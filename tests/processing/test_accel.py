@@ -121,6 +121,54 @@ def test_accel_kf_lags_by_the_readings_mean_age(interval_ms: int, lag_ms: float)
         assert make_estimator("accel_kf", ts).delay_samples == est.delay_samples
 
 
+def _steady(name: str, interval_ms: int, jitter_ms: float = 0.0, **params: float
+            ) -> tuple[float, float, float, float]:
+    """Estimator ``name`` on a steady 2.5 Hz sinusoid (10 mm) read every ``interval_ms`` (each
+    reading's time moved by up to ±``jitter_ms``): â's lag (samples) and gain from the fitted
+    sinusoid, the residual's rms (mm/s²) and the estimator's delay_samples."""
+    f, ts, n = 2.5, 0.004, 6000
+    w = 2 * math.pi * f
+    est = make_estimator(name, ts, **params)
+    t = np.arange(n) * ts
+    t_acc = np.arange(0, n * ts, interval_ms / 1000)
+    t_acc = t_acc + np.random.default_rng(3).uniform(-jitter_ms, jitter_ms, len(t_acc)) / 1000
+    j, a = 0, []
+    for k in range(n):
+        tn = round(t[k] * 1e9)
+        while j < len(t_acc) and round(t_acc[j] * 1e9) <= tn:
+            if k > 0:
+                est.observe("accel", round(t_acc[j] * 1e9),
+                            G_STANDARD_MM_S2 - 10 * w * w * math.cos(w * t_acc[j]))
+            j += 1
+        a.append(est.update(tn, 10 * math.cos(w * t[k]))[2])
+    sl = slice(2000, 5000)
+    basis = np.column_stack([np.cos(w * t[sl]), np.sin(w * t[sl])])
+    (c, s), *_ = np.linalg.lstsq(basis, np.array(a)[sl], rcond=None)
+    rms = float(np.sqrt(np.mean((np.array(a)[sl] - basis @ np.array([c, s])) ** 2)))
+    phase = (math.atan2(s, c) - math.pi + math.pi) % (2 * math.pi) - math.pi
+    return phase / (w * ts), math.hypot(c, s) / (10 * w * w), rms, est.delay_samples
+
+
+def test_accel_kfl_lags_by_its_hold_at_every_pose_where_accel_kf_swings_with_the_reading_age(
+        ) -> None:
+    """Readings every 10 ms (the MOT1100), poses every 4 ms: accel_kf's â is a staircase (its
+    lag swings with the newest reading's age), accel_kfl's lags by hold_ms at every pose — the
+    same sinusoid's residual is a small fraction of accel_kf's, its lag the declared one, also
+    with the readings' times jittered."""
+    lag_kf, _, rms_kf, _ = _steady("accel_kf", 10, lag_ms=4.0)
+    for jitter in (0.0, 1.5):
+        lag, gain, rms, delay = _steady("accel_kfl", 10, jitter)
+        assert lag == pytest.approx(delay, abs=0.02)
+        assert delay == pytest.approx(12.0e-3 / 0.004)  # hold_ms 12, lag_ms 0
+        assert gain == pytest.approx(1.0, abs=0.003)  # (linear between readings 10 ms apart)
+        assert rms < 0.05 * rms_kf, (rms, rms_kf)
+    lag, _, _, delay = _steady("accel_kfl", 1, hold_ms=2.0)  # a 1 kHz sensor
+    assert lag == pytest.approx(delay, abs=0.02) and delay == pytest.approx(2.0e-3 / 0.004)
+    assert make_estimator("accel_kfl", 0.004, hold_ms=2.0, lag_ms=0.5).delay_samples == 0.625
+    with pytest.raises(ValueError, match="hold_ms"):
+        make_estimator("accel_kfl", 0.004, hold_ms=0.0)
+
+
 def test_the_simulated_cell_feeds_the_accelerometer_to_the_fusion() -> None:
     """Free air: F_mes = −m·a_tool, so the fused estimate must explain the measured force far
     better than the EGM-only one (the arm's bending and ringing are on the tool only); the

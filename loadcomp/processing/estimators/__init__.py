@@ -7,7 +7,8 @@ conventions). Published (the simulation study): ``diff``, ``ldd``, ``fcfe``, ``k
 (sliding least-squares fit of the compression harmonics at ``rate_cpm``), ``harmonic_kf``
 (Kalman filter on the same periodic model), ``arm`` (the tool behind the identified arm mode,
 model-based), ``accel_kf`` (Kalman filter fusing the EGM with the tool accelerometer, side input
-``accel``) and ``rts`` (non-causal RTS smoother over the ``kf``
+``accel``), ``accel_kfl`` (the same filter read a fixed hold behind the pose: the same lag at
+every pose, whatever the newest reading's age) and ``rts`` (non-causal RTS smoother over the ``kf``
 model, offline replay only). Usage::
 
     est = make_estimator("savgol", ts_s=0.004, window=21)
@@ -20,7 +21,7 @@ from __future__ import annotations
 import inspect
 from typing import Any
 
-from loadcomp.processing.estimators.accel_kf import AccelKalman
+from loadcomp.processing.estimators.accel_kf import AccelKalman, AccelKalmanHeld
 from loadcomp.processing.estimators.arm import ArmModel
 from loadcomp.processing.estimators.base import Estimate, Estimator, FloatArray
 from loadcomp.processing.estimators.diff import Diff
@@ -47,6 +48,7 @@ ESTIMATORS: dict[str, type[Estimator]] = {
         RtsSmoother,
         ArmModel,
         AccelKalman,
+        AccelKalmanHeld,
     )
 }
 

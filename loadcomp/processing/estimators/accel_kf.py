@@ -125,4 +125,67 @@ class AccelKalman(Estimator):
         return float(x[0]), float(x[1]), float(x[2])
 
 
-__all__ = ["AccelKalman"]
+class AccelKalmanHeld(AccelKalman):
+    r"""``accel_kf``'s filter read a fixed ``hold_ms`` behind the pose: the same lag at every pose.
+
+    At a pose, ``accel_kf``'s estimate carries the newest reading, which is 0 to 10 ms old with
+    the MOT1100 (a reading every 10 ms, a pose every 4 ms). Between readings the white-jerk
+    model holds â constant. So â(τ) is a staircase whose lag swings over the reading interval,
+    and its error is about jerk × (age − mean age): the delay matching can take the mean age,
+    not the swing. Measured in free air on the simulated cell (error against −F_mes/m, the
+    tool's acceleration the load cell gives), the swing is most of the error at high rates:
+    at 65 mm / 140 cpm the rms error is 1150–1190 mm/s² at ages of 0–2 and 8–10 ms against 350
+    at 4–6 ms.
+
+    This estimator runs the same filter and keeps its posterior (p, v, a) just after each
+    reading. At pose τ it returns them interpolated linearly at τ − ``hold_ms``; beyond the
+    newest reading (one that came later than the hold), extrapolated from the last two. Before
+    two readings, and without the accelerometer, it returns the filter's posterior at τ. Its lag
+    is ``hold_ms`` + ``lag_ms`` (the sensor's own, beyond the hold; identified in free air like
+    every estimator's delay, :mod:`loadcomp.calibration.delay`). ``hold_ms``: the reading
+    interval plus the reading's transfer jitter (12 ms for the MOT1100; 2 ms for a 1 kHz
+    sensor). The filter's parameters are ``accel_kf``'s.
+    """
+
+    name: ClassVar[str] = "accel_kfl"
+    __slots__ = ("_held", "hold_ms")
+
+    def __init__(self, ts_s: float = 0.004, jerk_mm_s3: float = 1.0e5,
+                 sigma_pos_mm: float = 1.0, sigma_acc_mm_s2: float = 30.0,
+                 bias_walk_mm_s2: float = 1.0, p0_bias_mm_s2: float = 300.0,
+                 lag_ms: float = 0.0, hold_ms: float = 12.0) -> None:
+        if not hold_ms > 0:
+            raise ValueError(f"hold_ms must be > 0, got {hold_ms}")
+        self.hold_ms = float(hold_ms)
+        super().__init__(ts_s, jerk_mm_s3, sigma_pos_mm, sigma_acc_mm_s2, bias_walk_mm_s2,
+                         p0_bias_mm_s2, lag_ms)
+
+    @property
+    def delay_samples(self) -> float:
+        return (self.hold_ms + self.lag_ms) * 1e-3 / self.ts_s
+
+    def reset(self) -> None:
+        super().reset()
+        self._held: list[tuple[int, float, float, float]] = []  # (t ns, p, v, a) per reading
+
+    def observe(self, stream: str, t_ns: int, value: float) -> None:
+        super().observe(stream, t_ns, value)
+        if self._x is not None and (not self._held or t_ns > self._held[-1][0]):
+            x = self._x
+            self._held.append((t_ns, float(x[0]), float(x[1]), float(x[2])))
+
+    def update(self, t_ns: int, y_mm: float) -> Estimate:
+        now = super().update(t_ns, y_mm)
+        h = self._held
+        tq = t_ns - round(self.hold_ms * 1e6)
+        while len(h) > 2 and h[1][0] <= tq:  # (τ only grows: what is behind tq is done)
+            del h[0]
+        if len(h) < 2 or tq < h[0][0]:
+            return now
+        (t0, *x0), (t1, *x1) = (h[0], h[1]) if tq <= h[1][0] else (h[-2], h[-1])
+        w = (tq - t0) / (t1 - t0)
+        p, v, a = (u + (e - u) * w for u, e in zip(x0, x1, strict=True))
+        return p, v, a
+
+
+__all__ = ["AccelKalman", "AccelKalmanHeld"]

@@ -270,7 +270,7 @@ def info(
 
 
 COMMAND_MODULES = ("study", "springrate", "simcheck", "thesis", "analysis", "recording", "ops",
-                   "runs", "calibrate")
+                   "runs", "calibrate", "diagnose")
 """Modules of loadcomp.commands whose ``register(app, bench)`` adds their commands."""
 
 

@@ -22,10 +22,11 @@ from loadcomp.recording.stored import payloads_by_topic
 from tests.helpers import ROOT, write_pipeline
 from tests.live_runs import SHORT_SIM
 
-# the EGM-only kinds and the fusion, which takes the tool accelerometer from accel_ingest (on in
-# the default pipeline) as a side input
+# the EGM-only kinds and the fusions, which take the tool accelerometer from accel_ingest (on in
+# the default pipeline) as a side input (accel_kfl also keeps its posteriors across calls)
+FUSIONS = ("accel_kf", "accel_kfl")
 ESTIMATORS = {"estimators": [{"name": "diff"}, {"name": "kf"}, {"name": "arm"},
-                             {"name": "accel_kf"}]}
+                             *({"name": n} for n in FUSIONS)]}
 CALIBRATION = {"calibration": str(ROOT / "cell1.calibration.yaml")}  # cascade de-filter, the
 # identified EGM period, the arm mode: what the replay must take from the recording
 
@@ -50,7 +51,7 @@ def _decoded(path: Path, kind: str) -> dict[str, list[bytes]]:
 def test_replay_reproduces_the_live_estimates_forces_and_peaks(live: Path,
                                                                tmp_path: Path) -> None:
     forces = _decoded(live, "force")
-    assert set(forces) == {f"cell1/force/{e}" for e in ("diff", "kf", "arm", "accel_kf")}
+    assert set(forces) == {f"cell1/force/{e}" for e in ("diff", "kf", "arm", *FUSIONS)}
     late = sum(pb.Force.FromString(b).late for v in forces.values() for b in v)
     assert late == 0, f"{late} force samples hit the bound on this machine"
     assert all(pb.Force.FromString(v[-1]).tared for v in forces.values())
@@ -63,7 +64,7 @@ def test_replay_reproduces_the_live_estimates_forces_and_peaks(live: Path,
     assert settings_from_metadata(meta).calibration.filter_stages == 2
     out = tmp_path / "replayed.mcap"
     res = replay(live, out)
-    assert res.estimators == ["diff", "kf", "arm", "accel_kf"]
+    assert res.estimators == ["diff", "kf", "arm", *FUSIONS]
     for kind in ("estimate", "force", "peak"):
         rec, rep = _decoded(live, kind), _decoded(out, kind)
         assert rec.keys() == rep.keys(), kind

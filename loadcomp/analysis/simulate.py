@@ -419,6 +419,10 @@ def simulate(params: CellParams, cfg: PipelineConfig, st: NodeSettings, *,
                                              "links": links.describe(),
                                              "epoch_ns": SIM_EPOCH_NS}, sort_keys=True)},
         }
+        if cfg.compensator.calibration is not None:  # the file, as a live run records it
+            from loadcomp.recording.recorder import calibration_metadata  # (imports the bus)
+
+            meta["calibration"] = calibration_metadata(cfg)
         with RecordingWriter(output, compression=compression) as w:
             for name, data in meta.items():
                 w.metadata(name, data)

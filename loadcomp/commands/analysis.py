@@ -176,10 +176,8 @@ def simulate_command(
         err.print(f"[red]{e}[/red]")
         raise typer.Exit(2) from None
     rate = params.procedure[0].rate_cpm
-    st = NodeSettings.from_config(cfg)
     ests = parse_estimators(estimator, rate_cpm=rate, rate_source=f"the case {case}")
-    if ests is not None:
-        st = st.with_estimators(ests)
+    st = NodeSettings.from_config(cfg, estimators=ests)  # -e too: the file's delays, arm mode
     if calibrate:
         from dataclasses import replace
 

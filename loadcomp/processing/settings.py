@@ -127,20 +127,11 @@ class NodeSettings:
         accelerometer's axis, delays of estimators that have none); ``source``: where it came
         from (recorded in the metadata)."""
         lc = f.loadcell
-        ests = []
-        for e in self.estimators:
-            if e.name == "arm":
-                given = dict(e.params)
-                e = replace(e, params=tuple(sorted({"f_hz": f.arm.f_hz, "zeta": f.arm.zeta,
-                                                    **given}.items())))
-            if e.delay_samples is None and e.label in f.delays_samples:
-                e = replace(e, delay_samples=f.delays_samples[e.label])
-            ests.append(e)
         tare = self.tare if self.tare.expected_mass_kg is not None else replace(
             self.tare, expected_mass_kg=f.tool_mass_kg)
         axis = self.accel_axis if f.accelerometer is None else f.accelerometer.axis
         return replace(
-            self, ts_s=f.egm_period_s, estimators=tuple(ests),
+            self.with_estimator_calibration(f), ts_s=f.egm_period_s,
             calibration=replace(self.calibration, gain=lc.gain, offset_n=lc.offset_n,
                                 filter_hz=lc.filter_hz, filter_stages=lc.filter_stages,
                                 regularise_hz=lc.regularise_hz,
@@ -152,6 +143,21 @@ class NodeSettings:
                                 creep_time_s=None if lc.creep is None else lc.creep.time_s),
             compliance=Compliance.from_table(f.compliance_table), tare=tare,
             calibration_source=source, accel_axis=axis)
+
+    def with_estimator_calibration(self, f: CalibrationFile) -> NodeSettings:
+        """These settings' estimators with what a calibration file measured for them: the
+        ``arm`` mode (where its params do not give it) and the delays of estimators that have
+        none (the rest of :meth:`with_calibration`, for estimators chosen after it)."""
+        ests = []
+        for e in self.estimators:
+            if e.name == "arm":
+                given = dict(e.params)
+                e = replace(e, params=tuple(sorted({"f_hz": f.arm.f_hz, "zeta": f.arm.zeta,
+                                                    **given}.items())))
+            if e.delay_samples is None and e.label in f.delays_samples:
+                e = replace(e, delay_samples=f.delays_samples[e.label])
+            ests.append(e)
+        return replace(self, estimators=tuple(ests))
 
     def with_estimators(self, estimators: Sequence[EstimatorConfig]) -> NodeSettings:
         return replace(self, estimators=tuple(estimators))

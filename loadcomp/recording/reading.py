@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -35,6 +35,9 @@ from loadcomp.runtime.topics import (
     message_class,
     relative,
 )
+
+if TYPE_CHECKING:
+    from loadcomp.runtime.calibration_file import CalibrationFile
 
 DERIVED = (ESTIMATE + "/", FORCE + "/", PEAK + "/")
 NODE_INPUTS = (POSE, WRENCH, TEST_STATE, TRUTH, NETFT_CONFIG, REF_ACCEL)
@@ -98,24 +101,32 @@ def node_inputs(path: str | Path) -> NodeInputs:
                       w.boxes, w.accel)
 
 
+def recorded_calibration(meta: dict[str, dict[str, str]]) -> CalibrationFile | None:
+    """The calibration file as the run had it (its ``calibration`` record), not as the disk
+    has it now; None when the run recorded none."""
+    cal = meta.get("calibration", {})
+    if "file_content" not in cal:
+        return None
+    from loadcomp.runtime.calibration_file import parse_calibration
+
+    return parse_calibration(cal["file_content"], cal["file"])
+
+
 def settings_from_metadata(meta: dict[str, dict[str, str]]) -> NodeSettings:
     """The node settings a recording was made with: its ``node`` record, else its pipeline."""
     if "node" in meta and "json" in meta["node"]:
         return NodeSettings.from_description(json.loads(meta["node"]["json"]))
     if "pipeline" in meta and "config_json" in meta["pipeline"]:
         cfg = PipelineConfig.model_validate_json(meta["pipeline"]["config_json"])
-        cal = meta.get("calibration", {})
-        if cfg.compensator.calibration is not None and "file_content" in cal:
-            # the calibration file as the run had it, not as the disk has it now
-            from loadcomp.runtime.calibration_file import parse_calibration
-
+        recorded = recorded_calibration(meta)
+        if cfg.compensator.calibration is not None and recorded is not None:
             comp = cfg.compensator.model_copy(update={"calibration": None})
             st = NodeSettings.from_config(cfg.model_copy(update={"compensator": comp}))
-            return st.with_calibration(parse_calibration(cal["file_content"], cal["file"]),
-                                       f"{cal['file']} sha256:{cal['file_sha256']}")
+            cal = meta["calibration"]
+            return st.with_calibration(recorded, f"{cal['file']} sha256:{cal['file_sha256']}")
         return NodeSettings.from_config(cfg)
     return NodeSettings()
 
 
 __all__ = ["DERIVED", "NODE_INPUTS", "decode", "input_window", "is_derived", "node_inputs",
-           "settings_from_metadata"]
+           "recorded_calibration", "settings_from_metadata"]

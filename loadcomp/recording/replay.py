@@ -30,6 +30,7 @@ from loadcomp.recording.reading import (
     NODE_INPUTS,
     input_window,
     is_derived,
+    recorded_calibration,
     settings_from_metadata,
 )
 from loadcomp.recording.stored import (
@@ -150,9 +151,10 @@ def replay(source: str | Path, output: str | Path, *,
            ) -> ReplayResult:
     """Replay ``source`` into ``output`` (module docstring).
 
-    ``estimators``: the estimators to run (default: those of the recording's configuration);
+    ``estimators``: the estimators to run (default: those of the recording's configuration; one
+    without a delay, or an ``arm`` without its mode, takes the run's calibration file's);
     ``settings``: a NodeSettings to use instead of the recording's; ``prefetch``: read the
-    file in a second process (the same output; worth its start-up on long recordings; None:
+    file in a second process (the same output; worth its start-up from a few MB; None:
     when the file has :data:`PREFETCH_MIN_BYTES` or more).
     """
     if prefetch is None:
@@ -161,6 +163,9 @@ def replay(source: str | Path, output: str | Path, *,
     st = settings if settings is not None else settings_from_metadata(meta)
     if estimators is not None:
         st = st.with_estimators(estimators)
+        recorded = recorded_calibration(meta)
+        if recorded is not None:  # an estimator the run did not have: the file's delay, mode
+            st = st.with_estimator_calibration(recorded)
     topics = topics_of(source)
     node = ProcessingNode(st)
     counts = {"poses": 0, "wrenches": 0}

@@ -113,3 +113,23 @@ def test_report_plots(simulated: Path, tmp_path: Path) -> None:
     assert {p.name for p in (tmp_path / "fig").iterdir()} == {
         "deviation.png", "force_vs_time.png",  # and the study's, from ref/accel and ref/depth:
         "fig5_3_accel_deviation.png", "fig6_2_depth_deviation.png"}
+
+
+def test_estimators_chosen_on_the_command_line_take_the_calibration_files_delays_and_mode(
+        simulated: Path, tmp_path: Path) -> None:
+    """`simulate -e kf` and `replay -e arm` of a recording that ran without it: each gets the
+    calibration file's delay (and arm mode), as the pipeline's own estimators do — not the
+    estimator's default."""
+    from loadcomp.recording.reading import recorded_calibration, settings_from_metadata
+
+    cal = recorded_calibration(read_metadata(simulated))
+    assert cal is not None  # the run's calibration file, recorded
+    ran = {e.label: e for e in settings_from_metadata(read_metadata(simulated)).estimators}
+    assert ran["kf"].delay_samples == cal.delays_samples["kf"]
+    out = tmp_path / "rep.mcap"
+    replay(simulated, out, estimators=[EstimatorConfig("arm", "arm"),
+                                       EstimatorConfig("ldd", "ldd", (), 0.5)])
+    got = {e.label: e for e in settings_from_metadata(read_metadata(out)).estimators}
+    assert got["arm"].delay_samples == cal.delays_samples["arm"]
+    assert dict(got["arm"].params) == {"f_hz": cal.arm.f_hz, "zeta": cal.arm.zeta}
+    assert got["ldd"].delay_samples == 0.5  # one given stays

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from loadcomp.analysis.campaign import estimator_configs
+from loadcomp.processing.estimation import EstimatorConfig
 from loadcomp.processing.offline import NodeResult, run_node
 from loadcomp.processing.peaks import KGF_N
 from loadcomp.processing.settings import NodeSettings
@@ -56,8 +57,8 @@ class Diagnosis:
 
 @dataclass(frozen=True)
 class CaseDiagnosis:
-    case: str
-    seed: int
+    case: str  # the case's name, or the recording's path
+    seed: int | None  # None: a recording
     tool_mass_kg: float
     truth_offset_ms: float  # truth time + offset = the force samples' time
     front_rms_n: float  # F_mes − (F_c − m·a_tool) over the tared samples at that offset
@@ -133,5 +134,33 @@ def diagnose_case(cfg: PipelineConfig, case: str, seed: int, calibration: Path,
     return CaseDiagnosis(case, seed, f.tool_mass_kg, off / 1e6, front_rms, rows)
 
 
+def diagnose_recording(path: Path, estimators: Sequence[EstimatorConfig] | None = None
+                       ) -> CaseDiagnosis:
+    """A recording of the simulated cell (a live run's or ``simulate``'s) replayed through the
+    node settings it was made with (``estimators`` instead of its own) and diagnosed against its
+    ``sim/truth``; ValueError for a recording without one (a real cell's) or without a tare."""
+    from loadcomp.proto import loadcomp_pb2 as pb
+    from loadcomp.recording.reading import node_inputs, settings_from_metadata
+    from loadcomp.recording.stored import iter_recorded, read_metadata, topics_of
+    from loadcomp.runtime.topics import TRUTH, relative
+
+    truth = [pb.Truth.FromString(r.data) for r in iter_recorded(
+        path, [t for t in topics_of(path) if relative(t) == TRUTH])]
+    if not truth:
+        raise ValueError(f"{path}: no {TRUTH} channel — the diagnosis needs the simulated "
+                         f"cell's truth (a real cell's recording has none)")
+    st = settings_from_metadata(read_metadata(path))
+    res = run_node(node_inputs(path), st.with_estimators(estimators) if estimators else st)
+    fc = next(iter(res.forces.values()), None)
+    if fc is None or not fc.tared.any():
+        raise ValueError(f"{path}: no tared force sample — nothing to diagnose")
+    m = float(np.median(fc.m_tool_kg[fc.tared]))
+    off, front_rms, rows = decompose(
+        res, np.array([x.recv_time_ns for x in truth], dtype=np.int64),
+        np.array([x.a_true_mm_s2 for x in truth]), np.array([x.contact_force_n for x in truth]),
+        m)
+    return CaseDiagnosis(str(path), None, m, off / 1e6, front_rms, rows)
+
+
 __all__ = ["DIAGNOSED", "CaseDiagnosis", "Diagnosis", "decompose", "diagnose_case",
-           "truth_offset"]
+           "diagnose_recording", "truth_offset"]

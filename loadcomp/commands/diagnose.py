@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
 from loadcomp.commands.analysis import ConfigOpt, _config
+
+if TYPE_CHECKING:
+    from loadcomp.analysis.diagnose import CaseDiagnosis
 
 err = Console(stderr=True)
 
@@ -28,7 +31,8 @@ def campaign_seed(case: str) -> int:
 
 
 def diagnose_command(
-    case: Annotated[str, typer.Argument(help="a case name, e.g. TA22-50mm-100cpm")],
+    case: Annotated[str, typer.Argument(
+        help="a case name (e.g. TA22-50mm-100cpm), or a recording of the simulated cell")],
     estimator: Annotated[list[str] | None, typer.Option(
         "--estimator", "-e", help="estimators to diagnose [default: diff, harmonic, arm, "
         "accel_kfl]")] = None,
@@ -38,9 +42,32 @@ def diagnose_command(
     as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
 ) -> None:
     """Why a case's peaks deviate (simulated cell, its truth): each estimator's mean deviation
-    split into the acceleration error, the load cell's force-front error and the peak shape."""
-    from loadcomp.analysis.diagnose import DIAGNOSED, diagnose_case
+    split into the acceleration error, the load cell's force-front error and the peak shape.
+    A recording (a live run of the simulated cell, or ``simulate``'s) is replayed through its own
+    settings (``-e``: other estimators) and diagnosed against the truth it recorded."""
+    from loadcomp.analysis.diagnose import DIAGNOSED, diagnose_case, diagnose_recording
 
+    if case.endswith(".mcap") or Path(case).is_file():
+        from loadcomp.commands.analysis import _recorded_rate, parse_estimators
+        from loadcomp.recording.reading import settings_from_metadata
+        from loadcomp.recording.stored import read_metadata
+
+        path = Path(case)
+        if not path.is_file():
+            err.print(f"[red]{path}: no such file[/red]")
+            raise typer.Exit(1)
+        st = settings_from_metadata(read_metadata(path))
+        rate, source = (_recorded_rate(path, list(st.estimators)) if estimator
+                        else (None, ""))
+        ests = parse_estimators(estimator, rate_cpm=rate, rate_source=source,
+                                known={e.label: e for e in st.estimators})
+        try:
+            with err.status(f"replaying {path}"):
+                _show(diagnose_recording(path, ests), as_json)
+        except ValueError as e:
+            err.print(f"[red]{e}[/red]")
+            raise typer.Exit(2) from None
+        return
     cfg = _config(config)
     if cfg.compensator.calibration is None:
         err.print("[red]the pipeline names no calibration file[/red] (compensator.calibration): "
@@ -56,10 +83,15 @@ def diagnose_command(
     except (KeyError, ValueError) as e:
         err.print(f"[red]{e}[/red]")
         raise typer.Exit(2) from None
+    _show(d, as_json)
+
+
+def _show(d: CaseDiagnosis, as_json: bool) -> None:
     if as_json:
         typer.echo(json.dumps(d.describe(), indent=1))
         return
-    t = Table(title=f"{case}, seed {seed}: mean over the counted peaks, kgf")
+    what = d.case if d.seed is None else f"{d.case}, seed {d.seed}"
+    t = Table(title=f"{what}: mean over the counted peaks, kgf")
     for col in ("estimator", "n", "dev", "accel", "front", "shape", "a rms mm/s²"):
         t.add_column(col, justify="left" if col == "estimator" else "right")
     for r in d.rows:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
@@ -13,6 +14,7 @@ from loadcomp.commands.diagnose import campaign_seed
 from loadcomp.runtime.config import load_config
 from loadcomp.sim import generalisation_cases, validation_cases
 from tests.helpers import ROOT, loadcomp
+from tests.recording.conftest import write_synthetic
 
 CASE = "TA22-50mm-100cpm-12x"
 
@@ -51,3 +53,23 @@ def test_the_command_diagnoses_a_case_with_the_campaigns_seed() -> None:
     bad = loadcomp("diagnose", "TA99-1mm-1cpm", "--config", str(ROOT / "pipeline.yaml"),
                    check=False)
     assert bad.returncode == 2 and "TA99" in bad.stderr
+
+
+def test_a_recording_of_the_simulated_cell_is_diagnosed_against_the_truth_it_recorded(
+        tmp_path: Path) -> None:
+    """The same session as a case and as a recording of it: the same parts; a recording without
+    the simulator's truth (a real cell's) is refused, saying why."""
+    cfg = ROOT / "pipeline.yaml"
+    rec = tmp_path / "sim.mcap"
+    loadcomp("simulate", "--case", CASE, "--seed", "3", "--out", str(rec), "-e", "arm")
+    got = json.loads(loadcomp("diagnose", str(rec), "--json").stdout)
+    want = diagnose_case(load_config(cfg), CASE, 3, ROOT / "cell1.calibration.yaml", ("arm",))
+    assert got["seed"] is None and got["case"] == str(rec)
+    (row,) = got["rows"]
+    assert row["estimator"] == "arm" and row["n"] == want.rows[0].n
+    for part in ("deviation_kgf", "acceleration_kgf", "force_front_kgf", "peak_shape_kgf"):
+        assert row[part] == pytest.approx(getattr(want.rows[0], part), abs=1e-9), part
+    bare = tmp_path / "real.mcap"
+    write_synthetic(bare, 2.0)
+    out = loadcomp("diagnose", str(bare), check=False)
+    assert out.returncode == 2 and "sim/truth" in out.stderr

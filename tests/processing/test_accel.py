@@ -169,6 +169,25 @@ def test_accel_kfl_lags_by_its_hold_at_every_pose_where_accel_kf_swings_with_the
         make_estimator("accel_kfl", 0.004, hold_ms=0.0)
 
 
+def test_accel_kfl_gives_the_filters_posterior_once_the_readings_stop() -> None:
+    """No extrapolation past one reading interval: after the last reading it is accel_kf's own
+    estimate (bounded), not a line drawn on from the last two readings."""
+    ts, w = 0.004, 2 * math.pi * 2.0
+    held, plain = make_estimator("accel_kfl", ts), make_estimator("accel_kf", ts, lag_ms=0.0)
+    out_h, out_p = [], []
+    for k in range(1000):  # 4 s: readings every 10 ms for the first 2 s
+        tn = round(k * ts * 1e9)
+        if 0 < k < 500 and k % 5 == 0:
+            for est in (held, plain):
+                est.observe("accel", tn - 2_000_000, G_STANDARD_MM_S2 - 40 * w * w * math.sin(
+                    w * (tn - 2_000_000) * 1e-9))
+        y = 40 * math.sin(w * k * ts)
+        out_h.append(held.update(tn, y))
+        out_p.append(plain.update(tn, y))
+    assert out_h[400] != out_p[400]  # held behind the pose while the readings come
+    assert out_h[510:] == out_p[510:]  # past the last reading and one interval: the filter's
+
+
 def test_the_simulated_cell_feeds_the_accelerometer_to_the_fusion() -> None:
     """Free air: F_mes = −m·a_tool, so the fused estimate must explain the measured force far
     better than the EGM-only one (the arm's bending and ringing are on the tool only); the

@@ -139,8 +139,9 @@ class AccelKalmanHeld(AccelKalman):
 
     This estimator runs the same filter and keeps its posterior (p, v, a) just after each
     reading. At pose τ it returns them interpolated linearly at τ − ``hold_ms``; beyond the
-    newest reading (one that came later than the hold), extrapolated from the last two. Before
-    two readings, and without the accelerometer, it returns the filter's posterior at τ. Its lag
+    newest reading (one that came later than the hold), extrapolated from the last two, by one
+    reading interval at most. Before two readings, and when the readings stop, it returns the
+    filter's posterior at τ (the stream is then out: :mod:`loadcomp.processing.sides`). Its lag
     is ``hold_ms`` + ``lag_ms`` (the sensor's own, beyond the hold; identified in free air like
     every estimator's delay, :mod:`loadcomp.calibration.delay`). ``hold_ms``: the reading
     interval plus the reading's transfer jitter (12 ms for the MOT1100; 2 ms for a 1 kHz
@@ -180,8 +181,8 @@ class AccelKalmanHeld(AccelKalman):
         tq = t_ns - round(self.hold_ms * 1e6)
         while len(h) > 2 and h[1][0] <= tq:  # (τ only grows: what is behind tq is done)
             del h[0]
-        if len(h) < 2 or tq < h[0][0]:
-            return now
+        if len(h) < 2 or tq < h[0][0] or tq > 2 * h[-1][0] - h[-2][0]:
+            return now  # (no readings behind τ yet, or none for more than an interval)
         (t0, *x0), (t1, *x1) = (h[0], h[1]) if tq <= h[1][0] else (h[-2], h[-1])
         w = (tq - t0) / (t1 - t0)
         p, v, a = (u + (e - u) * w for u, e in zip(x0, x1, strict=True))

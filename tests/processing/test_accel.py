@@ -93,34 +93,6 @@ def test_accel_kf_follows_what_the_egm_cannot_see_and_learns_the_bias() -> None:
         fused.observe("force", 0, 1.0)
 
 
-@pytest.mark.parametrize(("interval_ms", "lag_ms"), [(10, 4.0), (1, 0.0)])
-def test_accel_kf_lags_by_the_readings_mean_age(interval_ms: int, lag_ms: float) -> None:
-    """A steady 2.5 Hz sinusoid, exact readings every ``interval_ms``: â lags the true a by the
-    newest reading's mean age at the poses (its default ``lag_ms`` is the MOT1100's case)."""
-    f, ts, n = 2.5, 0.004, 6000
-    w = 2 * math.pi * f
-    est = make_estimator("accel_kf", ts, lag_ms=lag_ms)
-    t = np.arange(n) * ts
-    t_acc = np.arange(0, n * ts, interval_ms / 1000)
-    j, a = 0, []
-    for k in range(n):
-        tn = round(t[k] * 1e9)
-        while j < len(t_acc) and round(t_acc[j] * 1e9) <= tn:
-            if k > 0:
-                est.observe("accel", round(t_acc[j] * 1e9),
-                            G_STANDARD_MM_S2 - 10 * w * w * math.cos(w * t_acc[j]))
-            j += 1
-        a.append(est.update(tn, 10 * math.cos(w * t[k]))[2])
-    sl = slice(2000, 5000)
-    basis = np.column_stack([np.cos(w * t[sl]), np.sin(w * t[sl])])
-    c, s = np.linalg.lstsq(basis, np.array(a)[sl], rcond=None)[0]
-    phase = (math.atan2(s, c) - math.pi + math.pi) % (2 * math.pi) - math.pi
-    assert phase / (w * ts) == pytest.approx(est.delay_samples, abs=0.02)
-    assert math.hypot(c, s) / (10 * w * w) == pytest.approx(1.0, abs=0.002)
-    if interval_ms == 10:
-        assert make_estimator("accel_kf", ts).delay_samples == est.delay_samples
-
-
 def _steady(name: str, interval_ms: int, jitter_ms: float = 0.0, **params: float
             ) -> tuple[float, float, float, float]:
     """Estimator ``name`` on a steady 2.5 Hz sinusoid (10 mm) read every ``interval_ms`` (each
@@ -147,6 +119,17 @@ def _steady(name: str, interval_ms: int, jitter_ms: float = 0.0, **params: float
     rms = float(np.sqrt(np.mean((np.array(a)[sl] - basis @ np.array([c, s])) ** 2)))
     phase = (math.atan2(s, c) - math.pi + math.pi) % (2 * math.pi) - math.pi
     return phase / (w * ts), math.hypot(c, s) / (10 * w * w), rms, est.delay_samples
+
+
+@pytest.mark.parametrize(("interval_ms", "lag_ms"), [(10, 4.0), (1, 0.0)])
+def test_accel_kf_lags_by_the_readings_mean_age(interval_ms: int, lag_ms: float) -> None:
+    """A steady 2.5 Hz sinusoid, exact readings every ``interval_ms``: â lags the true a by the
+    newest reading's mean age at the poses (its default ``lag_ms`` is the MOT1100's case)."""
+    lag, gain, _, delay = _steady("accel_kf", interval_ms, lag_ms=lag_ms)
+    assert lag == pytest.approx(delay, abs=0.02)
+    assert gain == pytest.approx(1.0, abs=0.002)
+    if interval_ms == 10:
+        assert make_estimator("accel_kf", 0.004).delay_samples == delay
 
 
 def test_accel_kfl_lags_by_its_hold_at_every_pose_where_accel_kf_swings_with_the_reading_age(

@@ -5,7 +5,8 @@ Synthesises a session with the offline simulator (:mod:`loadcomp.analysis.simula
 wrenches), writes its raw streams to an MCAP file, then times
 :func:`loadcomp.recording.replay.replay` on it with the given estimators (default the four
 published ones: diff, ldd, fcfe, kf), twice: in one process (the same run's baseline) and with
-the file read in a second process (``prefetch``), whose outputs must be the same bytes. The
+the file read in a second process and the replay written in a third (``parallel``), whose
+outputs must be the same bytes. The
 real-time factor is the recording's duration over the replay's wall time. The wall clock is read
 here only, around the replays; never inside them.
 """
@@ -72,15 +73,16 @@ def run_bench(*, duration_s: float = 3600.0, estimators: Sequence[str] = PUBLISH
         ests = [EstimatorConfig(n, n) for n in estimators]
         walls: dict[bool, float] = {}
         digests: dict[bool, str] = {}
-        for prefetch in (False, True):  # the one-process replay is the same run's baseline
+        for parallel in (False, True):  # the one-process replay is the same run's baseline
             if progress is not None:
-                progress("replaying" + (" (reading in a second process)" if prefetch else ""),
+                progress("replaying" + (" (reading and writing in two more processes)"
+                                        if parallel else ""),
                          0.0)
-            out = Path(tmp) / f"replayed-{int(prefetch)}.mcap"
+            out = Path(tmp) / f"replayed-{int(parallel)}.mcap"
             t0 = time.perf_counter()
-            res = replay(src, out, estimators=ests, prefetch=prefetch)
-            walls[prefetch] = time.perf_counter() - t0
-            digests[prefetch] = hashlib.sha256(out.read_bytes()).hexdigest()
+            res = replay(src, out, estimators=ests, parallel=parallel)
+            walls[parallel] = time.perf_counter() - t0
+            digests[parallel] = hashlib.sha256(out.read_bytes()).hexdigest()
             size_out = out.stat().st_size
             out.unlink()
         size_in = src.stat().st_size

@@ -40,6 +40,7 @@ from loadcomp.recording.stored import (
     read_metadata,
     topics_of,
 )
+from loadcomp.recording.writing import WriterProcess
 from loadcomp.runtime.topics import ESTIMATE, FORCE, PEAK, POSE, message_class, relative
 
 
@@ -63,7 +64,7 @@ class SessionWriter:
     Derived messages are logged at the receive time of the sample they were computed from.
     """
 
-    def __init__(self, writer: RecordingWriter, cell: str) -> None:
+    def __init__(self, writer: RecordingWriter | WriterProcess, cell: str) -> None:
         self.w = writer
         self.cell = cell
         self.peaks: dict[str, list[pb.Peak]] = {}
@@ -108,12 +109,14 @@ class SessionWriter:
             self.counts[names[int(k)]] = self.counts.get(names[int(k)], 0) + int(c)
 
 
-PREFETCH_MIN_BYTES = 4 << 20
-"""Files this large (bytes) are read in a second process unless told otherwise
-(:func:`~loadcomp.recording.stored.iter_recorded_prefetched`). Measured on this 2-core machine,
-4 estimators, in-process: a 12.7 MB recording (38 s of cell) replays in 1.91–1.98 s instead of
-2.37–2.42 s, a 5 MB one in 1.09 s instead of 1.19–1.23 s; a 2.5 MB one gains nothing (0.62–0.68
-against 0.63–0.66 s): the reading process's start-up and first batch cost ≈ 0.08 s."""
+PARALLEL_MIN_BYTES = 4 << 20
+"""Files this large (bytes) are read in a second process
+(:func:`~loadcomp.recording.stored.iter_recorded_prefetched`) and the replay written in a third
+(:class:`~loadcomp.recording.writing.WriterProcess`) unless told otherwise. Measured on this
+2-core machine, 4 estimators, in-process, reading alone in a second process: a 12.7 MB recording
+(38 s of cell) replays in 1.91–1.98 s instead of 2.37–2.42 s, a 5 MB one in 1.09 s instead of
+1.19–1.23 s; a 2.5 MB one gains nothing (0.62–0.68 against 0.63–0.66 s): the reading process's
+start-up and first batch cost ≈ 0.08 s."""
 
 
 def _windows(path: str | Path, width: int, prefetch: bool = False
@@ -147,18 +150,18 @@ def cell_of(topics: Iterable[str]) -> str:
 def replay(source: str | Path, output: str | Path, *,
            estimators: Sequence[EstimatorConfig] | None = None,
            settings: NodeSettings | None = None, compression: str = "zstd",
-           progress: Callable[[float], None] | None = None, prefetch: bool | None = None
+           progress: Callable[[float], None] | None = None, parallel: bool | None = None
            ) -> ReplayResult:
     """Replay ``source`` into ``output`` (module docstring).
 
     ``estimators``: the estimators to run (default: those of the recording's configuration; one
     without a delay, or an ``arm`` without its mode, takes the run's calibration file's);
-    ``settings``: a NodeSettings to use instead of the recording's; ``prefetch``: read the
-    file in a second process (the same output; worth its start-up from a few MB; None:
-    when the file has :data:`PREFETCH_MIN_BYTES` or more).
+    ``settings``: a NodeSettings to use instead of the recording's; ``parallel``: read the
+    file in a second process and write the new one in a third (the same bytes; worth their
+    start-up from a few MB; None: when the file has :data:`PARALLEL_MIN_BYTES` or more).
     """
-    if prefetch is None:
-        prefetch = Path(source).stat().st_size >= PREFETCH_MIN_BYTES
+    if parallel is None:
+        parallel = Path(source).stat().st_size >= PARALLEL_MIN_BYTES
     meta = read_metadata(source)
     st = settings if settings is not None else settings_from_metadata(meta)
     if estimators is not None:
@@ -170,7 +173,8 @@ def replay(source: str | Path, output: str | Path, *,
     node = ProcessingNode(st)
     counts = {"poses": 0, "wrenches": 0}
     span: list[int] = []  # first and last wrench receive time
-    with RecordingWriter(output, compression=compression) as w:
+    with (WriterProcess(output, compression=compression) if parallel
+          else RecordingWriter(output, compression=compression)) as w:
         doc = {"source": str(source), "estimators": [e.describe() for e in st.estimators],
                "settings": st.describe()}
         for name, data in sorted(meta.items()):
@@ -182,7 +186,7 @@ def replay(source: str | Path, output: str | Path, *,
         raw_windows: list[list[Recorded]] = []
 
         def inputs() -> Iterator[Any]:
-            for win in _windows(source, window_ns(st), prefetch):
+            for win in _windows(source, window_ns(st), parallel):
                 raw_windows.append(win)
                 iw = input_window([r for r in win if relative(r.topic) in NODE_INPUTS])
                 if iw.pose is not None:

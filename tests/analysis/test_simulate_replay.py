@@ -59,7 +59,7 @@ def test_replays_are_identical_and_reproduce_the_recorded_outputs(simulated: Pat
         assert da[topic] == msgs, topic
 
 
-def test_a_large_file_is_read_in_a_second_process_with_the_same_output(
+def test_a_large_file_is_read_and_written_in_more_processes_with_the_same_bytes(
         simulated: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import loadcomp.recording.replay as replay_module
 
@@ -69,10 +69,10 @@ def test_a_large_file_is_read_in_a_second_process_with_the_same_output(
     real = replay_module.iter_recorded_prefetched
     monkeypatch.setattr(replay_module, "iter_recorded_prefetched",
                         lambda path, *args: used.append(Path(path)) or real(path, *args))
-    monkeypatch.setattr(replay_module, "PREFETCH_MIN_BYTES", simulated.stat().st_size)
-    replay(simulated, b)  # as large as the bound: read ahead in a second process
+    monkeypatch.setattr(replay_module, "PARALLEL_MIN_BYTES", simulated.stat().st_size)
+    replay(simulated, b)  # as large as the bound: read ahead and written in more processes
     assert used == [simulated]
-    assert _data(a) == _data(b)
+    assert a.read_bytes() == b.read_bytes()
 
 
 def test_a_non_causal_estimator_is_replayed_and_labelled(simulated: Path, tmp_path: Path) -> None:

@@ -70,7 +70,7 @@ delays_samples:
   arm: -0.8034
   rts: -1.2486
   accel_kf: 1.1848
-  accel_kfl: 3.1736
+  accel_kfl: 5.6565
 provenance:
   static: analysis.lab.static_calibration (simulated static tests, seed 7)
   free_air: simulated calibration, seed 1001
@@ -205,7 +205,7 @@ provenance:
       egm+ft: arm
       egm+ft+accel: accel_kfl
     worst_step_kgf:
-      accel_kfl: 0.1103
+      accel_kfl: 0.0543
       accel_kf: 0.156
       arm: 0.4253
       harmonic: 1.5215
@@ -219,12 +219,12 @@ provenance:
       harmonic_kf: 2.9027
     steps_kgf:
       accel_kfl:
-        '0': 0.0213
-        '1': 0.1103
-        '2': 0.0118
-        '3': 0.025
-        '4': 0.1072
-        '5': 0.046
+        '0': 0.0137
+        '1': 0.0509
+        '2': 0.0068
+        '3': 0.0119
+        '4': 0.0543
+        '5': 0.0176
       accel_kf:
         '0': 0.0126
         '1': 0.153

@@ -137,16 +137,19 @@ def test_accel_kfl_lags_by_its_hold_at_every_pose_where_accel_kf_swings_with_the
     """Readings every 10 ms (the MOT1100), poses every 4 ms: accel_kf's â is a staircase (its
     lag swings with the newest reading's age), accel_kfl's lags by hold_ms at every pose — the
     same sinusoid's residual is a small fraction of accel_kf's, its lag the declared one, also
-    with the readings' times jittered."""
+    with the readings' times jittered; with a hold too short for the cubic (one reading after
+    τ − hold) it interpolates linearly, with a larger residual."""
     lag_kf, _, rms_kf, _ = _steady("accel_kf", 10, lag_ms=4.0)
     for jitter in (0.0, 1.5):
         lag, gain, rms, delay = _steady("accel_kfl", 10, jitter)
         assert lag == pytest.approx(delay, abs=0.02)
-        assert delay == pytest.approx(12.0e-3 / 0.004)  # hold_ms 12, lag_ms 0
-        assert gain == pytest.approx(1.0, abs=0.003)  # (linear between readings 10 ms apart)
+        assert delay == pytest.approx(22.0e-3 / 0.004)  # hold_ms 22, lag_ms 0
+        assert gain == pytest.approx(1.0, abs=0.001)
         assert rms < 0.05 * rms_kf, (rms, rms_kf)
-    lag, _, _, delay = _steady("accel_kfl", 1, hold_ms=2.0)  # a 1 kHz sensor
-    assert lag == pytest.approx(delay, abs=0.02) and delay == pytest.approx(2.0e-3 / 0.004)
+    linear = _steady("accel_kfl", 10, hold_ms=12.0)  # one reading after τ − hold: linear only
+    assert linear[1] == pytest.approx(1.0, abs=0.003) and linear[2] > 2 * rms
+    lag, _, _, delay = _steady("accel_kfl", 1, hold_ms=3.0)  # a 1 kHz sensor
+    assert lag == pytest.approx(delay, abs=0.02) and delay == pytest.approx(3.0e-3 / 0.004)
     assert make_estimator("accel_kfl", 0.004, hold_ms=2.0, lag_ms=0.5).delay_samples == 0.625
     with pytest.raises(ValueError, match="hold_ms"):
         make_estimator("accel_kfl", 0.004, hold_ms=0.0)

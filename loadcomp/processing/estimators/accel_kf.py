@@ -2,6 +2,7 @@ r"""``accel_kf``: Kalman filter fusing the EGM position with the tool accelerome
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar
 
 import numpy as np
@@ -138,13 +139,16 @@ class AccelKalmanHeld(AccelKalman):
     at 4–6 ms.
 
     This estimator runs the same filter and keeps its posterior (p, v, a) just after each
-    reading. At pose τ it returns them interpolated linearly at τ − ``hold_ms``; beyond the
-    newest reading (one that came later than the hold), extrapolated from the last two, by one
-    reading interval at most. Before two readings, and when the readings stop, it returns the
+    reading. At pose τ it returns them interpolated at τ − ``hold_ms``: a cubic through the two
+    readings on each side (Lagrange), linear where there is one (the first readings, or a reading
+    later than the hold: extrapolated from the last two, by one reading interval at most). Linear
+    between readings 10 ms apart cuts the 10–12 Hz ringing's peaks by up to ≈ 6 %; measured at
+    65 mm / 140 cpm in free air, the cubic takes the mean peak deviation from 0.148 kgf (linear,
+    12 ms hold) to 0.045. Before two readings, and when the readings stop, it returns the
     filter's posterior at τ (the stream is then out: :mod:`loadcomp.processing.sides`). Its lag
     is ``hold_ms`` + ``lag_ms`` (the sensor's own, beyond the hold; identified in free air like
-    every estimator's delay, :mod:`loadcomp.calibration.delay`). ``hold_ms``: the reading
-    interval plus the reading's transfer jitter (12 ms for the MOT1100; 2 ms for a 1 kHz
+    every estimator's delay, :mod:`loadcomp.calibration.delay`). ``hold_ms``: two reading
+    intervals plus the reading's transfer jitter (22 ms for the MOT1100; 3 ms for a 1 kHz
     sensor). The filter's parameters are ``accel_kf``'s.
     """
 
@@ -154,7 +158,7 @@ class AccelKalmanHeld(AccelKalman):
     def __init__(self, ts_s: float = 0.004, jerk_mm_s3: float = 1.0e5,
                  sigma_pos_mm: float = 1.0, sigma_acc_mm_s2: float = 30.0,
                  bias_walk_mm_s2: float = 1.0, p0_bias_mm_s2: float = 300.0,
-                 lag_ms: float = 0.0, hold_ms: float = 12.0) -> None:
+                 lag_ms: float = 0.0, hold_ms: float = 22.0) -> None:
         if not hold_ms > 0:
             raise ValueError(f"hold_ms must be > 0, got {hold_ms}")
         self.hold_ms = float(hold_ms)
@@ -179,14 +183,25 @@ class AccelKalmanHeld(AccelKalman):
         now = super().update(t_ns, y_mm)
         h = self._held
         tq = t_ns - round(self.hold_ms * 1e6)
-        while len(h) > 2 and h[1][0] <= tq:  # (τ only grows: what is behind tq is done)
+        while len(h) > 3 and h[2][0] <= tq:  # (τ only grows: one reading before tq's is kept)
             del h[0]
         if len(h) < 2 or tq < h[0][0] or tq > 2 * h[-1][0] - h[-2][0]:
             return now  # (no readings behind τ yet, or none for more than an interval)
+        if len(h) >= 4 and h[1][0] <= tq < h[2][0]:
+            return _cubic(h[:4], tq)
         (t0, *x0), (t1, *x1) = (h[0], h[1]) if tq <= h[1][0] else (h[-2], h[-1])
         w = (tq - t0) / (t1 - t0)
         p, v, a = (u + (e - u) * w for u, e in zip(x0, x1, strict=True))
         return p, v, a
+
+
+def _cubic(pts: list[tuple[int, float, float, float]], tq: int) -> Estimate:
+    """(p, v, a) at ``tq`` (ns) on the Lagrange cubic through four (t ns, p, v, a)."""
+    ts = [q[0] for q in pts]
+    w = [math.prod((tq - ts[m]) / (ts[j] - ts[m]) for m in range(4) if m != j)
+         for j in range(4)]
+    p, v, a = (sum(w[j] * pts[j][i] for j in range(4)) for i in (1, 2, 3))
+    return p, v, a
 
 
 __all__ = ["AccelKalman", "AccelKalmanHeld"]

@@ -21,7 +21,7 @@ from collections import defaultdict
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Self
 
 import foxglove
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
@@ -101,7 +101,26 @@ def _is_panic(err: BaseException) -> bool:
     return type(err).__name__ == "PanicException"
 
 
-class RecordingWriter:
+class FinishOnExit:
+    """``with`` a writer: finished when the block ends, abandoned when it raises."""
+
+    def finish(self) -> None:
+        raise NotImplementedError
+
+    def abandon(self) -> None:
+        raise NotImplementedError
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if exc[0] is None:
+            self.finish()
+        else:
+            self.abandon()
+
+
+class RecordingWriter(FinishOnExit):
     """Writes protobuf messages to one MCAP file; not thread-safe (one writer thread).
 
     ``write_raw``/``checkpoint``/``finish`` raise OSError (e.g. ENOSPC) like any file write.
@@ -238,16 +257,6 @@ class RecordingWriter:
         self.finished = True
         if self._own:
             self._stream.close()
-
-    def __enter__(self) -> RecordingWriter:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if exc[0] is None:
-            self.finish()
-        else:
-            self.abandon()
-
 
 def log_time_of(msg: Message, fallback_ns: int) -> int:
     """MCAP ``log_time`` of a message, ns: its ``recv_time_ns``; for ``foxglove.Log`` its

@@ -22,11 +22,13 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
+from loadcomp.recording.mcapio import FinishOnExit, RecordingWriter
+
 CALLS = ("metadata", "write_many")
 """The writer's methods the pipe carries."""
 
 
-class WriterProcess:
+class WriterProcess(FinishOnExit):
     """``RecordingWriter(output, compression=…)`` in a second process (module docstring)."""
 
     def __init__(self, output: str | Path, *, compression: str = "zstd") -> None:
@@ -85,21 +87,10 @@ class WriterProcess:
         if isinstance(result, BaseException):
             raise result
 
-    def __enter__(self) -> WriterProcess:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if exc[0] is None:
-            self.finish()
-        else:
-            self.abandon()
-
 
 def _serve(output: str, compression: str, inp: IO[bytes], out: IO[bytes]) -> None:
     """The writing process: make each call on one writer until None (finish) or ``abandon``;
     then None, or the error that stopped it, on ``out``."""
-    from loadcomp.recording.mcapio import RecordingWriter
-
     result: BaseException | None = None
     try:
         w = RecordingWriter(output, compression=compression)

@@ -140,7 +140,7 @@ def diagnose_recording(path: Path, estimators: Sequence[EstimatorConfig] | None 
     node settings it was made with (``estimators`` instead of its own) and diagnosed against its
     ``sim/truth``; ValueError for a recording without one (a real cell's) or without a tare."""
     from loadcomp.proto import loadcomp_pb2 as pb
-    from loadcomp.recording.reading import node_inputs, settings_from_metadata
+    from loadcomp.recording.reading import node_inputs, settings_from_metadata, with_estimators
     from loadcomp.recording.stored import iter_recorded, read_metadata, topics_of
     from loadcomp.runtime.topics import TRUTH, relative
 
@@ -149,8 +149,9 @@ def diagnose_recording(path: Path, estimators: Sequence[EstimatorConfig] | None 
     if not truth:
         raise ValueError(f"{path}: no {TRUTH} channel — the diagnosis needs the simulated "
                          f"cell's truth (a real cell's recording has none)")
-    st = settings_from_metadata(read_metadata(path))
-    res = run_node(node_inputs(path), st.with_estimators(estimators) if estimators else st)
+    meta = read_metadata(path)
+    st = settings_from_metadata(meta)
+    res = run_node(node_inputs(path), with_estimators(st, estimators, meta) if estimators else st)
     fc = next(iter(res.forces.values()), None)
     if fc is None or not fc.tared.any():
         raise ValueError(f"{path}: no tared force sample — nothing to diagnose")

@@ -37,6 +37,7 @@ from loadcomp.runtime.topics import (
 )
 
 if TYPE_CHECKING:
+    from loadcomp.processing.estimation import EstimatorConfig
     from loadcomp.runtime.calibration_file import CalibrationFile
 
 DERIVED = (ESTIMATE + "/", FORCE + "/", PEAK + "/")
@@ -112,6 +113,15 @@ def recorded_calibration(meta: dict[str, dict[str, str]]) -> CalibrationFile | N
     return parse_calibration(cal["file_content"], cal["file"])
 
 
+def with_estimators(st: NodeSettings, estimators: Sequence[EstimatorConfig],
+                    meta: dict[str, dict[str, str]]) -> NodeSettings:
+    """A recording's settings ``st`` with ``estimators`` instead of its own: one without a
+    delay, or an ``arm`` without its mode, takes the run's recorded calibration file's."""
+    st = st.with_estimators(estimators)
+    recorded = recorded_calibration(meta)
+    return st if recorded is None else st.with_estimator_calibration(recorded)
+
+
 def settings_from_metadata(meta: dict[str, dict[str, str]]) -> NodeSettings:
     """The node settings a recording was made with: its ``node`` record, else its pipeline."""
     if "node" in meta and "json" in meta["node"]:
@@ -129,4 +139,4 @@ def settings_from_metadata(meta: dict[str, dict[str, str]]) -> NodeSettings:
 
 
 __all__ = ["DERIVED", "NODE_INPUTS", "decode", "input_window", "is_derived", "node_inputs",
-           "recorded_calibration", "settings_from_metadata"]
+           "recorded_calibration", "settings_from_metadata", "with_estimators"]

@@ -30,8 +30,8 @@ from loadcomp.recording.reading import (
     NODE_INPUTS,
     input_window,
     is_derived,
-    recorded_calibration,
     settings_from_metadata,
+    with_estimators,
 )
 from loadcomp.recording.stored import (
     Recorded,
@@ -165,10 +165,7 @@ def replay(source: str | Path, output: str | Path, *,
     meta = read_metadata(source)
     st = settings if settings is not None else settings_from_metadata(meta)
     if estimators is not None:
-        st = st.with_estimators(estimators)
-        recorded = recorded_calibration(meta)
-        if recorded is not None:  # an estimator the run did not have: the file's delay, mode
-            st = st.with_estimator_calibration(recorded)
+        st = with_estimators(st, estimators, meta)
     topics = topics_of(source)
     node = ProcessingNode(st)
     counts = {"poses": 0, "wrenches": 0}

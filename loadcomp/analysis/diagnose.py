@@ -82,12 +82,16 @@ def truth_offset(t_ns: np.ndarray, f_mes: np.ndarray, t_truth: np.ndarray,
     return best[1], best[0] ** 0.5
 
 
-def decompose(res: NodeResult, t_truth: np.ndarray, a_tool: np.ndarray, f_contact: np.ndarray,
-              m_kg: float) -> tuple[int, float, list[Diagnosis]]:
-    """The truth's offset, the front's rms and each estimator's parts (module docstring) from a
-    node's result and the truth (host ns, mm/s², N)."""
-    first = next(iter(res.forces.values()))
+def decompose(res: NodeResult, t_truth: np.ndarray, a_tool: np.ndarray, f_contact: np.ndarray
+              ) -> tuple[float, int, float, list[Diagnosis]]:
+    """The tool mass the node tared (kg), the truth's offset, the front's rms and each
+    estimator's parts (module docstring) from a node's result and the truth (host ns, mm/s², N);
+    ValueError when no force sample was tared."""
+    first = next(iter(res.forces.values()), None)
+    if first is None or not first.tared.any():
+        raise ValueError("no tared force sample: nothing to diagnose")
     ok = first.tared
+    m_kg = float(np.median(first.m_tool_kg[ok]))
     expected = f_contact - m_kg * a_tool * 1e-3
     off, front_rms = truth_offset(first.time_ns[ok], first.fz_mes_n[ok], t_truth, expected)
     rows = []
@@ -109,29 +113,24 @@ def decompose(res: NodeResult, t_truth: np.ndarray, a_tool: np.ndarray, f_contac
         err = (fc.a_mm_s2 - a_true)[fc.tared]
         rows.append(Diagnosis(name, len(dev), d, a, f, d - a - f,
                               float(np.sqrt(np.mean(err ** 2))) if len(err) else float("nan")))
-    return off, front_rms, rows
+    return m_kg, off, front_rms, rows
 
 
-def diagnose_case(cfg: PipelineConfig, case: str, seed: int, calibration: Path,
-                  names: Sequence[str] = DIAGNOSED,
+def diagnose_case(cfg: PipelineConfig, case: str, seed: int, names: Sequence[str] = DIAGNOSED,
                   adjust: Callable[[NodeSettings], NodeSettings] | None = None) -> CaseDiagnosis:
-    """Simulate ``case`` (``seed``) and diagnose ``names`` calibrated by the file
-    ``calibration`` (its delays, arm mode, tool mass), as the campaign runs them; ``adjust``:
-    a change to the settings first (an ablation of the campaign's)."""
+    """Simulate ``case`` (``seed``) and diagnose ``names`` as the pipeline runs them (its
+    calibration file's delays and arm mode fill theirs); ``adjust``: a change to the settings
+    first (an ablation of the campaign's)."""
     from loadcomp.analysis.simulate import case_session, simulate_session
-    from loadcomp.runtime.calibration_file import load_calibration
 
     params = case_session(case, seed, cfg)
     sess = simulate_session(params, cfg, with_raw=False)
-    comp = cfg.compensator.model_copy(update={"calibration": None})
-    f = load_calibration(calibration)
-    st = NodeSettings.from_config(cfg.model_copy(update={"compensator": comp})).with_estimators(
-        estimator_configs(names, params.procedure[0].rate_cpm)).with_calibration(
-        f, str(calibration))
+    st = NodeSettings.from_config(
+        cfg, estimators=estimator_configs(names, params.procedure[0].rate_cpm))
     res = run_node(sess.inputs, adjust(st) if adjust is not None else st)
-    off, front_rms, rows = decompose(res, sess.truth_t_ns, sess.truth.a_true_mm_s2,
-                                     sess.truth.contact_force_n, f.tool_mass_kg)
-    return CaseDiagnosis(case, seed, f.tool_mass_kg, off / 1e6, front_rms, rows)
+    m, off, front_rms, rows = decompose(res, sess.truth_t_ns, sess.truth.a_true_mm_s2,
+                                        sess.truth.contact_force_n)
+    return CaseDiagnosis(case, seed, m, off / 1e6, front_rms, rows)
 
 
 def diagnose_recording(path: Path, estimators: Sequence[EstimatorConfig] | None = None
@@ -152,14 +151,13 @@ def diagnose_recording(path: Path, estimators: Sequence[EstimatorConfig] | None 
     meta = read_metadata(path)
     st = settings_from_metadata(meta)
     res = run_node(node_inputs(path), with_estimators(st, estimators, meta) if estimators else st)
-    fc = next(iter(res.forces.values()), None)
-    if fc is None or not fc.tared.any():
-        raise ValueError(f"{path}: no tared force sample — nothing to diagnose")
-    m = float(np.median(fc.m_tool_kg[fc.tared]))
-    off, front_rms, rows = decompose(
-        res, np.array([x.recv_time_ns for x in truth], dtype=np.int64),
-        np.array([x.a_true_mm_s2 for x in truth]), np.array([x.contact_force_n for x in truth]),
-        m)
+    try:
+        m, off, front_rms, rows = decompose(
+            res, np.array([x.recv_time_ns for x in truth], dtype=np.int64),
+            np.array([x.a_true_mm_s2 for x in truth]),
+            np.array([x.contact_force_n for x in truth]))
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
     return CaseDiagnosis(str(path), None, m, off / 1e6, front_rms, rows)
 
 

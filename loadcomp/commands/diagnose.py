@@ -73,13 +73,10 @@ def diagnose_command(
         err.print("[red]the pipeline names no calibration file[/red] (compensator.calibration): "
                   "the diagnosis runs the estimators as calibrated")
         raise typer.Exit(2)
-    cal = cfg.compensator.calibration
-    if not cal.is_absolute():
-        cal = (config if config is not None else Path("pipeline.yaml")).parent / cal
     seed = campaign_seed(case) if seed is None else seed
     try:
         with err.status(f"simulating {case} (seed {seed})"):
-            d = diagnose_case(cfg, case, seed, cal, tuple(estimator) if estimator else DIAGNOSED)
+            d = diagnose_case(cfg, case, seed, tuple(estimator) if estimator else DIAGNOSED)
     except (KeyError, ValueError) as e:
         err.print(f"[red]{e}[/red]")
         raise typer.Exit(2) from None

@@ -25,8 +25,7 @@ def test_the_parts_go_where_the_error_was_made() -> None:
     second difference's. With the load cell's gain 3 % off, the front's part moves by ≈ 3 % of
     the peak while each estimator's acceleration part stays where it was."""
     cfg = load_config(ROOT / "pipeline.yaml")
-    cal = ROOT / "cell1.calibration.yaml"
-    d = diagnose_case(cfg, CASE, 3, cal, ("diff", "accel_kfl"))
+    d = diagnose_case(cfg, CASE, 3, ("diff", "accel_kfl"))
     assert abs(d.truth_offset_ms) < 10.0 and d.front_rms_n < 3.0
     by = {r.estimator: r for r in d.rows}
     assert set(by) == {"diff", "accel_kfl"} and all(r.n >= 5 for r in d.rows)
@@ -35,7 +34,7 @@ def test_the_parts_go_where_the_error_was_made() -> None:
         assert r.acceleration_kgf + r.force_front_kgf + r.peak_shape_kgf == pytest.approx(
             r.deviation_kgf)
     assert by["accel_kfl"].accel_rms_mm_s2 < 0.3 * by["diff"].accel_rms_mm_s2
-    off = diagnose_case(cfg, CASE, 3, cal, ("diff", "accel_kfl"), adjust=lambda s: replace(
+    off = diagnose_case(cfg, CASE, 3, ("diff", "accel_kfl"), adjust=lambda s: replace(
         s, calibration=replace(s.calibration, gain=s.calibration.gain * 1.03)))
     for r in off.rows:  # 3 % of a peak of ≈ 70 kgf (the TA22 spring at 50 mm): 1–3 kgf
         moved = r.force_front_kgf - by[r.estimator].force_front_kgf
@@ -63,7 +62,7 @@ def test_a_recording_of_the_simulated_cell_is_diagnosed_against_the_truth_it_rec
     rec = tmp_path / "sim.mcap"
     loadcomp("simulate", "--case", CASE, "--seed", "3", "--out", str(rec), "-e", "arm")
     got = json.loads(loadcomp("diagnose", str(rec), "--json").stdout)
-    want = diagnose_case(load_config(cfg), CASE, 3, ROOT / "cell1.calibration.yaml", ("arm",))
+    want = diagnose_case(load_config(cfg), CASE, 3, ("arm",))
     assert got["seed"] is None and got["case"] == str(rec)
     (row,) = got["rows"]
     assert row["estimator"] == "arm" and row["n"] == want.rows[0].n

@@ -97,3 +97,12 @@ def wait_up(proc: subprocess.Popen[str]) -> None:
         if "all services up" in line:
             return
     raise AssertionError("the run never came up")
+
+
+def killed_logs(log_dir: Path, launcher: str) -> str:
+    """The end of the log of each service the launcher had to kill (its threads' stacks, dumped
+    on SIGUSR1 before the kill): what an assertion on a run's exit code should show."""
+    launcher = " ".join(launcher.split())  # the console wraps its lines
+    return "".join(f"\n--- {p.name} ---\n{p.read_text()[-4000:]}"
+                   for p in sorted(log_dir.glob("*.log"))
+                   if f"{p.stem} did not stop" in launcher)

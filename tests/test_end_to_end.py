@@ -12,7 +12,7 @@ import yaml
 
 from loadcomp.runtime.config import load_config
 from loadcomp.sim import CellModel, CellParams, cell_params
-from tests.helpers import start_run, wait_up, write_pipeline
+from tests.helpers import killed_logs, start_run, wait_up, write_pipeline
 from tests.live_runs import SHORT_SIM, LiveRun
 from tests.mcap_check import decode_with_embedded_schemas
 
@@ -45,7 +45,8 @@ def _rate(samples: list[tuple[int, int, object]]) -> float:
 @pytest.fixture(scope="module")
 def run(default_run: LiveRun) -> tuple[Path, dict[str, list]]:
     """The pipeline file and what `loadcomp run` recorded with it (the suite's default run)."""
-    assert default_run.returncode == 0, default_run.err
+    assert default_run.returncode == 0, default_run.err + killed_logs(
+        default_run.out.with_suffix(".logs"), default_run.err)
     assert default_run.out.exists()
     return default_run.cfg, default_run.decoded()
 
@@ -123,7 +124,7 @@ def test_garbage_datagrams_are_counted_and_nothing_is_lost(tmp_path: Path) -> No
         _, err = proc.communicate(timeout=60)
     finally:
         proc.kill()
-    assert proc.returncode == 0, err
+    assert proc.returncode == 0, err + killed_logs(out.with_suffix(".logs"), err)
     rec = decode_with_embedded_schemas(out)
     egm_diag = rec["cell1/diag/egm_ingest"][-1][2]
     assert egm_diag.malformed == n

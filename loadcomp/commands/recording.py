@@ -4,12 +4,10 @@
 from __future__ import annotations
 
 import json
-import signal
 import tempfile
 import threading
 import time
 from pathlib import Path
-from types import FrameType
 from typing import Annotated
 
 import typer
@@ -100,6 +98,7 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
         from loadcomp.recording.play import PlayError
         from loadcomp.recording.play import play as do_play
         from loadcomp.runtime.config import ConfigError, load_config
+        from loadcomp.runtime.signals import StopOnSignal
 
         try:
             cfg = load_config(config)
@@ -108,20 +107,12 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
             raise typer.Exit(2) from None
         chosen = [t for arg in topics or [] for t in arg.split(",") if t.strip()] or None
         stop = threading.Event()
-
-        def _on_signal(_s: int, _f: FrameType | None) -> None:
-            stop.set()
-
-        old_int = signal.signal(signal.SIGINT, _on_signal)
-        old_term = signal.signal(signal.SIGTERM, _on_signal)
         try:
-            report = do_play(file, cfg, rate=rate, topics=chosen, wait_s=wait, stop=stop)
+            with StopOnSignal(stop):  # Ctrl-C / SIGTERM: stop, never from inside the handler
+                report = do_play(file, cfg, rate=rate, topics=chosen, wait_s=wait, stop=stop)
         except PlayError as err:
             err_console.print(f"[red]{err}[/red]")
             raise typer.Exit(1) from None
-        finally:
-            signal.signal(signal.SIGINT, old_int)
-            signal.signal(signal.SIGTERM, old_term)
         if not report.subscribers_matched:
             err_console.print(f"[yellow]no subscriber matched within {wait:g} s; "
                               "published anyway[/yellow]")

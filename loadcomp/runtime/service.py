@@ -20,7 +20,6 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterable
-from types import FrameType
 from typing import Protocol
 
 import zenoh
@@ -31,6 +30,7 @@ from loadcomp.runtime.config import ConfigError, PipelineConfig, load_config
 from loadcomp.runtime.diag import DiagCounters
 from loadcomp.runtime.logbus import install_log_handler
 from loadcomp.runtime.redaction import RedactingStream, Redactor, configured_secrets
+from loadcomp.runtime.signals import StopOnSignal
 
 log = logging.getLogger("loadcomp")
 
@@ -94,6 +94,10 @@ class EventSource(Protocol):
     def new_events(self) -> list[str]: ...
 
 
+SLOW_CLOSE_S = 2.0
+"""A session close slower than this is logged (the launcher kills a child after 15 s)."""
+
+
 class Service:
     """The running context of one service process."""
 
@@ -120,6 +124,12 @@ class Service:
 
     def stop(self) -> None:
         self._stop.set()
+
+    @property
+    def stop_event(self) -> threading.Event:
+        """The event :attr:`stopping` reads (set it from another thread, never from a signal
+        handler: see :mod:`loadcomp.runtime.signals`)."""
+        return self._stop
 
     def wait(self, seconds: float) -> bool:
         """Sleep up to ``seconds``; True if asked to stop meanwhile."""
@@ -150,11 +160,15 @@ class Service:
 
     def close(self) -> None:
         if self._session is not None:
+            t0 = time.monotonic()
             try:
                 self.publish_diag(force=True)
             finally:
                 self._session.close()
                 self._session = None
+                took = time.monotonic() - t0
+                if took > SLOW_CLOSE_S:  # a stop the launcher may have to kill: say where
+                    log.warning("closing the Zenoh session took %.1f s", took)
 
     # -- helpers ----------------------------------------------------------------------------------
     def publisher(self, *topic: str, type_name: str, latched: bool = False) -> Publisher:
@@ -270,22 +284,20 @@ def _run(
     # log records → <cell>/log/<name> (foxglove.Log)
     log_handler = install_log_handler(name, cfg, svc.on_session, redact)
 
-    def _on_signal(signum: int, _frame: FrameType | None) -> None:
-        svc.stop()
-
-    signal.signal(signal.SIGTERM, _on_signal)
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # the launcher's "why are you stuck"
-    signal.signal(signal.SIGINT, _on_signal)
-    try:
-        body(svc)
-    except Exception:
-        log.exception("%s failed", name)
-        return 1
-    finally:
-        if memory_trace is not None:
-            memory_trace.report()
-        log_handler.close()  # publishes what is queued, before the session closes
-        svc.close()
+    with StopOnSignal(svc.stop_event):  # SIGTERM/SIGINT: the stop flag, set off the main thread
+        try:
+            body(svc)
+        except Exception:
+            log.exception("%s failed", name)
+            return 1
+        finally:
+            if svc.stopping:  # the stop's timeline in the log: asked, body done, closed
+                log.info("stopping")
+            if memory_trace is not None:
+                memory_trace.report()
+            log_handler.close()  # publishes what is queued, before the session closes
+            svc.close()
     return 0
 
 

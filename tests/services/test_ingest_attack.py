@@ -48,7 +48,7 @@ from loadcomp.runtime.config import PipelineConfig, load_config
 from loadcomp.runtime.topics import unbatched
 from loadcomp.sim import CellModel, cell_params
 from services.robot_sim import TM_AT_CYCLE_0_MS
-from tests.helpers import ROOT, start_run, write_pipeline
+from tests.helpers import ROOT, killed_logs, start_run, write_pipeline
 from tests.mcap_check import decode_with_embedded_schemas
 from tests.services.attack import (
     EGM_KINDS,
@@ -225,16 +225,8 @@ def _run(tmp: Path) -> tuple[dict[str, list[Any]], PipelineConfig,
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 0, "".join(logs) + _killed_logs(tmp / "run.logs", "".join(logs))
+    assert proc.returncode == 0, "".join(logs) + killed_logs(tmp / "run.logs", "".join(logs))
     return decode_with_embedded_schemas(out), cfg, phases
-
-
-def _killed_logs(log_dir: Path, launcher: str) -> str:
-    """The end of the log of each service the launcher had to kill (its threads' stacks)."""
-    launcher = " ".join(launcher.split())  # the console wraps its lines
-    return "".join(f"\n--- {p.name} ---\n{p.read_text()[-4000:]}"
-                   for p in sorted(log_dir.glob("*.log"))
-                   if f"{p.stem} did not stop" in launcher)
 
 
 def _attack(cfg: PipelineConfig, phases: dict[str, list[Phase]]) -> None:

@@ -1,4 +1,4 @@
-"""Operations commands: ``bench pipeline``."""
+"""Operations commands: ``bench pipeline``, ``bench bus``."""
 
 from __future__ import annotations
 
@@ -77,7 +77,45 @@ def print_pipeline_report(r: dict[str, Any], console: Console) -> None:
                       "subscriber that does nothing with them)")
 
 
+def print_bus_report(r: dict[str, Any], console: Console) -> None:
+    t = Table(title=f"bus bench: one Zenoh stream, {r['payload_bytes']} B samples, "
+                    f"{r['duration_s']:g} s per rate")
+    for col in ("rate Hz", "received/s", "subscriber % of a core", "µs per sample",
+                "publisher % of a core", "µs per sample"):
+        t.add_column(col)
+    for x in r["rates"]:
+        t.add_row(f"{x['rate_hz']:g}", f"{x['received_per_s']:.0f}", f"{x['sub_cpu_pct']:.2f}",
+                  f"{x['sub_us_per_sample']:.0f}", f"{x['pub_cpu_pct']:.2f}",
+                  f"{x['pub_us_per_sample']:.0f}")
+    console.print(t)
+
+
 def register(app: typer.Typer, bench: typer.Typer) -> None:
+    @bench.command("bus")
+    def bench_bus(
+        rates: Annotated[str, typer.Option(help="rates to measure, Hz, comma-separated")
+                         ] = "100,250,1000",
+        duration: Annotated[float, typer.Option(help="seconds measured per rate")] = 5.0,
+        payload: Annotated[int, typer.Option(help="bytes per sample")] = 200,
+        as_json: Annotated[bool, typer.Option("--json", help="all figures as JSON")] = False,
+    ) -> None:
+        """CPU one Zenoh stream costs its publisher and its subscriber, per rate (two processes
+        on 127.0.0.1): the bus's share of ``bench pipeline``'s figure."""
+        from loadcomp.analysis.bench_bus import run_bus_bench
+
+        try:
+            hz = [float(x) for x in rates.split(",") if x.strip()]
+        except ValueError:
+            raise typer.BadParameter(f"not a list of rates: {rates!r}", param_hint="--rates"
+                                     ) from None
+        if not hz or min(hz) <= 0:
+            raise typer.BadParameter("rates must be positive", param_hint="--rates")
+        result = run_bus_bench(hz, duration, payload)
+        if as_json:
+            typer.echo(json.dumps(result, indent=2, default=float))
+        else:
+            print_bus_report(result, Console())
+
     @bench.command("pipeline")
     def bench_pipeline(
         duration: Annotated[float, typer.Option(help="seconds of streaming to measure")] = 60.0,

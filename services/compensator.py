@@ -9,7 +9,9 @@ waits until an estimate with time ≥ t + delay exists, at most ``bound_ms``; on
 is flagged ``late`` and counted) → ``<cell>/forces`` (what one message released, every estimator's,
 in one ``ForceBatch``; recorded as ``force/<estimator>``, one message per sample); per compression
 the peaks of the raw and compensated forces, the depth and the reference (``sim/truth`` or a known
-spring) → ``<cell>/peak/<estimator>``.
+spring) → ``<cell>/peak/<estimator>``, with a free-air reference (``peaks.free_air_reference``)
+also less its mean deviation for the step's motion (peaks of a motion it lacks: counted as
+``free_air_uncorrected`` on diag).
 """
 
 from __future__ import annotations
@@ -30,7 +32,12 @@ log = logging.getLogger("loadcomp")
 
 
 def body(svc: Service) -> None:
-    live = LiveCompensator(NodeSettings.from_config(svc.cfg, base_dir=Path.cwd()))
+    st = NodeSettings.from_config(svc.cfg, base_dir=Path.cwd())
+    if st.free_air_reference is not None:
+        ref = st.free_air_reference
+        log.info("peaks also less the free-air reference %s (%s)", ref.source,
+                 ", ".join(m.label for m in ref.motions))
+    live = LiveCompensator(st)
     node = live.node
     forces = svc.publisher(FORCES, type_name="loadcomp.ForceBatch")
     peaks = {n: svc.publisher(PEAK, n, type_name="loadcomp.Peak") for n in node.names}
@@ -64,6 +71,8 @@ def body(svc: Service) -> None:
             d.extra["late"] = c.late_forces
             d.extra["late_states"] = c.late_states
             d.extra["peaks"] = c.peaks
+            if st.free_air_reference is not None:  # peaks of a motion the reference lacks
+                d.extra["free_air_uncorrected"] = node.peaks.uncorrected
             d.extra["handler_errors"] = inputs.handler_errors
             tare = node.tare.results[-1] if node.tare.results else None
             if tare is not None:

@@ -32,7 +32,7 @@ def synthesize(path: str | Path, duration_s: float, cfg: PipelineConfig, *, seed
     """Write the raw streams of a simulated session of about ``duration_s`` seconds."""
     from loadcomp.analysis.simulate import simulate_session
     from loadcomp.recording.mcapio import RecordingWriter
-    from loadcomp.recording.replay import SessionWriter
+    from loadcomp.recording.writing import SessionWriter
     from loadcomp.sim.params import CellParams, cell_params, with_sim
 
     base = cell_params(cfg)

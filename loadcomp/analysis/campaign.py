@@ -23,6 +23,8 @@ Steps (all deterministic; seeds fixed per case):
 4. **Ablations**: the best causal estimator (smallest worst-case |mean deviation|) and the
    published ``kf`` (which lags ≈ 11 samples, so delay matching shows) again, with one
    correction switched off at a time (:data:`CORRECTIONS`).
+5. **Free-air reference** (``free_air_reference``, off by default): each case again, less the
+   mean deviation of a free-air run of its motion (:mod:`loadcomp.analysis.free_air_ref`).
 
 Cases run in parallel over ``jobs`` processes (default 2), each case simulated once for its main
 run and its ablations. Rows: ``case``, ``estimator`` (``none``: uncompensated), ``causal``,
@@ -40,12 +42,18 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from multiprocessing import get_context
 from typing import Any
 
 import numpy as np
 
+from loadcomp.analysis.free_air_ref import (
+    REFERENCE_SEED,
+    corrected_rows,
+    print_reference,
+    reference_cases,
+)
 from loadcomp.analysis.lab import StaticCalibration, static_calibration
 from loadcomp.calibration.cell import CellIdentification
 from loadcomp.calibration.procedure import calibrate_cell, uncalibrated
@@ -211,6 +219,9 @@ class CampaignResult:
     cases: list[str]
     estimators: list[str]
     ablated: list[str]
+    reference_rows: list[dict[str, Any]] = field(default_factory=list)
+    """With ``free_air_reference``: the case rows less their free-air reference run's
+    (:mod:`loadcomp.analysis.free_air_ref`)."""
 
     def target_met(self) -> bool:
         """Best causal ≤ 0.4 kgf in every case and ≤ 0.2 kgf in free air (all corrections)."""
@@ -238,8 +249,11 @@ def best_causal(rows: Sequence[dict[str, Any]], sensors: str = EGM_FT) -> str:
 def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
                  estimators: Sequence[str] = DEFAULT_ESTIMATORS, seed: int = 1, jobs: int = 2,
                  ablate: Sequence[str] | None = None, corrections: Sequence[str] | None = None,
-                 progress: Callable[[str, int, int], None] | None = None) -> CampaignResult:
-    """The whole campaign (module docstring); ``progress(stage, done, total)``."""
+                 progress: Callable[[str, int, int], None] | None = None,
+                 free_air_reference: bool = False) -> CampaignResult:
+    """The whole campaign (module docstring); ``progress(stage, done, total)``;
+    ``free_air_reference``: also each case less a free-air run of its motion
+    (:mod:`loadcomp.analysis.free_air_ref`)."""
     cases = list(cases) if cases is not None else validation_cases()
     corr = tuple(corrections) if corrections is not None else tuple(CORRECTIONS)
     tol = cfg.peaks.tolerance_kgf
@@ -252,20 +266,23 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
     arm = ident.arm_config().params
     cfg_json = cfg.model_dump_json()
     dl = tuple(sorted(delays.items()))
-    total = len(cases) * 2
+    refs = reference_cases(cases) if free_air_reference else []
+    total = len(cases) * 2 + len(refs)
     done = 0
     rows: list[dict[str, Any]] = []
 
     inputs: dict[str, NodeInputs] = {}
 
-    def run(jobs_list: list[_Job], stage: str) -> list[dict[str, Any]]:
+    def run(jobs_list: list[_Job], stage: str, keep: bool = True) -> list[dict[str, Any]]:
+        """The jobs' rows; ``keep``: their inputs kept for the ablations (the cases')."""
         nonlocal done
         out: list[dict[str, Any]] = []
 
         def take(job: _Job, res: tuple[list[dict[str, Any]], NodeInputs]) -> None:
             nonlocal done
             out.extend(res[0])
-            inputs[job.case] = res[1]
+            if keep:
+                inputs[job.case] = res[1]
             done += 1
             if progress:
                 progress(stage, done, total)
@@ -283,16 +300,23 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
             for i, c in enumerate(cases)]
     rows += run(main, "cases")
     best = best_causal(rows)
+    ref_rows: list[dict[str, Any]] = []
+    if refs:
+        ref_jobs = [_Job(cfg_json, base, c, REFERENCE_SEED + i, tuple(estimators), dl, arm, (),
+                         (), tol) for i, c in enumerate(refs)]
+        ref_rows = corrected_rows(rows, run(ref_jobs, "free-air reference runs", keep=False),
+                                  tol)
     if ablate is None:
         ablate = [best] + (["kf"] if "kf" in estimators and best != "kf" else [])
     abl_names = tuple(ablate)
     if not abl_names or not corr:
-        return CampaignResult(rows, cal, ident, delays, best, cases, list(estimators), [])
+        return CampaignResult(rows, cal, ident, delays, best, cases, list(estimators), [],
+                              ref_rows)
     abl = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, arm, abl_names, corr, tol,
                 inputs.get(c)) for i, c in enumerate(cases)]
     rows += run(abl, f"ablations ({', '.join(abl_names)})")
     return CampaignResult(rows, cal, ident, delays, best, cases, list(estimators),
-                          list(abl_names))
+                          list(abl_names), ref_rows)
 
 
 # --------------------------------------------------------------------------- output
@@ -363,14 +387,14 @@ def print_campaign(res: CampaignResult, tol: float, console: Any = None) -> None
     fused = [r for r in res.rows if r.get("sensors") == EGM_FT_ACCEL and r["causal"]
              and r["correction"] is None and r["mean_dev_kgf"] is not None]
     if fused:
-        try:
-            bf = best_causal(fused, EGM_FT_ACCEL)
-        except ValueError:
-            return
+        bf = best_causal(fused, EGM_FT_ACCEL)
         wf = max(abs(r["mean_dev_kgf"]) for r in fused if r["estimator"] == bf)
         ok = "[green]met[/green]" if wf <= 0.1 else "[red]NOT met[/red]"
         con.print(f"with the tool accelerometer ({EGM_FT_ACCEL}, moonshot ≤ 0.1 kgf everywhere): "
                   f"{ok} — best {bf}, worst case |mean| {wf:.3f} kgf")
+    if res.reference_rows:
+        print_reference(res.reference_rows, res.cases, ["none", *res.estimators],
+                        best_causal(res.reference_rows), tol, con)
 
 
 def plot_campaign(res: CampaignResult, out_dir: str, tol: float) -> list[str]:

@@ -12,6 +12,13 @@ excluded because their data was incomplete, with the reason; and what the study 
 reference instruments when the recording has them (``study``:
 :mod:`loadcomp.analysis.study_figures`, fig. 5.3 estimate vs accelerometer, fig. 6.2 robot vs
 interferometer depth). ``--plot DIR`` writes PNG figures (matplotlib, Agg backend).
+
+**Free-air reference** (:mod:`loadcomp.processing.free_air`): with one — the run's own
+(``peaks.free_air_reference``, recorded with it) or one given — every stream's peaks are taken
+less the reference's mean deviation for their step's programmed motion, the reference's U95
+combined into theirs; a stream the reference lacks stays as measured (and says so), and a run
+with a motion the reference lacks is refused (:class:`FreeAirMismatch`): it must be a free-air
+run of the same program.
 """
 
 from __future__ import annotations
@@ -25,10 +32,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from loadcomp.processing.free_air import (
+    RAW,
+    FreeAirReference,
+    Motions,
+    less_reference,
+    motion_at,
+    motion_label,
+    with_reference_u95,
+)
 from loadcomp.processing.peak_stage import LATE, UNTARED
 from loadcomp.processing.peaks import KGF_N, PeakSummary, summarize
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.recording.reading import node_inputs, settings_from_metadata
+from loadcomp.recording.reading import node_inputs, recorded_motions, settings_from_metadata
 from loadcomp.recording.stored import iter_recorded, read_metadata, topics_of
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.topics import FORCE, PEAK, TRUTH, leaf, relative
@@ -45,6 +61,7 @@ class StreamReport:
     causal: bool | None
     summary: PeakSummary
     free_air: bool
+    corrected: bool = False  # less the free-air reference (a stream it lacks: as measured)
 
 
 @dataclass(frozen=True)
@@ -67,6 +84,7 @@ class Report:
     reference_u_rel: float = 0.0
     excluded: list[Excluded] = field(default_factory=list)
     study: dict[str, Any] | None = None  # the study's figures 5.3 and 6.2 (study_figures)
+    free_air_reference: dict[str, Any] | None = None  # the reference's source and motions
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able; ``study`` only when it was computed."""
@@ -75,6 +93,8 @@ class Report:
             d = r.summary.to_dict()
             d["causal"] = r.causal
             d["free_air"] = r.free_air
+            if self.free_air_reference is not None:
+                d["free_air_corrected"] = r.corrected
             return d
 
         return {"source": self.source, "tolerance_kgf": self.tolerance_kgf,
@@ -82,31 +102,78 @@ class Report:
                 "uncompensated": one(self.uncompensated),
                 "estimators": {k: one(v) for k, v in self.estimators.items()},
                 "excluded": [asdict(e) for e in self.excluded],
-                **({"study": self.study} if self.study is not None else {})}
+                **({"study": self.study} if self.study is not None else {}),
+                **({"free_air_reference": self.free_air_reference}
+                   if self.free_air_reference is not None else {})}
+
+
+class FreeAirMismatch(ValueError):
+    """The free-air reference has no run of a motion the run has (not the same program)."""
 
 
 def build_report(peaks: Mapping[str, Sequence[pb.Peak]], *, source: str = "",
-                 tolerance_kgf: float = 0.4, reference_u_rel: float = 0.0) -> Report:
-    """Summaries of every estimator's counted peaks that have a reference, and of the raw."""
+                 tolerance_kgf: float = 0.4, reference_u_rel: float = 0.0,
+                 free_air: FreeAirReference | None = None, motions: Motions = ()) -> Report:
+    """Summaries of every estimator's counted peaks that have a reference, and of the raw;
+    ``free_air``: less that reference (module docstring), the peaks' motions from ``motions``
+    (the run's)."""
     reps: dict[str, StreamReport] = {}
     raw: StreamReport | None = None
+
+    def summary(stream: str, values: list[float], refs: list[float], free: bool,
+                use: list[pb.Peak]) -> PeakSummary:
+        ref_u95 = 0.0
+        if corrects(stream):
+            assert free_air is not None
+            values, ref_u95 = _less_free_air(free_air, motions, stream, use, values)
+        s = summarize(values, refs, free_air=free, tolerance_kgf=tolerance_kgf,
+                      reference_u_rel=reference_u_rel)
+        return with_reference_u95(s, ref_u95, tolerance_kgf) if corrects(stream) else s
+
+    def corrects(stream: str) -> bool:
+        return free_air is not None and stream in free_air.streams
+
     for name, lst in peaks.items():
         use = [p for p in lst if p.counted and p.HasField("reference_force_n")]
         free = bool(use) and all(p.free_air for p in use)
         refs = [p.reference_force_n for p in use]
-        s = summarize([p.peak_force_n for p in use], refs, free_air=free,
-                      tolerance_kgf=tolerance_kgf, reference_u_rel=reference_u_rel)
+        s = summary(name, [p.peak_force_n for p in use], refs, free, use)
         causal = use[0].causal if use else (lst[0].causal if lst else None)
-        reps[name] = StreamReport(name, causal, s, free)
+        reps[name] = StreamReport(name, causal, s, free, corrects(name))
         if raw is None or (raw.summary.n < len(use)):
-            raw = StreamReport("none", None, summarize(
-                [p.raw_peak_force_n for p in use], refs, free_air=free,
-                tolerance_kgf=tolerance_kgf, reference_u_rel=reference_u_rel), free)
+            raw = StreamReport(RAW, None, summary(RAW, [p.raw_peak_force_n for p in use], refs,
+                                                  free, use), free, corrects(RAW))
     if raw is None:
-        raw = StreamReport("none", None, summarize([], [], free_air=False), False)
+        raw = StreamReport(RAW, None, summarize([], [], free_air=False), False)
     excluded = [Excluded(name, p.cycle, p.step, p.cycle_in_step, p.incomplete_reason)
                 for name, lst in peaks.items() for p in lst if p.incomplete and p.step >= 0]
-    return Report(source, raw, reps, tolerance_kgf, reference_u_rel, excluded)
+    rep = Report(source, raw, reps, tolerance_kgf, reference_u_rel, excluded)
+    if free_air is not None:
+        rep.free_air_reference = free_air.describe()
+    return rep
+
+
+def _less_free_air(ref: FreeAirReference, motions: Motions, stream: str,
+                   peaks: Sequence[pb.Peak], values: Sequence[float]) -> tuple[list[float], float]:
+    """``values`` (N, one per peak) less ``stream``'s reference mean for each peak's motion, and
+    the largest reference U95 they used (N); FreeAirMismatch when a motion has no reference."""
+    out: list[float] = []
+    u95 = 0.0
+    missing: set[str] = set()
+    for p, v in zip(peaks, values, strict=True):
+        m = motion_at(motions, p.time_ns)
+        e = None if m is None else ref.entry(stream, *m)
+        if e is None:
+            missing.add("no programmed motion" if m is None else motion_label(*m))
+            continue
+        out.append(less_reference(v, e[0]))
+        u95 = max(u95, e[1])
+    if missing:
+        has = ", ".join(m.label for m in ref.motions) or "none"
+        raise FreeAirMismatch(
+            f"the free-air reference {ref.source} has no run of {', '.join(sorted(missing))} "
+            f"(it has {has}): record a free-air run of the same program")
+    return out, u95
 
 
 # --------------------------------------------------------------------------- from files
@@ -162,10 +229,15 @@ def peaks_from_forces(path: str | Path) -> dict[str, list[pb.Peak]]:
 
 
 def report_file(path: str | Path, *, tolerance_kgf: float | None = None,
-                reference_u_rel: float | None = None, study: bool = False) -> Report:
+                reference_u_rel: float | None = None, study: bool = False,
+                free_air: FreeAirReference | None = None, recorded_free_air: bool = True
+                ) -> Report:
     """The report of a recording; tolerance and the reference's relative uncertainty from its
-    pipeline (``peaks.tolerance_kgf``, ``peaks.reference_u_rel``) unless given."""
+    pipeline (``peaks.tolerance_kgf``, ``peaks.reference_u_rel``) unless given. ``free_air``:
+    less that reference; else, with ``recorded_free_air``, less the run's own (if it had one)."""
     meta = read_metadata(path)
+    if free_air is None and recorded_free_air:
+        free_air = settings_from_metadata(meta).free_air_reference
     cfg = None
     if "pipeline" in meta and "config_json" in meta["pipeline"]:
         cfg = PipelineConfig.model_validate_json(meta["pipeline"]["config_json"])
@@ -176,7 +248,9 @@ def report_file(path: str | Path, *, tolerance_kgf: float | None = None,
     peaks = read_peaks(path)
     if not any(peaks.values()):
         peaks = peaks_from_forces(path)
-    rep = build_report(peaks, source=str(path), tolerance_kgf=tol, reference_u_rel=u_rel)
+    rep = build_report(peaks, source=str(path), tolerance_kgf=tol, reference_u_rel=u_rel,
+                       free_air=free_air,
+                       motions=recorded_motions(path) if free_air is not None else ())
     if study:  # the study's figures (``--study``; the run catalog keeps the peak report only)
         from loadcomp.analysis.study_figures import study_figures
 
@@ -194,7 +268,9 @@ def print_report(rep: Report, console: Any = None) -> None:
     from rich.table import Table
 
     con = console or Console()
-    t = Table(title=f"Peak force deviation from the reference — {rep.source}",
+    fr = rep.free_air_reference
+    t = Table(title=f"Peak force deviation from the reference — {rep.source}"
+                    + ("" if fr is None else f", less the free-air run {fr['source']}"),
               caption=f"counted compressions; U: expanded uncertainty of the mean (k = 2); "
                       f"pass: |mean| ≤ {rep.tolerance_kgf:g} kgf")
     for col in ("stream", "causal", "n", "mean dev N", "mean dev kgf", "mean dev %",
@@ -205,12 +281,21 @@ def print_report(rep: Report, console: Any = None) -> None:
         s = r.summary
         ok = "—" if s.passed is None else ("[green]pass[/green]" if s.passed else
                                            "[red]FAIL[/red]")
-        t.add_row("uncompensated" if r.name == "none" else r.name,
+        name = "uncompensated" if r.name == RAW else r.name
+        if fr is not None and not r.corrected:
+            name += " (as measured: not in the reference)"
+        t.add_row(name,
                   "" if r.causal is None else ("yes" if r.causal else "no"), str(s.n),
                   _fmt(s.mean_dev_n, "+.3f"), _fmt(s.mean_dev_kgf, "+.4f"),
                   _fmt(s.mean_dev_pct, "+.3f"), _fmt(s.u95_kgf, ".4f"),
                   _fmt(s.max_abs_dev_kgf, ".4f"), ok)
     con.print(t)
+    if fr is not None:
+        for m in fr["motions"]:
+            means = ", ".join(f"{'uncompensated' if k == RAW else k} {v / KGF_N:+.3f}"
+                              for k, v in m["mean_dev_n"].items())
+            con.print(f"free-air reference, {motion_label(m['depth_mm'], m['rate_cpm'])} "
+                      f"({m['peaks']} peaks), mean deviation kgf: {means}")
     by_cycle: dict[tuple[int, int, int], dict[str, str]] = {}
     for e in rep.excluded:
         by_cycle.setdefault((e.cycle, e.step, e.cycle_in_step), {})[e.estimator] = e.reason

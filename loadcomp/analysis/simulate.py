@@ -22,9 +22,10 @@ simulated host timestamps instead of the wall clock:
 
 :func:`simulate_session` gives the node's inputs directly (columns, for the campaign) and the raw
 messages (for a file); :func:`simulate` runs the node (:mod:`loadcomp.processing.offline`) and
-writes the recording (:class:`loadcomp.recording.replay.SessionWriter`, log time = receive time)
-with metadata ``pipeline`` (the config, as the recorder writes it), ``node`` (the node's settings)
-and ``simulate`` (case, seed, link model).
+writes the recording (:class:`loadcomp.recording.writing.SessionWriter`, log time = receive time;
+the file in a second process, :class:`loadcomp.recording.writing.WriterProcess`) with metadata
+``pipeline`` (the config, as the recorder writes it), ``node`` (the node's settings) and
+``simulate`` (case, seed, link model).
 """
 
 from __future__ import annotations
@@ -54,9 +55,8 @@ from loadcomp.processing.streams import PoseChunk, WrenchChunk
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.protocols.egm import cycle_tm_ms
 from loadcomp.protocols.netft_xml import NetFtCalibration
-from loadcomp.recording.mcapio import RecordingWriter
-from loadcomp.recording.replay import SessionWriter
 from loadcomp.recording.stored import Recorded
+from loadcomp.recording.writing import SessionWriter, WriterProcess
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.redaction import recorded_config_json
 from loadcomp.runtime.topics import (
@@ -404,10 +404,10 @@ def simulate(params: CellParams, cfg: PipelineConfig, st: NodeSettings, *,
              compression: str = "zstd") -> SimulateResult:
     """Simulate a session, run the node, optionally write the recording (module docstring)."""
     links = links or Links()
-    sess = simulate_session(params, cfg, links=links, with_raw=output is not None)
     node = ProcessingNode(st)
     width = node_window_ns(st)
     if output is None:
+        sess = simulate_session(params, cfg, links=links, with_raw=False)
         res = collect(st, node, run_windows(node, sess.inputs.windows(width)),
                       sess.inputs.pose)
     else:
@@ -423,7 +423,10 @@ def simulate(params: CellParams, cfg: PipelineConfig, st: NodeSettings, *,
             from loadcomp.recording.recorder import calibration_metadata  # (imports the bus)
 
             meta["calibration"] = calibration_metadata(cfg)
-        with RecordingWriter(output, compression=compression) as w:
+        # the file written in a second process (the same bytes), started first: its start-up
+        # overlaps the physics, its compression the node
+        with WriterProcess(output, compression=compression) as w:
+            sess = simulate_session(params, cfg, links=links, with_raw=True)
             for name, data in meta.items():
                 w.metadata(name, data)
             sw = SessionWriter(w, cfg.cell)

@@ -32,6 +32,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from loadcomp.catalog.schema import UNCOMPENSATED, exclusion_reason
+from loadcomp.processing.free_air import FreeAirReference, Motions
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.topics import TEST_STATE, relative
@@ -228,9 +229,11 @@ def _entry(readable: Path, original: Path, sha: str, size: int, *, damaged: bool
     calibration = calibration_of(json.loads(cfg_json)) if cfg_json else None
     tol = cfg.peaks.tolerance_kgf if cfg is not None else 0.4
     u_rel = cfg.peaks.reference_u_rel if cfg is not None else 0.0
+    free_air = _free_air_reference(meta, entry)
+    motions = [(m.recv_time_ns, m.depth_mm, m.rate_cpm) for m in states if m.running]
     for seg, seg_peaks in zip(segments, split_peaks(peaks, segments), strict=True):
-        extra, results = results_of(seg_peaks, source=str(original), tolerance_kgf=tol,
-                                    reference_u_rel=u_rel)
+        extra, results = _results(seg_peaks, str(original), tol, u_rel, free_air, motions,
+                                  entry)
         entry.runs.append(RunFacts(
             run_id=seg.run_id, cell=cell, start_ns=seg.start_ns, end_ns=seg.end_ns,
             ended=seg.ended, origin=origin, test_object=object_under_test(cfg),
@@ -267,6 +270,34 @@ def _channels(path: Path) -> list[str]:
 def _cell_of(path: Path) -> str:
     topics = _channels(path)
     return topics[0].split("/", 1)[0] if topics else ""
+
+
+def _free_air_reference(meta: dict[str, dict[str, str]], entry: RecordingEntry
+                        ) -> FreeAirReference | None:
+    """The free-air reference the run had (``peaks.free_air_reference``, recorded with it), as
+    ``loadcomp report`` applies it; None (and a note) when its record is unreadable."""
+    from loadcomp.recording.reading import settings_from_metadata
+
+    try:
+        return settings_from_metadata(meta).free_air_reference
+    except (ValueError, KeyError, TypeError) as e:  # pydantic's ValidationError is a ValueError
+        entry.notes.append(f"free-air reference not applied: {e}")
+        return None
+
+
+def _results(peaks: Mapping[str, Sequence[pb.Peak]], source: str, tol: float, u_rel: float,
+             free_air: FreeAirReference | None, motions: Motions, entry: RecordingEntry
+             ) -> tuple[dict[str, Any], list[ResultFacts]]:
+    """:func:`results_of`, less the run's free-air reference when it had one (as measured, and
+    a note, when the reference lacks one of the run's motions)."""
+    from loadcomp.analysis.report import FreeAirMismatch
+
+    try:
+        return results_of(peaks, source=source, tolerance_kgf=tol, reference_u_rel=u_rel,
+                          free_air=free_air, motions=motions)
+    except FreeAirMismatch as e:
+        entry.notes.append(f"results as measured: {e}")
+        return results_of(peaks, source=source, tolerance_kgf=tol, reference_u_rel=u_rel)
 
 
 def _test_states(path: Path) -> list[pb.TestState]:
@@ -364,15 +395,18 @@ def split_peaks(peaks: Mapping[str, Sequence[pb.Peak]], segments: Sequence[Segme
 
 # --------------------------------------------------------------------------- figures
 def results_of(peaks: Mapping[str, Sequence[pb.Peak]], *, source: str, tolerance_kgf: float,
-               reference_u_rel: float) -> tuple[dict[str, Any], list[ResultFacts]]:
-    """The report of the whole run and of each step (``build_report`` of the peaks), as
-    (top-level report keys without a column, one ResultFacts per step and stream)."""
+               reference_u_rel: float, free_air: FreeAirReference | None = None,
+               motions: Motions = ()) -> tuple[dict[str, Any], list[ResultFacts]]:
+    """The report of the whole run and of each step (``build_report`` of the peaks, less
+    ``free_air`` with the run's ``motions`` when given), as (top-level report keys without a
+    column, one ResultFacts per step and stream)."""
     from loadcomp.analysis.report import build_report
 
     def one(subset: Mapping[str, Sequence[pb.Peak]], step: int | None
             ) -> tuple[dict[str, Any], list[ResultFacts]]:
         d = build_report(subset, source=source, tolerance_kgf=tolerance_kgf,
-                         reference_u_rel=reference_u_rel).to_dict()
+                         reference_u_rel=reference_u_rel, free_air=free_air,
+                         motions=motions).to_dict()
         streams = {UNCOMPENSATED: d.pop("uncompensated"), **d.pop("estimators")}
         raw_from = _raw_source(subset)
         res = []

@@ -1,5 +1,5 @@
-"""Offline analysis commands: ``simulate``, ``replay``, ``report``, ``campaign``,
-``identify-delay`` and ``bench replay``.
+"""Offline analysis commands: ``simulate``, ``replay``, ``campaign``, ``identify-delay`` and
+``bench replay`` (``report``: :mod:`loadcomp.commands.report`).
 
 All of them run the node's code (:mod:`loadcomp.processing.node`) without sockets or wall clock;
 figures go
@@ -29,14 +29,21 @@ EstimatorOpt = Annotated[
                  help="estimator NAME or NAME:key=value,... (repeat for several)"),
 ]
 ConfigOpt = Annotated[
-    Path | None, typer.Option("--config", "-c", help="pipeline file (default: ./pipeline.yaml)")]
+    Path | None, typer.Option("--config", "-c", help="pipeline file (default: ./pipeline.yaml, "
+                              "else the default pipeline shipped with loadcomp)")]
 
 
 def _config(path: Path | None) -> PipelineConfig:
+    """``--config``, else ./pipeline.yaml, else the shipped default pipeline (the simulated cell
+    with its calibration file, as ``run --sim`` has it; not a bare, uncalibrated config)."""
     p = path if path is not None else Path("pipeline.yaml")
-    if path is None and not p.exists():
-        return PipelineConfig.model_validate({})
     try:
+        if path is None and not p.exists():
+            from loadcomp.commands.pipeline import parse_pipeline
+            from loadcomp.runtime.config import default_pipeline_data
+
+            err.print("no ./pipeline.yaml: the default pipeline shipped with loadcomp")
+            return parse_pipeline(default_pipeline_data(), "the default pipeline")
         return load_pipeline(p)
     except ConfigError as e:
         err.print(f"[red]invalid pipeline file[/red]\n{e}")
@@ -232,35 +239,6 @@ def replay_command(
     _print_peak_table(res.peaks, str(out), as_json, rep.tolerance_kgf, rep.reference_u_rel)
 
 
-# --------------------------------------------------------------------------- report
-def report_command(
-    file: Annotated[Path, typer.Argument(help="MCAP recording")],
-    as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
-    plot: Annotated[Path | None, typer.Option(help="write PNG figures into this directory")]
-    = None,
-    tolerance_kgf: Annotated[float | None, typer.Option(
-        help="pass/fail limit, kgf (default: the recording's peaks.tolerance_kgf)")] = None,
-    study: Annotated[bool, typer.Option(
-        help="add the study's figures from the reference instruments: estimate vs "
-             "accelerometer (fig. 5.3), robot vs interferometer depth (fig. 6.2); --plot "
-             "always draws them")] = False,
-) -> None:
-    """Per-estimator mean peak deviation from the reference, with U95 and pass/fail."""
-    from loadcomp.analysis.report import plot_report, print_report, report_file, report_json
-
-    if not file.exists():
-        err.print(f"[red]{file}: no such file[/red]")
-        raise typer.Exit(1)
-    rep = report_file(file, tolerance_kgf=tolerance_kgf, study=study)
-    if as_json:
-        typer.echo(report_json(rep))
-    else:
-        print_report(rep)
-    if plot is not None:
-        for p in plot_report(file, rep, plot):
-            err.print(f"wrote {p}")
-
-
 # --------------------------------------------------------------------------- campaign
 def campaign_command(
     as_json: Annotated[bool, typer.Option("--json", help="rows as a JSON list")] = False,
@@ -286,6 +264,10 @@ def campaign_command(
     perturb_only: Annotated[list[str] | None, typer.Option(
         "--perturb-only", help="with --perturb: only these perturbations, e.g. "
         "'backlash_mm×1.2' or 'ft_filter_stages=3'")] = None,
+    free_air_reference: Annotated[bool, typer.Option(
+        "--free-air-reference", help="also each case less a free-air run of its motion (the "
+        "same depth and rate, its own seed): the systematic error the load cell shows in free "
+        "air, subtracted")] = False,
 ) -> None:
     """The lab's validation cases on the simulated cell, every estimator, and the ablations."""
     if perturb:
@@ -322,13 +304,13 @@ def campaign_command(
 
         try:
             res = run_campaign(cfg, cases=case, estimators=names, seed=seed, jobs=jobs,
-                               progress=cb)
+                               progress=cb, free_air_reference=free_air_reference)
         except ValueError as e:
             err.print(f"[red]{e}[/red]")
             raise typer.Exit(2) from None
     tol = cfg.peaks.tolerance_kgf
     if as_json:
-        typer.echo(json.dumps(res.rows, indent=1))
+        typer.echo(json.dumps(res.rows + res.reference_rows, indent=1))
     else:
         print_campaign(res, tol, Console(width=max(Console().width, 200)))
     if plot is not None:
@@ -466,7 +448,6 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
     """Add the analysis commands to ``app`` and ``bench replay`` to ``bench``."""
     app.command("simulate")(simulate_command)
     app.command("replay")(replay_command)
-    app.command("report")(report_command)
     app.command("campaign")(campaign_command)
     app.command("identify-delay")(identify_delay_command)
     bench.command("replay")(bench_replay_command)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.console import Console
@@ -144,9 +144,7 @@ def procedure_pipeline(config: Path, procedure: str, directory: Path) -> Path:
     tests' parameters still go over RWS as for any test). ValueError for an unknown name or a
     real robot (its RAPID program must be given the table: loadcomp does not write RAPID data).
     """
-    import yaml
-
-    from loadcomp.runtime.config import load_config, resolve_files
+    from loadcomp.runtime.config import load_config
     from loadcomp.sim import CellParams
     from loadcomp.sim.cases import case_params
 
@@ -155,10 +153,34 @@ def procedure_pipeline(config: Path, procedure: str, directory: Path) -> Path:
         raise ValueError("--procedure drives the simulated controller; on a real IRC5 load the "
                          "procedure's table into the RAPID program and run it as any test")
     params = case_params(procedure, CellParams.model_validate(cfg.sim))
-    data = resolve_files(yaml.safe_load(config.read_text()), config.absolute().parent)
-    data["sim"] = {**(data.get("sim") or {}), "test_object": params.test_object,
-                   "procedure": [s.model_dump() for s in params.procedure]}
-    out = directory / f"pipeline.{procedure}.yaml"
+    return _derived_pipeline(config, directory / f"pipeline.{procedure}.yaml", {"sim": {
+        "test_object": params.test_object,
+        "procedure": [s.model_dump() for s in params.procedure]}})
+
+
+def free_air_pipeline(config: Path, directory: Path) -> Path:
+    """A copy of the pipeline file ``config`` in ``directory`` for a free-air reference run
+    (``loadcomp run --free-air``): its peaks against 0 N (``peaks.free_air_run``), no reference
+    applied to them, and on the simulated cell nothing under the tool (``sim.test_object``)."""
+    from loadcomp.runtime.config import load_config
+
+    update: dict[str, dict[str, Any]] = {
+        "peaks": {"free_air_run": True, "free_air_reference": None}}
+    if load_config(config).services["robot_sim"].enabled:
+        update["sim"] = {"test_object": "free"}
+    return _derived_pipeline(config, directory / f"{config.stem}.free-air.yaml", update)
+
+
+def _derived_pipeline(config: Path, out: Path, update: dict[str, dict[str, Any]]) -> Path:
+    """``config`` written to ``out`` with its file names absolute and each section of
+    ``update`` merged into its own."""
+    import yaml
+
+    from loadcomp.runtime.config import resolve_files
+
+    data = resolve_files(yaml.safe_load(config.read_text()) or {}, config.absolute().parent)
+    for section, values in update.items():
+        data[section] = {**(data.get(section) or {}), **values}
     out.write_text(yaml.safe_dump(data, sort_keys=False))
     return out
 

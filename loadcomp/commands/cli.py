@@ -100,18 +100,25 @@ def run(
     procedure: Annotated[str | None, typer.Option(
         "--procedure", help="the simulated cell runs this procedure instead of the pipeline's: "
         "calibration (loadcomp calibrate's free-air run) or a case name")] = None,
+    free_air: Annotated[bool, typer.Option(
+        "--free-air", help="a free-air reference run: the test program with nothing under the "
+        "tool (the simulated cell's object taken away); its peaks against 0 N, not corrected by "
+        "a reference (then: loadcomp free-air-reference)")] = False,
 ) -> None:
     """Run the cell: every service of the pipeline file as its own process; writes one recording."""
     with ExitStack() as stack:
         path = _pipeline_path(config, sim, stack)
-        if procedure is not None:
+        if procedure is not None or free_air:
             import tempfile
 
-            from loadcomp.commands.calibrate import procedure_pipeline
+            from loadcomp.commands.calibrate import free_air_pipeline, procedure_pipeline
 
             tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="loadcomp-")))
             try:
-                path = procedure_pipeline(path, procedure, tmp)
+                if procedure is not None:
+                    path = procedure_pipeline(path, procedure, tmp)
+                if free_air:
+                    path = free_air_pipeline(path, tmp)
             except ValueError as e:
                 err_console.print(f"[red]{e}[/red]")
                 raise typer.Exit(2) from None
@@ -269,8 +276,8 @@ def info(
         out.print(f"metadata:  {', '.join(fi.metadata)}")
 
 
-COMMAND_MODULES = ("study", "springrate", "simcheck", "thesis", "analysis", "recording", "ops",
-                   "runs", "calibrate", "diagnose")
+COMMAND_MODULES = ("study", "springrate", "simcheck", "thesis", "analysis", "report", "recording",
+                   "ops", "runs", "calibrate", "diagnose")
 """Modules of loadcomp.commands whose ``register(app, bench)`` adds their commands."""
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -47,16 +48,24 @@ class CompensationNode:
         self._p_last = NEVER
         self._w_recv = NEVER
         self._ft_prev: int | None = None
+        self._fresh = False  # force samples taken that no release over every estimator saw
         self._match_k = (None if st.match_filter_hz is None
                          else -2.0 * math.pi * st.match_filter_hz / FT_CLOCK_HZ)
         self._af: dict[str, float | None] = dict.fromkeys(self.names)
-        self.peaks = PeakStage(st.peaks, st.compliance, self._causal)
+        self.peaks = PeakStage(st.peaks, st.compliance, self._causal, st.free_air_reference)
         self.counters = NodeCounters()
 
     # -- inputs ----------------------------------------------------------------------------
     def on_wrenches(self, w: WrenchChunk) -> list[Output]:
+        self.add_wrenches(w)
+        return self._release_all() if self._fresh else []
+
+    def add_wrenches(self, w: WrenchChunk) -> None:
+        """Put force samples through the front into the pending table without releasing any:
+        the next call releases them with its own input, at once (the live service's held
+        wrenches before the estimates that need them; outputs depend on timestamps only)."""
         if len(w) == 0:
-            return []
+            return
         t, f, flags = self.force(w)
         self._w_last = int(t[-1])
         self._w_recv = max(self._w_recv, int(w.recv_time_ns[-1]))
@@ -65,12 +74,12 @@ class CompensationNode:
         self._f.append({"seq": w.seq, "src": w.source_time_ns, "recv": w.recv_time_ns, "t": t,
                         "f": f, "flags": flags, "ticks": step_ticks(w.ft_sequence, self._ft_prev)})
         self._ft_prev = int(w.ft_sequence[-1])
-        return self._release(self.names)
+        self._fresh = True
 
     def on_estimates(self, *chunks: EstimateChunk) -> list[Output]:
         """Estimates of one or several estimators (one chunk each, as one message carries them):
-        all taken, then the forces they decide released in the chunks' order — the same
-        outputs as one call per chunk, with the release's fixed cost paid once."""
+        all taken, then the forces they decide released — the same outputs as one call per
+        chunk, with the release's fixed cost paid once."""
         names = []
         for e in chunks:
             m = self.matchers.get(e.estimator)
@@ -78,6 +87,8 @@ class CompensationNode:
                 continue
             m.add_estimates(e.time_ns, e.a_mm_s2, e.recv_time_ns, e.late)
             names.append(e.estimator)
+        if self._fresh:  # force samples taken since the last release: any estimator may
+            return self._release_all()  # decide some
         return self._release(names) if names else []
 
     def on_poses(self, p: PoseChunk) -> list[Output]:
@@ -89,7 +100,7 @@ class CompensationNode:
         self.tare.add_poses(tau, p.z_mm)
         out: list[Output] = list(self.peaks.add_poses(tau, p.z_mm, p.flags))
         if self.st.tare_mode == "contact-dwell":  # a tare may have resolved: forces waited
-            out.extend(self._release(self.names))
+            out.extend(self._release_all())
         self.counters.peaks = self.peaks.peaks
         return out
 
@@ -108,11 +119,25 @@ class CompensationNode:
         return out
 
     # -- pairing ---------------------------------------------------------------------------
+    def _release_all(self) -> list[Output]:
+        self._fresh = False
+        return self._release(self.names)
+
     def _release(self, names: Iterable[str]) -> list[Output]:
         out: list[Output] = []
-        pending = self.tare.pending_from()
+        names = list(names)
+        lo = min((self._cursor[n] for n in names), default=self._f.end)
+        t = self._f.col("t")[lo - self._f.base:]
+        pending = self.tare.pending_from()  # samples from then on wait for that tare
+        hi = lo + (len(t) if pending is None
+                   else int(np.searchsorted(t, pending, side="left")))
+        tared: _Tared | None = None
         for name in names:
-            rel = self._release_one(name, pending)
+            if not self._can_decide(name, hi):
+                continue
+            if tared is None:  # the tare's columns, once for every estimator of this release
+                tared = self._tared(lo, hi)
+            rel = self._release_one(name, hi, tared)
             if rel is None:
                 continue
             chunk, flags = rel
@@ -127,39 +152,49 @@ class CompensationNode:
         self.counters.late_forces = sum(m.late for m in self.matchers.values())
         return out
 
-    def _release_one(self, name: str, pending: int | None
+    def _can_decide(self, name: str, hi: int) -> bool:
+        """Whether estimator ``name`` can decide its first pending sample below stream index
+        ``hi`` (most calls: new wrenches, no estimate for them yet)."""
+        i = self._cursor[name]
+        if i >= hi:
+            return False
+        j = i - self._f.base
+        return self.matchers[name].can_decide(int(self._f.col("t")[j]),
+                                              int(self._f.col("recv")[j]), self._w_recv)
+
+    def _tared(self, lo: int, hi: int) -> _Tared:
+        """The tared force of the pending samples numbered [lo, hi)."""
+        sl = slice(lo - self._f.base, hi - self._f.base)
+        ok, rest, mass = self.tare.columns(self._f.col("t")[sl])
+        f_cal = self._f.col("f")[sl]
+        flags_in = self._f.col("flags")[sl]
+        ok &= (flags_in & CONFIG) == 0  # refused: the box differs from the configuration
+        return _Tared(lo, ok, np.where(ok, f_cal - rest, f_cal), np.where(ok, mass, 0.0),
+                      (flags_in | np.where(ok, 0, UNTARED)).astype(np.int64, copy=False))
+
+    def _release_one(self, name: str, hi: int, tared: _Tared
                      ) -> tuple[ForceChunk, IntArray] | None:
-        """Estimator ``name``'s newly decided force samples and their peak-stage flags."""
+        """Estimator ``name``'s newly decided force samples (below stream index ``hi``) and
+        their peak-stage flags."""
         a0 = self._cursor[name] - self._f.base
-        t = self._f.col("t")[a0:]
-        if pending is not None:
-            t = t[:int(np.searchsorted(t, pending, side="left"))]
-        if len(t) == 0:
-            return None
-        recv = self._f.col("recv")[a0:a0 + len(t)]
-        matcher = self.matchers[name]
-        if not matcher.can_decide(int(t[0]), int(recv[0]), self._w_recv):
-            return None  # nothing to decide yet (most calls: new wrenches, no estimate for them)
-        m, a, late, used_late = matcher.decide(t, recv, self._w_recv)
+        b0 = hi - self._f.base
+        m, a, late, used_late = self.matchers[name].decide(
+            self._f.col("t")[a0:b0], self._f.col("recv")[a0:b0], self._w_recv)
         if m == 0:
             return None
         sl = slice(a0, a0 + m)
+        k = slice(self._cursor[name] - tared.lo, self._cursor[name] - tared.lo + m)
         self._cursor[name] += m
         a = self._matched(name, a, self._f.col("ticks")[sl])
-        tt = t[:m].copy()
-        f_cal = self._f.col("f")[sl].copy()
-        ok, rest, mass = self.tare.columns(tt)
-        flags_in = self._f.col("flags")[sl]
-        ok &= (flags_in & CONFIG) == 0  # refused: the box differs from the configuration
-        f_mes = np.where(ok, f_cal - rest, f_cal)
-        mass = np.where(ok, mass, 0.0)
+        ok, f_mes, mass = tared.ok[k], tared.f_mes[k], tared.mass[k]
         comp = np.where(ok, compensate(f_mes, a, mass), f_mes)
-        flags = (flags_in | np.where(late, LATE, 0)
-                 | np.where(ok, 0, UNTARED) | np.where(used_late, LATE_ESTIMATE, 0)
-                 ).astype(np.int64)
+        flags = (tared.flags[k] | np.where(late, LATE, 0)
+                 | np.where(used_late, LATE_ESTIMATE, 0)).astype(np.int64)
         self.counters.forces += m
-        return ForceChunk(name, self._f.col("seq")[sl].copy(), self._f.col("src")[sl].copy(),
-                          self._f.col("recv")[sl].copy(), tt, f_cal, f_mes, comp, a, mass, ok,
+        c = self._f
+        return ForceChunk(name, c.col("seq")[sl].copy(), c.col("src")[sl].copy(),
+                          c.col("recv")[sl].copy(), c.col("t")[sl].copy(),
+                          c.col("f")[sl].copy(), f_mes, comp, a, mass, ok,
                           late), flags
 
     def _matched(self, name: str, a: FloatArray, ticks: IntArray) -> FloatArray:
@@ -175,6 +210,20 @@ class CompensationNode:
             out.append(y)
         self._af[name] = y
         return np.array(out)
+
+
+@dataclass(frozen=True, slots=True)
+class _Tared:
+    """The tared force of pending samples numbered from ``lo``, the same for every estimator
+    (fresh arrays of one release; the chunks it releases hold views of them): whether a valid
+    tare is in force (and the box matches the configuration), F_mes = F_cal − F_rest (N; F_cal
+    where not tared), m_tool (kg; 0 where not tared), the flags so far."""
+
+    lo: int
+    ok: NDArray[np.bool_]
+    f_mes: FloatArray
+    mass: FloatArray
+    flags: IntArray
 
 
 __all__ = ["CompensationNode"]

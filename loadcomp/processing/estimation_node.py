@@ -62,14 +62,20 @@ class EstimationNode:
     def on_wrenches(self, w: WrenchChunk) -> list[EstimateChunk]:
         if len(w) == 0:
             return []
+        self.add_wrenches(w)
+        return self._process()
+
+    def add_wrenches(self, w: WrenchChunk) -> None:
+        """Take force samples without deciding anything: the next call decides them with its
+        own input, at once (the live service's held wrenches before the pose that needs them;
+        outputs depend on timestamps only, so this changes no number)."""
+        if len(w) == 0:
+            return
         t, f, _ = self.force(w)
         self._w.append({"t": t, "recv": w.recv_time_ns, "f": f})
         self._w_last = int(t[-1])
         self.counters.wrenches += len(w)
         self.tare.add_forces(t, f)
-        out = self._process()
-        self._trim_forces()
-        return out
 
     def on_poses(self, p: PoseChunk) -> list[EstimateChunk]:
         if len(p) == 0:
@@ -122,6 +128,12 @@ class EstimationNode:
         return out
 
     def _process(self) -> list[EstimateChunk]:
+        """Decide what can be (:meth:`_decide`), then forget the forces no pose can need."""
+        out = self._decide()
+        self._trim_forces()
+        return out
+
+    def _decide(self) -> list[EstimateChunk]:
         """Decide the poses that can be: first the corrected position and the poses' own late
         flags (:meth:`_correct`, once per pose, when the first group may take it), then each
         estimator group as far as its side streams allow (:mod:`~.sides`)."""

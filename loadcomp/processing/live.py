@@ -50,6 +50,7 @@ class _Stage(Protocol[Out]):
     """What :class:`_LiveNode` calls on its node (either stage of :mod:`~.node`)."""
 
     def on_wrenches(self, w: WrenchChunk) -> list[Out]: ...
+    def add_wrenches(self, w: WrenchChunk) -> None: ...
     def on_test_state(self, s: pb.TestState) -> None: ...
     def on_box(self, m: pb.NetFtConfig) -> None: ...
 
@@ -92,6 +93,13 @@ class _LiveNode(ABC, Generic[Out]):
     def _wrenches(self) -> list[Out]:
         chunk = self._held.take()
         return self.node.on_wrenches(chunk) if chunk is not None else []
+
+    def _hand_over(self) -> None:
+        """Give the node the held wrenches without a decision: the message that needs them
+        (a pose, estimates) then decides both at once."""
+        chunk = self._held.take()
+        if chunk is not None:
+            self.node.add_wrenches(chunk)
 
     def _hold(self, topic: str, payload: bytes) -> bool | None:
         """Hold a wrench message: True when the buffer is full; None when ``topic`` is not one."""
@@ -138,11 +146,13 @@ class LiveEstimator(_LiveNode[EstimateChunk]):
         if full is not None:
             return self._wrenches() if full or self.node.waiting else []
         if topic == POSE:
-            out = self._wrenches()
-            return out + self.node.on_poses(PoseChunk.from_messages([pb.Pose.FromString(payload)]))
+            p = PoseChunk.from_messages([pb.Pose.FromString(payload)])
+            self._hand_over()
+            return self.node.on_poses(p)
         if topic == REF_ACCEL and REF_ACCEL in self.topics:
-            out = self._wrenches()
-            return out + self.node.on_accel(AccelChunk.of([pb.RefAccel.FromString(payload)]))
+            c = AccelChunk.of([pb.RefAccel.FromString(payload)])
+            self._hand_over()
+            return self.node.on_accel(c)
         state = self._state(topic, payload)
         if state is None:
             raise UnknownTopic(topic)
@@ -164,16 +174,16 @@ class LiveCompensator(_LiveNode[Output]):
 
     def _estimates(self, ms: list[pb.Estimate]) -> list[Output]:
         """This compensator's estimates among ``ms`` (not another compensator's estimators),
-        after the held wrenches: each estimator's as one chunk, released together."""
+        with the held wrenches: each estimator's as one chunk, all released together."""
         by_estimator: dict[str, list[pb.Estimate]] = {}
         for m in ms:
             if m.estimator in self.node.matchers:
                 by_estimator.setdefault(m.estimator, []).append(m)
         if not by_estimator:
             return []
-        out = self._wrenches()
-        return out + self.node.on_estimates(*(EstimateChunk.from_messages(mine)
-                                              for mine in by_estimator.values()))
+        chunks = [EstimateChunk.from_messages(mine) for mine in by_estimator.values()]
+        self._hand_over()
+        return self.node.on_estimates(*chunks)
 
     def on_message(self, topic: str, payload: bytes) -> list[Output]:
         """One sample (``topic`` relative to the cell); raises on a bad payload or topic."""

@@ -10,6 +10,11 @@ reference samples too, or a second more has passed without them — the cycle's 
 stale stream, a time gap), a late pairing or a late estimate, a saturated or erroneous reading,
 or forces without a valid tare is *incomplete*: its Peak says so (``incomplete`` and the reasons)
 and is never counted, whatever its place in the step.
+
+**Free-air reference.** With one (:class:`~loadcomp.processing.free_air.FreeAirReference`,
+``peaks.free_air_reference``), each Peak also carries its forces less the reference's mean
+deviation for the step's programmed motion (depth and rate from the test state); a peak whose
+motion the reference lacks carries none and is counted in :attr:`PeakStage.uncorrected`.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from numpy.typing import NDArray
 
 from loadcomp.processing.arrays import Columns
 from loadcomp.processing.compliance import Compliance
+from loadcomp.processing.free_air import RAW, FreeAirReference
 from loadcomp.processing.peaks import (
     Cycle,
     CycleDetector,
@@ -74,13 +80,15 @@ def describe_flags(mask: int) -> str:
 
 @dataclass(frozen=True, slots=True)
 class Annotated:
-    """A cycle with its test numbering."""
+    """A cycle with its test numbering and its step's programmed motion (mm, cpm)."""
 
     cycle: Cycle
     number: int
     step: int
     cycle_in_step: int
     counted: bool
+    depth_mm: float = 0.0
+    rate_cpm: float = 0.0
 
 
 class TestBook:
@@ -88,14 +96,16 @@ class TestBook:
 
     def __init__(self, p: PeakParams) -> None:
         self.p = p
-        self.states: list[tuple[int, bool, int, int]] = []  # (t, running, step, count)
+        # (t, running, step, count, programmed depth mm, programmed rate cpm)
+        self.states: list[tuple[int, bool, int, int, float, float]] = []
         self._test_start: int | None = None
         self._number = 0
         self._step: int | None = None
         self._in_step = 0
 
-    def add(self, t: int, running: bool, step: int, count: int) -> None:
-        self.states.append((t, running, step, count))
+    def add(self, t: int, running: bool, step: int, count: int, depth_mm: float = 0.0,
+            rate_cpm: float = 0.0) -> None:
+        self.states.append((t, running, step, count, depth_mm, rate_cpm))
 
     def annotate(self, c: Cycle) -> Annotated | None:
         t = c.t_bottom
@@ -123,7 +133,7 @@ class TestBook:
             self._step = cur[2]
         self._in_step += 1
         return Annotated(_clip(c), self._number, cur[2], self._in_step,
-                         is_counted(self._in_step, cur[3], self.p))
+                         is_counted(self._in_step, cur[3], self.p), cur[4], cur[5])
 
 
 def _clip(c: Cycle) -> Cycle:
@@ -137,7 +147,7 @@ def _inside(t: IntArray, lo: int, hi: int) -> slice:
 
 
 def _peak_message(name: str, causal: bool, a: Annotated, v: PeakValues, src: int, recv: int,
-                  flags: int) -> pb.Peak:
+                  flags: int, free_air: FreeAirReference | None) -> pb.Peak:
     m = pb.Peak(estimator=name, cycle=a.number, source_time_ns=src, recv_time_ns=recv,
                 raw_peak_force_n=v.raw_peak_n, peak_force_n=v.peak_n, depth_mm=v.depth_mm,
                 counted=a.counted and not flags, time_ns=v.t_peak, free_air=v.free_air,
@@ -145,6 +155,13 @@ def _peak_message(name: str, causal: bool, a: Annotated, v: PeakValues, src: int
                 incomplete=bool(flags), incomplete_reason=describe_flags(flags))
     if v.reference_n is not None:
         m.reference_force_n = v.reference_n
+    if free_air is not None:
+        f = free_air.corrected(name, a.depth_mm, a.rate_cpm, v.peak_n)
+        raw = free_air.corrected(RAW, a.depth_mm, a.rate_cpm, v.raw_peak_n)
+        if f is not None:
+            m.free_air_corrected_force_n = f
+        if raw is not None:
+            m.free_air_corrected_raw_force_n = raw
     return m
 
 
@@ -166,9 +183,10 @@ class PeakStage:
     """Poses, test states, reference samples and released forces → Peak messages."""
 
     def __init__(self, p: PeakParams, compliance: Compliance | None,
-                 estimators: dict[str, bool]) -> None:
+                 estimators: dict[str, bool], free_air: FreeAirReference | None = None) -> None:
         self.p = p
         self.compliance = compliance
+        self.free_air = free_air
         self.detector = CycleDetector(p.hysteresis_mm, p.close_after_ns)
         self.book = TestBook(p)
         self.stages = {n: _Estimator(n, c) for n, c in estimators.items()}
@@ -177,6 +195,9 @@ class PeakStage:
         self._p_last = -(1 << 62)
         self._calls = 0
         self.peaks = 0
+        self.uncorrected = 0
+        """Peaks a free-air reference could not correct: it has no run of their motion (or of their
+        estimator)."""
 
     # -- inputs ----------------------------------------------------------------------------
     def add_poses(self, t: IntArray, z: FloatArray, flags: IntArray) -> list[pb.Peak]:
@@ -194,7 +215,7 @@ class PeakStage:
         return self.ready()
 
     def add_state(self, s: pb.TestState) -> None:
-        self.book.add(s.recv_time_ns, s.running, s.step, s.count)
+        self.book.add(s.recv_time_ns, s.running, s.step, s.count, s.depth_mm, s.rate_cpm)
 
     def add_reference(self, t: IntArray, f: FloatArray) -> list[pb.Peak]:
         """Reference force samples (the simulator's truth), N, at host ns ``t``."""
@@ -248,8 +269,11 @@ class PeakStage:
             return None
         flags = self._flags(s, a.cycle)
         k = min(int(np.searchsorted(ft, v.t_peak)), len(ft) - 1)
-        return _peak_message(s.name, s.causal, a, v, int(s.f.col("src")[k]),
-                             int(s.f.col("recv")[k]), flags)
+        msg = _peak_message(s.name, s.causal, a, v, int(s.f.col("src")[k]),
+                            int(s.f.col("recv")[k]), flags, self.free_air)
+        if self.free_air is not None and not msg.HasField("free_air_corrected_force_n"):
+            self.uncorrected += 1
+        return msg
 
     def _flags(self, s: _Estimator, c: Cycle) -> int:
         """What makes the cycle incomplete (module docstring), as a flag mask."""

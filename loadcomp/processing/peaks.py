@@ -24,7 +24,8 @@ reference is 0 N and the "peak" is the force at the bottom of the stroke (parabo
 pose z near its minimum for the bottom time, parabola through the force samples around it for the
 value) — the residual inertial error. **Depth**: z_ref − z(t_peak) − δ(F_peak) (true depth:
 encoder depth minus the arm deflection). Without truth, a known spring gives the reference
-F_ref = preload + k·(depth_enc − δ(F_ref)) (three fixed-point steps).
+F_ref = preload + k·(depth_enc − δ(F_ref)) (three fixed-point steps), and a run declared in free
+air (``free_air_run``: nothing under the tool) the reference 0 N.
 
 **Counting**: compressions are numbered within their test (from the running flag) and their
 procedure step (TestState ``step``); a step of ``count`` compressions counts its last
@@ -66,6 +67,7 @@ class PeakParams:
     free_air_threshold_n: float = 2.0
     spring_rate_n_mm: float | None = None
     preload_n: float = 0.0
+    free_air_run: bool = False  # nothing under the tool: reference 0 N when none is recorded
 
 
 # --------------------------------------------------------------------------- cycles
@@ -261,6 +263,8 @@ def peak_of_cycle(c: Cycle, p: PeakParams, compliance: Compliance | None,
             ref_v = rp[1] if rp is not None else None
         cache["ref"] = ref_v
     ref: float | None = cache["ref"]
+    if ref is None and p.free_air_run:
+        ref = 0.0
     free = ref is not None and ref < p.free_air_threshold_n
     if free:
         if "tb" not in cache:

@@ -9,6 +9,7 @@ from typing import Any
 
 from loadcomp.processing.compliance import Compliance
 from loadcomp.processing.estimation import EstimatorBank, EstimatorConfig
+from loadcomp.processing.free_air import FreeAirReference, load_free_air_reference
 from loadcomp.processing.loadcell import LoadCellCalibration
 from loadcomp.processing.peaks import PeakParams
 from loadcomp.processing.tare import TareKeeper, TareSettings
@@ -42,6 +43,7 @@ class NodeSettings:
     calibration_source: str | None = None  # "path sha256:…" of the calibration file used
     accel_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)  # the tool accelerometer's axis
     # (unit vector in its frame, up; identified by the calibration), the side input's direction
+    free_air_reference: FreeAirReference | None = None  # peaks less a free-air run's errors
 
     def __post_init__(self) -> None:
         if self.tare_mode not in TARE_MODES:
@@ -104,13 +106,19 @@ class NodeSettings:
                 hysteresis_mm=pk.hysteresis_mm, close_after_ns=round(pk.close_after_s * 1e9),
                 fit_half_ns=round(pk.fit_half_window_s * 1e9), count_last=pk.count_last,
                 skip_first=pk.skip_first, free_air_threshold_n=pk.free_air_threshold_n,
-                spring_rate_n_mm=pk.spring_rate_n_mm, preload_n=pk.preload_n),
+                spring_rate_n_mm=pk.spring_rate_n_mm, preload_n=pk.preload_n,
+                free_air_run=pk.free_air_run),
         )
         if c.calibration is not None:
             path = c.calibration
             if not path.is_absolute() and base_dir is not None:
                 path = base_dir / path
             st = st.with_calibration_file(path)
+        if pk.free_air_reference is not None:
+            path = pk.free_air_reference
+            if not path.is_absolute() and base_dir is not None:
+                path = base_dir / path
+            st = replace(st, free_air_reference=load_free_air_reference(path))
         return st
 
     def with_calibration_file(self, path: Path) -> NodeSettings:
@@ -198,10 +206,13 @@ class NodeSettings:
                       "fit_half_ns": pk.fit_half_ns, "count_last": pk.count_last,
                       "skip_first": pk.skip_first,
                       "free_air_threshold_n": pk.free_air_threshold_n,
-                      "spring_rate_n_mm": pk.spring_rate_n_mm, "preload_n": pk.preload_n},
+                      "spring_rate_n_mm": pk.spring_rate_n_mm, "preload_n": pk.preload_n,
+                      "free_air_run": pk.free_air_run},
             "match_filter_hz": self.match_filter_hz, "tare_mode": self.tare_mode,
             "calibration_source": self.calibration_source,
             "accel_axis": list(self.accel_axis),
+            "free_air_reference": (None if self.free_air_reference is None
+                                   else self.free_air_reference.describe()),
         }
 
     @classmethod
@@ -232,6 +243,8 @@ class NodeSettings:
             tare_mode=str(d.get("tare_mode", "before-start")),
             calibration_source=d.get("calibration_source"),
             accel_axis=_axis(d.get("accel_axis", (0.0, 0.0, 1.0))),
+            free_air_reference=(None if d.get("free_air_reference") is None
+                                else FreeAirReference.from_description(d["free_air_reference"])),
         )
 
 

@@ -199,7 +199,7 @@ class Force(_message.Message):
     def __init__(self, estimator: _Optional[str] = ..., seq: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., fz_mes_n: _Optional[float] = ..., fz_comp_n: _Optional[float] = ..., a_mm_s2: _Optional[float] = ..., m_tool_kg: _Optional[float] = ..., tared: _Optional[bool] = ..., late: _Optional[bool] = ..., time_ns: _Optional[int] = ..., fz_cal_n: _Optional[float] = ...) -> None: ...
 
 class Peak(_message.Message):
-    __slots__ = ("estimator", "cycle", "source_time_ns", "recv_time_ns", "raw_peak_force_n", "peak_force_n", "depth_mm", "reference_force_n", "counted", "time_ns", "free_air", "step", "cycle_in_step", "causal", "incomplete", "incomplete_reason")
+    __slots__ = ("estimator", "cycle", "source_time_ns", "recv_time_ns", "raw_peak_force_n", "peak_force_n", "depth_mm", "reference_force_n", "counted", "time_ns", "free_air", "step", "cycle_in_step", "causal", "incomplete", "incomplete_reason", "free_air_corrected_force_n", "free_air_corrected_raw_force_n")
     ESTIMATOR_FIELD_NUMBER: _ClassVar[int]
     CYCLE_FIELD_NUMBER: _ClassVar[int]
     SOURCE_TIME_NS_FIELD_NUMBER: _ClassVar[int]
@@ -216,6 +216,8 @@ class Peak(_message.Message):
     CAUSAL_FIELD_NUMBER: _ClassVar[int]
     INCOMPLETE_FIELD_NUMBER: _ClassVar[int]
     INCOMPLETE_REASON_FIELD_NUMBER: _ClassVar[int]
+    FREE_AIR_CORRECTED_FORCE_N_FIELD_NUMBER: _ClassVar[int]
+    FREE_AIR_CORRECTED_RAW_FORCE_N_FIELD_NUMBER: _ClassVar[int]
     estimator: str
     cycle: int
     source_time_ns: int
@@ -232,7 +234,9 @@ class Peak(_message.Message):
     causal: bool
     incomplete: bool
     incomplete_reason: str
-    def __init__(self, estimator: _Optional[str] = ..., cycle: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., raw_peak_force_n: _Optional[float] = ..., peak_force_n: _Optional[float] = ..., depth_mm: _Optional[float] = ..., reference_force_n: _Optional[float] = ..., counted: _Optional[bool] = ..., time_ns: _Optional[int] = ..., free_air: _Optional[bool] = ..., step: _Optional[int] = ..., cycle_in_step: _Optional[int] = ..., causal: _Optional[bool] = ..., incomplete: _Optional[bool] = ..., incomplete_reason: _Optional[str] = ...) -> None: ...
+    free_air_corrected_force_n: float
+    free_air_corrected_raw_force_n: float
+    def __init__(self, estimator: _Optional[str] = ..., cycle: _Optional[int] = ..., source_time_ns: _Optional[int] = ..., recv_time_ns: _Optional[int] = ..., raw_peak_force_n: _Optional[float] = ..., peak_force_n: _Optional[float] = ..., depth_mm: _Optional[float] = ..., reference_force_n: _Optional[float] = ..., counted: _Optional[bool] = ..., time_ns: _Optional[int] = ..., free_air: _Optional[bool] = ..., step: _Optional[int] = ..., cycle_in_step: _Optional[int] = ..., causal: _Optional[bool] = ..., incomplete: _Optional[bool] = ..., incomplete_reason: _Optional[str] = ..., free_air_corrected_force_n: _Optional[float] = ..., free_air_corrected_raw_force_n: _Optional[float] = ...) -> None: ...
 
 class Diag(_message.Message):
     __slots__ = ("service", "seq", "source_time_ns", "recv_time_ns", "state", "received", "published", "rejected", "malformed", "gaps", "duplicates", "reordered", "stale_periods", "dropped", "last_error", "extra")

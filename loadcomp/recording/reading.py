@@ -10,17 +10,19 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from loadcomp.processing.accel import AccelChunk
+from loadcomp.processing.free_air import FreeAirReference, parse_free_air_reference
 from loadcomp.processing.offline import InputWindow, NodeInputs, Reference
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import PoseChunk, WrenchChunk, concat
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.recording.stored import Recorded, iter_recorded, topics_of
+from loadcomp.recording.stored import FREE_AIR_RECORD, Recorded, iter_recorded, topics_of
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.topics import (
     ESTIMATE,
@@ -122,21 +124,49 @@ def with_estimators(st: NodeSettings, estimators: Sequence[EstimatorConfig],
     return st if recorded is None else st.with_estimator_calibration(recorded)
 
 
+def recorded_motions(path: str | Path) -> list[tuple[int, float, float]]:
+    """The programmed motion of each running test state of a recording: (host ns, depth mm,
+    rate cpm), in time order (:data:`loadcomp.processing.free_air.Motions`)."""
+    out = []
+    for r in iter_recorded(path, [t for t in topics_of(path) if relative(t) == TEST_STATE]):
+        s = pb.TestState.FromString(r.data)
+        if s.running:
+            out.append((s.recv_time_ns, s.depth_mm, s.rate_cpm))
+    return sorted(out)
+
+
+def recorded_free_air_reference(meta: dict[str, dict[str, str]]) -> FreeAirReference | None:
+    """The free-air reference file as the run had it (its :data:`~.stored.FREE_AIR_RECORD` record);
+    None when the run recorded none."""
+    rec = meta.get(FREE_AIR_RECORD, {})
+    if "file_content" not in rec:
+        return None
+    return parse_free_air_reference(rec["file_content"], f"the recorded {rec.get('file', '')}")
+
+
 def settings_from_metadata(meta: dict[str, dict[str, str]]) -> NodeSettings:
-    """The node settings a recording was made with: its ``node`` record, else its pipeline."""
+    """The node settings a recording was made with: its ``node`` record, else its pipeline
+    with the files it names as the run read them (their records), not as the disk has them."""
     if "node" in meta and "json" in meta["node"]:
         return NodeSettings.from_description(json.loads(meta["node"]["json"]))
-    if "pipeline" in meta and "config_json" in meta["pipeline"]:
-        cfg = PipelineConfig.model_validate_json(meta["pipeline"]["config_json"])
-        recorded = recorded_calibration(meta)
-        if cfg.compensator.calibration is not None and recorded is not None:
-            comp = cfg.compensator.model_copy(update={"calibration": None})
-            st = NodeSettings.from_config(cfg.model_copy(update={"compensator": comp}))
-            cal = meta["calibration"]
-            return st.with_calibration(recorded, f"{cal['file']} sha256:{cal['file_sha256']}")
-        return NodeSettings.from_config(cfg)
-    return NodeSettings()
+    if "pipeline" not in meta or "config_json" not in meta["pipeline"]:
+        return NodeSettings()
+    cfg = PipelineConfig.model_validate_json(meta["pipeline"]["config_json"])
+    recorded = recorded_calibration(meta)
+    free_air = recorded_free_air_reference(meta)
+    comp, pk = cfg.compensator, cfg.peaks
+    if comp.calibration is not None and recorded is not None:
+        comp = comp.model_copy(update={"calibration": None})
+    if pk.free_air_reference is not None and free_air is not None:
+        pk = pk.model_copy(update={"free_air_reference": None})
+    st = NodeSettings.from_config(cfg.model_copy(update={"compensator": comp, "peaks": pk}))
+    if comp is not cfg.compensator:
+        assert recorded is not None
+        cal = meta["calibration"]
+        st = st.with_calibration(recorded, f"{cal['file']} sha256:{cal['file_sha256']}")
+    return st if pk is cfg.peaks else replace(st, free_air_reference=free_air)
 
 
-__all__ = ["DERIVED", "NODE_INPUTS", "decode", "input_window", "is_derived", "node_inputs",
-           "recorded_calibration", "settings_from_metadata", "with_estimators"]
+__all__ = ["DERIVED", "NODE_INPUTS", "decode", "input_window", "is_derived",
+           "node_inputs", "recorded_calibration", "recorded_free_air_reference", "recorded_motions",
+           "settings_from_metadata", "with_estimators"]

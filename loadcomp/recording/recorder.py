@@ -23,6 +23,7 @@ from google.protobuf.message import Message
 
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.mcapio import RecordingWriter, log_time_of
+from loadcomp.recording.stored import FREE_AIR_RECORD
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.diag import DiagCounters
 from loadcomp.runtime.preflight import calibration_gap, real_devices
@@ -71,15 +72,20 @@ def calibration_metadata(cfg: PipelineConfig, *, run_uncalibrated: bool = False
            "real_devices": ",".join(real_devices(cfg)), "allowed_by": ",".join(allowed)}
     f = cfg.compensator.calibration
     if f is not None:  # which calibration file the run used: path, sha256 and content
-        path = f if f.is_absolute() else Path.cwd() / f
-        try:
-            data = path.read_bytes()
-        except OSError as e:
-            out["file_error"] = str(e)
-        else:
-            out.update(file=str(f), file_sha256=hashlib.sha256(data).hexdigest(),
-                       file_content=data.decode("utf-8", "replace"))
+        out.update(file_record(f))
     return out
+
+
+def file_record(f: Path) -> dict[str, str]:
+    """A metadata record of the file a run used: its path, sha256 and content (what replay
+    uses, whatever the disk holds by then), or ``file_error``."""
+    path = f if f.is_absolute() else Path.cwd() / f
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        return {"file_error": str(e)}
+    return {"file": str(f), "file_sha256": hashlib.sha256(data).hexdigest(),
+            "file_content": data.decode("utf-8", "replace")}
 
 
 def continuation(path: Path, k: int) -> Path:
@@ -149,6 +155,8 @@ class Target:
             })
             w.metadata("calibration", calibration_metadata(
                 self.cfg, run_uncalibrated=self.run_uncalibrated))
+            if self.cfg.peaks.free_air_reference is not None:
+                w.metadata(FREE_AIR_RECORD, file_record(self.cfg.peaks.free_air_reference))
             w.metadata("recording", {
                 "role": self.role, "run_id": self.run_id, "part": str(len(self.files)),
                 "previous_file": str(self.files[-1]) if self.files else "",

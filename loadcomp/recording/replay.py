@@ -4,9 +4,10 @@ The raw channels are read in log-time order (ties in file order) with ``mcap``, 
 of log time (:func:`loadcomp.processing.offline.window_ns`) and fed to
 :class:`~loadcomp.processing.node.ProcessingNode`; every raw channel is copied (same payload bytes
 and log times) and each estimator's ``estimate/``, ``force/`` and ``peak/`` channels are added,
-window by window in log-time order (:class:`SessionWriter`), with a ``replay`` metadata record
-(source, estimators, settings). No network, no wall clock: two replays of a file write identical
-message data, and they equal what the live services published from the same inputs.
+window by window in log-time order (:class:`~loadcomp.recording.writing.SessionWriter`), with
+a ``replay`` metadata record (source, estimators, settings). No network, no wall clock: two
+replays of a file write identical message data, and they equal what the live services published
+from the same inputs.
 """
 
 from __future__ import annotations
@@ -17,13 +18,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from loadcomp.processing.estimation import EstimatorConfig
-from loadcomp.processing.node import Output, ProcessingNode
+from loadcomp.processing.node import ProcessingNode
 from loadcomp.processing.offline import run_windows, window_ns
 from loadcomp.processing.settings import NodeSettings
-from loadcomp.processing.streams import EstimateChunk, ForceChunk
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.mcapio import RecordingWriter
 from loadcomp.recording.reading import (
@@ -40,8 +38,8 @@ from loadcomp.recording.stored import (
     read_metadata,
     topics_of,
 )
-from loadcomp.recording.writing import WriterProcess
-from loadcomp.runtime.topics import ESTIMATE, FORCE, PEAK, POSE, message_class, relative
+from loadcomp.recording.writing import SessionWriter, WriterProcess
+from loadcomp.runtime.topics import POSE, relative
 
 
 @dataclass
@@ -58,57 +56,6 @@ class ReplayResult:
     stages_s: dict[str, float] = field(default_factory=dict)
 
 
-class SessionWriter:
-    """Raw messages and the node's outputs into one recording, window by window in log order.
-
-    Derived messages are logged at the receive time of the sample they were computed from.
-    """
-
-    def __init__(self, writer: RecordingWriter | WriterProcess, cell: str) -> None:
-        self.w = writer
-        self.cell = cell
-        self.peaks: dict[str, list[pb.Peak]] = {}
-        self.counts: dict[str, int] = {}
-
-    def write(self, raw: Sequence[Recorded], outputs: Iterable[Output]) -> None:
-        topics: dict[str, int] = {}
-        which: list[Any] = []
-        times: list[Any] = []
-        payloads: list[bytes] = []
-
-        def add(topic_ids: Any, lt: Any, data: list[bytes]) -> None:
-            which.append(topic_ids)
-            times.append(lt)
-            payloads.extend(data)
-
-        if raw:
-            ids = [topics.setdefault(r.topic, len(topics)) for r in raw]
-            add(np.array(ids, dtype=np.int64),
-                np.fromiter((r.log_time for r in raw), np.int64, len(raw)), [r.data for r in raw])
-        for o in outputs:
-            if isinstance(o, (EstimateChunk, ForceChunk)):
-                sub = ESTIMATE if isinstance(o, EstimateChunk) else FORCE
-                k = topics.setdefault(f"{self.cell}/{sub}/{o.estimator}", len(topics))
-                add(np.full(len(o), k, dtype=np.int64), o.recv_time_ns, o.payloads())
-            else:
-                self.peaks.setdefault(o.estimator, []).append(o)
-                k = topics.setdefault(f"{self.cell}/{PEAK}/{o.estimator}", len(topics))
-                add(np.array([k]), np.array([o.recv_time_ns], dtype=np.int64),
-                    [o.SerializeToString()])
-        if not payloads:
-            return
-        names = list(topics)
-        known = np.array([message_class(t) is not None for t in names])
-        lt = np.concatenate(times)
-        tid = np.concatenate(which)
-        order = np.argsort(lt, kind="stable")
-        order = order[known[tid[order]]]
-        self.w.write_many(names, tid[order].tolist(), lt[order].tolist(),
-                          (payloads[i] for i in order.tolist()))
-        for k, c in zip(*np.unique(tid[order], return_counts=True), strict=True):
-            self.counts[names[int(k)]] = self.counts.get(names[int(k)], 0) + int(c)
-
-
 PARALLEL_MIN_BYTES = 4 << 20
 """Files this large (bytes) are read in a second process
 (:func:`~loadcomp.recording.stored.iter_recorded_prefetched`) and the replay written in a third
@@ -117,6 +64,15 @@ PARALLEL_MIN_BYTES = 4 << 20
 (38 s of cell) replays in 1.91–1.98 s instead of 2.37–2.42 s, a 5 MB one in 1.09 s instead of
 1.19–1.23 s; a 2.5 MB one gains nothing (0.62–0.68 against 0.63–0.66 s): the reading process's
 start-up and first batch cost ≈ 0.08 s."""
+
+
+ENCODE_THERE_MIN_BYTES = 64 << 20
+"""Files this large (bytes, ≈ 5 min of cell) have the node's outputs encoded in the writing
+process (:class:`~loadcomp.recording.writing.SessionWriter`'s ``encode_there``). Measured on this
+2-core machine, 4 estimators, same-run pairs: a 121 MB recording (600 s of cell) replays in
+29.2 s instead of 35.0 s; a 12.7 MB one (38 s) loses 0.16 s at the median of 6 (2.52 against
+2.36 s): the writing process's first window waits for its imports and the last for its
+encoding."""
 
 
 def _windows(path: str | Path, width: int, prefetch: bool = False
@@ -179,7 +135,8 @@ def replay(source: str | Path, output: str | Path, *,
                 w.metadata(name, data)
         w.metadata("replay", {"json": json.dumps(doc, sort_keys=True)})
         w.metadata("node", {"json": json.dumps(st.describe(), sort_keys=True)})
-        sw = SessionWriter(w, cell_of(topics))
+        sw = SessionWriter(w, cell_of(topics), encode_there=parallel and Path(
+            source).stat().st_size >= ENCODE_THERE_MIN_BYTES)
         raw_windows: list[list[Recorded]] = []
 
         def inputs() -> Iterator[Any]:
@@ -204,4 +161,4 @@ def replay(source: str | Path, output: str | Path, *,
                         late, sw.peaks)
 
 
-__all__ = ["ReplayResult", "SessionWriter", "cell_of", "replay"]
+__all__ = ["ReplayResult", "cell_of", "replay"]

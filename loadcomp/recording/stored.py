@@ -35,6 +35,11 @@ from mcap.records import Chunk, Message, MessageIndex
 from mcap.stream_reader import get_chunk_data_stream
 from mcap.summary import Summary
 
+FREE_AIR_RECORD = "free_air_reference"
+"""The metadata record of the free-air reference file a run used (``peaks.free_air_reference``):
+its path, sha256 and content (written by the recorder, read by
+:func:`loadcomp.recording.reading.recorded_free_air_reference`)."""
+
 
 @dataclass(frozen=True, slots=True)
 class Recorded:
@@ -199,8 +204,8 @@ def payloads_by_topic(path: str | Path, topics: Iterable[str] | None = None
     return out
 
 
-__all__ = ["RECORD_HEAD", "Recorded", "iter_recorded", "iter_recorded_prefetched",
-           "payloads_by_topic", "read_metadata", "topics_of"]
+__all__ = ["FREE_AIR_RECORD", "RECORD_HEAD", "Recorded", "iter_recorded",
+           "iter_recorded_prefetched", "payloads_by_topic", "read_metadata", "topics_of"]
 
 
 if __name__ == "__main__":

@@ -1,12 +1,17 @@
-"""A recording written in a second process: :class:`~loadcomp.recording.mcapio.RecordingWriter`'s
-calls handed over a pipe, for a replay whose own process computes.
+"""A session's recording, window by window, and written in a second process for a replay (or a
+simulation) whose own process computes.
+
+:class:`SessionWriter`: raw messages and the node's outputs of a window into one recording in log
+order (:func:`write_window`: the one place that orders them and encodes the node's outputs, one
+protobuf message per sample).
 
 foxglove-sdk's writer costs about 1.5 µs a message, and a replay with four estimators writes
-about 7500 messages per second of cell, so in one process writing is about a third of a
-replay's time. :class:`WriterProcess` takes the same calls (``metadata``, ``write_many``) and
-pickles them to ``python -m loadcomp.recording.writing OUTPUT COMPRESSION``. That process makes
-them, in the same order, on one ``RecordingWriter``: the same calls in the same order give the
-same bytes as in one process. It imports the writer and the message types only.
+about 7500 messages per second of cell, each of them encoded first, so in one process writing
+is about half of a replay's time. :class:`WriterProcess` takes the same calls (``metadata``,
+``write_many``, and ``write_window``: a window's raw messages and the node's outputs, as numpy
+columns, encoded there) and pickles them to ``python -m loadcomp.recording.writing OUTPUT
+COMPRESSION``. That process makes them, in the same order, on one ``RecordingWriter``: the same
+calls in the same order give the same bytes as in one process.
 
 Errors: one the writing process met (a full disk, a path it cannot open) comes back as it was
 raised there, at :meth:`WriterProcess.finish` or at the next call after that process stopped.
@@ -20,12 +25,67 @@ import subprocess
 import sys
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from loadcomp.recording.mcapio import FinishOnExit, RecordingWriter
 
+if TYPE_CHECKING:  # the writing process starts with the writer alone (it overlaps the caller's
+    # set-up); numpy and the chunks come with the first window it encodes (write_window)
+    from loadcomp.processing.node import Output
+    from loadcomp.proto import loadcomp_pb2 as pb
+    from loadcomp.recording.stored import Recorded
+
 CALLS = ("metadata", "write_many")
-"""The writer's methods the pipe carries."""
+"""The writer's methods the pipe carries (and ``write_window``, :func:`write_window`)."""
+
+RawColumns = tuple[list[str], list[int], list[int], list[bytes]]
+"""A window's raw messages as columns: their topics (by first appearance), each message's topic
+index, log time (ns) and payload."""
+
+
+def raw_columns(raw: Sequence[Recorded]) -> RawColumns:
+    topics: dict[str, int] = {}
+    ids = [topics.setdefault(r.topic, len(topics)) for r in raw]
+    return list(topics), ids, [r.log_time for r in raw], [r.data for r in raw]
+
+
+def write_window(w: RecordingWriter | WriterProcess, cell: str, raw: RawColumns,
+                 outputs: Sequence[Output]) -> None:
+    """A window's raw messages and the node's outputs into ``w`` in log order (ties: raw first,
+    then the outputs in their order); derived messages at the receive time of the sample they
+    were computed from, each estimate and force sample its own message."""
+    import numpy as np
+
+    from loadcomp.processing.streams import EstimateChunk, ForceChunk
+    from loadcomp.runtime.topics import ESTIMATE, FORCE, PEAK, message_class
+
+    names, raw_ids, raw_times, payloads = raw
+    topics = {t: i for i, t in enumerate(names)}
+    which: list[Any] = [np.array(raw_ids, dtype=np.int64)]
+    times: list[Any] = [np.array(raw_times, dtype=np.int64)]
+    payloads = list(payloads)
+    for o in outputs:
+        if isinstance(o, (EstimateChunk, ForceChunk)):
+            sub = ESTIMATE if isinstance(o, EstimateChunk) else FORCE
+            k = topics.setdefault(f"{cell}/{sub}/{o.estimator}", len(topics))
+            which.append(np.full(len(o), k, dtype=np.int64))
+            times.append(o.recv_time_ns)
+            payloads.extend(o.payloads())
+        else:
+            k = topics.setdefault(f"{cell}/{PEAK}/{o.estimator}", len(topics))
+            which.append(np.array([k], dtype=np.int64))
+            times.append(np.array([o.recv_time_ns], dtype=np.int64))
+            payloads.append(o.SerializeToString())
+    if not payloads:
+        return
+    names = list(topics)
+    known = np.array([message_class(t) is not None for t in names])
+    lt = np.concatenate(times)
+    tid = np.concatenate(which)
+    order = np.argsort(lt, kind="stable")
+    order = order[known[tid[order]]]
+    w.write_many(names, tid[order].tolist(), lt[order].tolist(),
+                 (payloads[i] for i in order.tolist()))
 
 
 class WriterProcess(FinishOnExit):
@@ -35,7 +95,7 @@ class WriterProcess(FinishOnExit):
         self._proc = subprocess.Popen(
             [sys.executable, "-m", __name__, str(output), compression],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-        self.messages = 0
+        self.messages = 0  # those of write_many (write_window's are counted where they are made)
         self.finished = False
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
@@ -47,6 +107,10 @@ class WriterProcess(FinishOnExit):
         data = list(payloads)
         self._send(("write_many", list(topics), list(which), list(log_times), data))
         self.messages += len(data)
+
+    def write_window(self, cell: str, raw: RawColumns, outputs: Sequence[Output]) -> None:
+        """:func:`write_window` made in the writing process (the outputs encoded there)."""
+        self._send(("write_window", cell, raw, list(outputs)))
 
     def _send(self, call: tuple[Any, ...]) -> None:
         if self.finished:
@@ -103,6 +167,9 @@ def _serve(output: str, compression: str, inp: IO[bytes], out: IO[bytes]) -> Non
                 if call[0] == "abandon":
                     w.abandon()
                     break
+                if call[0] == "write_window":
+                    write_window(w, *call[1:])
+                    continue
                 if call[0] not in CALLS:
                     raise ValueError(f"not a writer call: {call[0]!r}")
                 getattr(w, call[0])(*call[1:])
@@ -115,7 +182,41 @@ def _serve(output: str, compression: str, inp: IO[bytes], out: IO[bytes]) -> Non
     out.flush()
 
 
-__all__ = ["CALLS", "WriterProcess"]
+class SessionWriter:
+    """Raw messages and the node's outputs into one recording, window by window in log order
+    (:func:`write_window`). Keeps the peaks.
+
+    ``encode_there``: with a :class:`WriterProcess`, the whole window is made there (the outputs
+    encoded in the writing process). A long replay gains by it: its own process is the
+    bottleneck (see :data:`loadcomp.recording.replay.ENCODE_THERE_MIN_BYTES`). A simulation does
+    not (its writing process becomes the tail: 3.16 → 3.35 s median): it encodes here, the
+    writing process only writes."""
+
+    def __init__(self, writer: RecordingWriter | WriterProcess, cell: str, *,
+                 encode_there: bool = False) -> None:
+        self.w = writer
+        self.cell = cell
+        self.there = encode_there and isinstance(writer, WriterProcess)
+        self.peaks: dict[str, list[pb.Peak]] = {}
+
+    def write(self, raw: Sequence[Recorded], outputs: Iterable[Output]) -> None:
+        from loadcomp.proto import loadcomp_pb2 as pb
+
+        outs = list(outputs)
+        for o in outs:
+            if isinstance(o, pb.Peak):
+                self.peaks.setdefault(o.estimator, []).append(o)
+        if not raw and not outs:
+            return
+        if self.there:
+            assert isinstance(self.w, WriterProcess)
+            self.w.write_window(self.cell, raw_columns(raw), outs)
+        else:
+            write_window(self.w, self.cell, raw_columns(raw), outs)
+
+
+__all__ = ["CALLS", "RawColumns", "SessionWriter", "WriterProcess", "raw_columns",
+           "write_window"]
 
 
 if __name__ == "__main__":

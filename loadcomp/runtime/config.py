@@ -197,7 +197,8 @@ def format_validation_error(err: ValidationError, source: str) -> str:
     return "\n".join(lines)
 
 
-FILE_KEYS = (("compensator", "calibration"), ("compensator", "calibration_csv"))
+FILE_KEYS = (("compensator", "calibration"), ("compensator", "calibration_csv"),
+             ("peaks", "free_air_reference"))
 """The settings that name a file: a relative name is relative to the pipeline file's folder."""
 
 

@@ -145,8 +145,16 @@ class PeakSettings(Strict):
         None, gt=0, description="reference = preload + rate·true depth when no truth is recorded"
     )
     preload_n: float = Field(0.0, ge=0)
+    free_air_run: bool = Field(
+        False, description="nothing under the tool (a free-air reference run, loadcomp run "
+        "--free-air): the reference is 0 N and peaks are taken at the bottom when no truth is "
+        "recorded")
     reference_u_rel: float = Field(0.0, ge=0, description="relative std. uncertainty of it")
     tolerance_kgf: float = Field(0.4, gt=0, description="pass/fail limit of the mean deviation")
+    free_air_reference: Path | None = Field(
+        None, description="free-air reference file (loadcomp free-air-reference FREE.mcap --out "
+        "F): each peak also less the mean peak deviation of a free-air run of its step's motion "
+        "(loadcomp.processing.free_air); relative to this file; null: none")
 
 
 class RecorderSettings(Strict):

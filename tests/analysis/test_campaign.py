@@ -37,12 +37,24 @@ def test_campaign_rows_and_ablations() -> None:
     assert res.delays["kf"] > res.delays["diff"] + 5.0
 
 
-def test_campaign_cli_json() -> None:
+def test_campaign_cli_json_with_a_free_air_reference_run() -> None:
     out = loadcomp("campaign", "--json", "--case", "TA48-50mm-80cpm-35x", "-e", "diff",
-                   "--jobs", "1")
+                   "--jobs", "1", "--free-air-reference")
     rows = json.loads(out.stdout)
     assert any(r["estimator"] == "none" for r in rows)
     assert any(r["correction"] == "no-time-alignment" for r in rows)
+    main = {r["estimator"]: r for r in rows
+            if r["correction"] is None and r["method"] == "loadcomp"}
+    ref = {r["estimator"]: r for r in rows if r["method"] == "loadcomp+free-air-ref"}
+    assert set(ref) == {"none", "diff"}
+    for name, r in ref.items():
+        assert r["reference_run"] == "free-50mm-80cpm-35x"
+        assert r["mean_dev_kgf"] == pytest.approx(
+            main[name]["mean_dev_kgf"] - r["reference_dev_kgf"], abs=1e-9)
+        assert r["u95_kgf"] > main[name]["u95_kgf"]  # the reference's own uncertainty added
+    # the free-air run of the same motion holds most of the inertia the load cell reads
+    raw = main["none"]["mean_dev_kgf"]
+    assert raw < -1.0 and abs(ref["none"]["mean_dev_kgf"]) < 0.25 * abs(raw)
 
 
 def test_perturbations_move_each_dynamic_parameter_both_ways() -> None:

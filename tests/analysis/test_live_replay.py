@@ -16,6 +16,7 @@ from typing import Any
 
 import pytest
 
+from loadcomp.processing.free_air import FreeAirReference, MotionReference
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.replay import replay
 from loadcomp.recording.stored import payloads_by_topic
@@ -29,12 +30,19 @@ ESTIMATORS = {"estimators": [{"name": "diff"}, {"name": "kf"}, {"name": "arm"},
                              *({"name": n} for n in FUSIONS)]}
 CALIBRATION = {"calibration": str(ROOT / "cell1.calibration.yaml")}  # cascade de-filter, the
 # identified EGM period, the arm mode: what the replay must take from the recording
+# a free-air reference of the run's motion for the EGM-only kinds (not the fusions: their peaks
+# stay uncorrected), which the replay must take from the recording too, the file gone by then
+FREE_AIR = FreeAirReference("free.mcap sha256:0", (MotionReference(
+    50.0, 120.0, 30, {"diff": 3.0, "kf": -2.0, "arm": 1.5, "none": -60.0},
+    {"diff": 0.2, "kf": 0.2, "arm": 0.2, "none": 0.3}),))
 
 
 @pytest.fixture(scope="module")
 def live(tmp_path_factory: pytest.TempPathFactory) -> Path:
     tmp = tmp_path_factory.mktemp("live")
-    cfg = write_pipeline(tmp, sim=SHORT_SIM, estimator=ESTIMATORS, compensator=CALIBRATION)
+    FREE_AIR.dump(tmp / "cell1.free-air.yaml")
+    cfg = write_pipeline(tmp, sim=SHORT_SIM, estimator=ESTIMATORS, compensator=CALIBRATION,
+                         peaks={"free_air_reference": "cell1.free-air.yaml"})
     out = tmp / "run.mcap"
     proc = subprocess.run(
         [sys.executable, "-m", "loadcomp.commands.cli", "run", "--config", str(cfg),
@@ -62,6 +70,8 @@ def test_replay_reproduces_the_live_estimates_forces_and_peaks(live: Path,
     meta = read_metadata(live)
     assert meta["calibration"]["file_sha256"]  # which calibration the run used
     assert settings_from_metadata(meta).calibration.filter_stages == 2
+    (live.parent / "cell1.free-air.yaml").unlink()  # the recording's copy is what counts
+    assert settings_from_metadata(meta).free_air_reference == FREE_AIR
     out = tmp_path / "replayed.mcap"
     res = replay(live, out)
     assert res.estimators == ["diff", "kf", "arm", *FUSIONS]
@@ -75,3 +85,27 @@ def test_replay_reproduces_the_live_estimates_forces_and_peaks(live: Path,
             assert len(a) == len(b) > 0, topic
             assert a == b, topic  # value for value
     assert len(_decoded(live, "peak")["cell1/peak/diff"]) == 10
+    peaks = {t.rsplit("/", 1)[1]: [pb.Peak.FromString(b) for b in v]
+             for t, v in _decoded(live, "peak").items()}
+    for name, dev in FREE_AIR.motions[0].mean_dev_n.items():
+        if name != "none":  # every peak of the test's motion, settled or not (steps ≥ 0)
+            steps = [p for p in peaks[name] if p.step >= 0]
+            assert len(steps) >= 5, name
+            for p in steps:
+                assert p.free_air_corrected_force_n == p.peak_force_n - dev
+                assert p.free_air_corrected_raw_force_n == p.raw_peak_force_n + 60.0
+    for name in FUSIONS:
+        assert not any(p.HasField("free_air_corrected_force_n") for p in peaks[name])
+    uncorrected = sum(not p.HasField("free_air_corrected_force_n")
+                      for v in peaks.values() for p in v)
+    assert uncorrected >= 2 * 10  # the fusions', and the approach's (not the test's motion)
+    diag = [pb.Diag.FromString(b) for b in payloads_by_topic(
+        live, ["cell1/diag/compensator"])["cell1/diag/compensator"]]
+    assert diag[-1].extra["free_air_uncorrected"] == uncorrected
+    from loadcomp.analysis.report import report_file
+
+    rep = report_file(live)  # less the run's reference; the fusions it lacks as measured
+    assert {n: r.corrected for n, r in rep.estimators.items()} == {
+        "diff": True, "kf": True, "arm": True, **{n: False for n in FUSIONS}}
+    assert rep.estimators["accel_kf"].summary == report_file(
+        live, recorded_free_air=False).estimators["accel_kf"].summary

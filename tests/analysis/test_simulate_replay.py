@@ -73,6 +73,15 @@ def test_a_large_file_is_read_and_written_in_more_processes_with_the_same_bytes(
     replay(simulated, b)  # as large as the bound: read ahead and written in more processes
     assert used == [simulated]
     assert a.read_bytes() == b.read_bytes()
+    encoded: list[object] = []
+    real_window = replay_module.WriterProcess.write_window
+    monkeypatch.setattr(replay_module.WriterProcess, "write_window",
+                        lambda self, *args: encoded.append(args[0]) or real_window(self, *args))
+    monkeypatch.setattr(replay_module, "ENCODE_THERE_MIN_BYTES", simulated.stat().st_size)
+    c = tmp_path / "c.mcap"
+    replay(simulated, c)  # and the node's outputs encoded in the writing process
+    assert len(encoded) > 10
+    assert a.read_bytes() == c.read_bytes()
 
 
 def test_a_non_causal_estimator_is_replayed_and_labelled(simulated: Path, tmp_path: Path) -> None:

@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from loadcomp.catalog.extract import (
     ResultFacts,
     Segment,
@@ -18,7 +20,8 @@ from loadcomp.catalog.extract import (
 )
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.runtime.config import PipelineConfig
-from tests.helpers import ROOT
+from tests.catalog.conftest import simulated
+from tests.helpers import ROOT, loadcomp
 
 
 def ts(t: int, running: bool, run_id: str = "", step: int = -1, reachable: bool = True,
@@ -115,3 +118,34 @@ def test_a_simulated_recording(recordings: dict[str, Path]) -> None:
     assert per_step[None].excluded == len(peaks) - per_step[None].summary["n"]
     assert run.estimators == [{"name": "diff", "params": {}, "delay_samples": None}]
     assert json.loads(run.config_json or "{}")["cell"] == "cell1"
+
+
+def test_a_run_with_a_free_air_reference_is_catalogued_less_it(
+        recordings: dict[str, Path], tmp_path: Path) -> None:
+    """As ``loadcomp report`` gives it: each stream less the run's recorded reference; a run
+    with a motion the reference lacks is catalogued as measured, with a note saying why."""
+    from loadcomp.processing.free_air import FreeAirReference, MotionReference
+
+    ref = FreeAirReference("free.mcap sha256:0", (MotionReference(
+        50.0, 100.0, 30, {"diff": 2.0, "none": -50.0}, {"diff": 0.5, "none": 0.5}),))
+    ref.dump(tmp_path / "ref.yaml")
+    peaks = {"free_air_reference": str(tmp_path / "ref.yaml"), "tolerance_kgf": 5.0}
+    (run,) = read_recording(simulated(tmp_path / "with.mcap", peaks=peaks)).runs
+    (plain,) = read_recording(recordings["ta22"]).runs  # the same seed, no reference
+    whole = {r.stream: r.summary for r in run.results if r.step is None}
+    before = {r.stream: r.summary for r in plain.results if r.step is None}
+    assert whole["diff"]["mean_dev_n"] == pytest.approx(before["diff"]["mean_dev_n"] - 2.0)
+    assert whole["uncompensated"]["mean_dev_n"] == pytest.approx(
+        before["uncompensated"]["mean_dev_n"] + 50.0)
+    assert whole["diff"]["free_air_corrected"] is True
+    two = simulated(tmp_path / "two.mcap", seed=3, peaks=peaks, procedure=[
+        {"depth_mm": 50, "rate_cpm": 100, "count": 34},
+        {"depth_mm": 60, "rate_cpm": 120, "count": 34}])
+    entry = read_recording(two)
+    assert any("results as measured" in n and "60 mm / 120 cpm" in n for n in entry.notes)
+    assert "free_air_corrected" not in entry.runs[0].results[0].summary
+    refused = loadcomp("report", str(two), check=False)  # the report refuses, and says the way out
+    said = " ".join(refused.stderr.split())
+    assert refused.returncode == 1 and "60 mm / 120 cpm" in said, said
+    assert "--without-free-air-reference" in said
+    assert loadcomp("report", str(two), "--without-free-air-reference").returncode == 0

@@ -129,3 +129,19 @@ def test_an_installed_wheel_runs_the_simulated_cell_from_anywhere(tmp_path: Path
     assert both.returncode == 2 and "--sim and --config exclude each other" in both.stderr
     none = cli("run")
     assert none.returncode == 2 and "--sim for the simulated cell" in " ".join(none.stderr.split())
+
+
+def test_the_offline_commands_outside_a_cell_folder_take_the_shipped_default_pipeline(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`loadcomp simulate`, `campaign`, `diagnose` run where there is no ./pipeline.yaml: the
+    default pipeline with its calibration file, as `run --sim` has it — a bare configuration
+    would simulate an uncalibrated compensator (0.8 kgf off in the uncompensated peak)."""
+    from loadcomp.commands.analysis import _config
+    from loadcomp.commands.pipeline import parse_pipeline
+    from loadcomp.runtime.config import default_pipeline_data
+
+    monkeypatch.chdir(tmp_path)
+    cfg = _config(None)
+    assert cfg.compensator.calibration is not None
+    assert cfg.compensator.calibration.name == "cell1.calibration.yaml"
+    assert cfg.model_dump() == parse_pipeline(default_pipeline_data()).model_dump()

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from loadcomp.analysis.simulate import SimSession
+from loadcomp.processing.live import LiveCompensator, LiveEstimator
 from loadcomp.processing.node import CompensationNode, EstimationNode, Output, ProcessingNode
 from loadcomp.processing.offline import NodeInputs, collect, run_node, run_windows
 from loadcomp.processing.peaks import summarize
@@ -17,7 +18,7 @@ from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import EstimateChunk, ForceChunk, PoseChunk, WrenchChunk
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.runtime.calibration_file import load_calibration
-from loadcomp.runtime.topics import POSE, TEST_STATE, TRUTH, WRENCH, relative
+from loadcomp.runtime.topics import ESTIMATES, POSE, TEST_STATE, TRUTH, WRENCH, relative
 from loadcomp.sim import cell_params
 from tests.helpers import ROOT
 from tests.processing.conftest import CFG, calibrated, estimators, session
@@ -76,6 +77,45 @@ def _live(sess: SimSession, st: NodeSettings) -> dict[str, list[bytes]]:
     return _bytes(outs)
 
 
+def _services(sess: SimSession, st: NodeSettings) -> dict[str, list[bytes]]:
+    """What the two live services publish, fed as they are fed (:mod:`~.processing.live`):
+    every message through ``on_message``, the wrenches held until a stage needs them (one
+    decision for the held wrenches and the pose or estimates that need them), ``tick`` every
+    0.1 s of log time, each output's estimates crossing the bus as one ``EstimateBatch`` that
+    arrives one input message later."""
+    est, comp = LiveEstimator(st), LiveCompensator(st)
+    outs: list[Output] = []
+    in_flight: list[bytes] = []
+
+    def estimated(chunks: list[EstimateChunk]) -> None:
+        if chunks:
+            outs.extend(chunks)
+            batch = pb.EstimateBatch()
+            for c in chunks:
+                c.add_to(batch)
+            in_flight.append(batch.SerializeToString())
+
+    next_tick = 0
+    for r in sess.raw:
+        if r.log_time >= next_tick:
+            estimated(est.tick())
+            outs.extend(comp.tick())
+            next_tick = r.log_time + 100_000_000
+        rel = relative(r.topic)
+        arrived, in_flight = in_flight, []
+        if rel in est.topics:
+            estimated(est.on_message(rel, r.data))
+        if rel in comp.topics:
+            outs.extend(comp.on_message(rel, r.data))
+        for b in arrived:
+            outs.extend(comp.on_message(ESTIMATES, b))
+    estimated(est.tick())
+    for b in in_flight:
+        outs.extend(comp.on_message(ESTIMATES, b))
+    outs.extend(comp.tick())
+    return _bytes(outs)
+
+
 @pytest.mark.parametrize("variant", ["all-on", "ablations"])
 def test_the_node_gives_the_same_bytes_however_the_streams_are_cut(variant: str) -> None:
     sess = session("TA22-50mm-120cpm-8x")
@@ -95,6 +135,10 @@ def test_the_node_gives_the_same_bytes_however_the_streams_are_cut(variant: str)
     assert live.keys() == wide.keys()
     for topic in wide:
         assert live[topic] == wide[topic], topic
+    services = _services(sess, st)
+    assert services.keys() == wide.keys()
+    for topic in wide:
+        assert services[topic] == wide[topic], topic
 
 
 def _dev_kgf(peaks: list[pb.Peak], raw: bool = False) -> float:

@@ -51,9 +51,13 @@ def test_the_writing_process_error_is_raised_here_and_nothing_hangs(tmp_path: Pa
 
 
 def test_the_writing_process_imports_the_writer_and_the_message_types_only() -> None:
+    """It starts while the replay (or the simulation) sets up: no estimators, no configuration,
+    no bus, not even numpy until a window comes to be encoded there."""
     code = ("import sys, loadcomp.recording.writing, loadcomp.recording.mcapio; "
-            "print(' '.join(sorted(m.split('.')[0] for m in sys.modules "
-            "if m.split('.')[0] in ('numpy', 'scipy', 'pydantic', 'zenoh', 'yaml'))))")
+            "print(' '.join(sorted({m.split('.')[0] for m in sys.modules "
+            "if m.split('.')[0] in ('numpy', 'scipy', 'pydantic', 'zenoh', 'yaml', 'filterpy')} "
+            "| {m for m in sys.modules if m.startswith(('loadcomp.processing.estimat', "
+            "'loadcomp.runtime.config'))})))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.split()
     assert out == []

@@ -84,3 +84,17 @@ def test_a_file_name_is_relative_to_the_pipeline_file(tmp_path: Path,
     assert cfg.compensator.calibration_csv == ROOT / "tests/data/spring_rate_ta22.csv"
     st = NodeSettings.from_config(cfg)
     assert st.ts_s == load_calibration(cell / "mine.calibration.yaml").egm_period_s
+
+
+def test_a_free_air_reference_that_is_not_one_stops_the_check(tmp_path: Path) -> None:
+    """peaks.free_air_reference is read before anything starts: a missing or broken file is a
+    configuration error naming it, not a compensator that fails once the cell runs."""
+    (tmp_path / "broken.yaml").write_text("motions: 3\n")
+    for name, said in (("broken.yaml", "not a free-air reference"), ("gone.yaml", "gone.yaml")):
+        data = yaml.safe_load((ROOT / "pipeline.yaml").read_text())
+        data["compensator"]["calibration"] = str(ROOT / "cell1.calibration.yaml")
+        data["peaks"] = {**data.get("peaks", {}), "free_air_reference": name}
+        (tmp_path / "pipeline.yaml").write_text(yaml.safe_dump(data))
+        with pytest.raises(ConfigError, match="peaks.free_air_reference") as e:
+            load_pipeline(tmp_path / "pipeline.yaml")
+        assert said in str(e.value) and str(tmp_path) in str(e.value)

@@ -143,9 +143,10 @@ class AccelKalmanHeld(AccelKalman):
     readings on each side (Lagrange), linear where there is one (the first readings, or a reading
     later than the hold: extrapolated from the last two, by one reading interval at most). Linear
     between readings 10 ms apart cuts the 10–12 Hz ringing's peaks by up to ≈ 6 %; measured at
-    65 mm / 140 cpm in free air, the cubic takes the mean peak deviation from 0.148 kgf (linear,
-    12 ms hold) to 0.045. Before two readings, and when the readings stop, it returns the
-    filter's posterior at τ (the stream is then out: :mod:`loadcomp.processing.sides`). Its lag
+    65 mm / 140 cpm in free air, the cubic with the 22 ms hold takes the mean peak deviation from
+    0.148 kgf (linear, 12 ms hold) to 0.066 (the campaign's ``--generalise`` case). Before two
+    readings, and when the readings stop, it returns the filter's posterior at τ (the stream is
+    then out: :mod:`loadcomp.processing.sides`). Its lag
     is ``hold_ms`` + ``lag_ms`` (the sensor's own, beyond the hold; identified in free air like
     every estimator's delay, :mod:`loadcomp.calibration.delay`). ``hold_ms``: two reading
     intervals plus the reading's transfer jitter (22 ms for the MOT1100; 3 ms for a 1 kHz

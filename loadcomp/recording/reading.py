@@ -22,7 +22,14 @@ from loadcomp.processing.offline import InputWindow, NodeInputs, Reference
 from loadcomp.processing.settings import NodeSettings
 from loadcomp.processing.streams import PoseChunk, WrenchChunk, concat
 from loadcomp.proto import loadcomp_pb2 as pb
-from loadcomp.recording.stored import FREE_AIR_RECORD, Recorded, iter_recorded, topics_of
+from loadcomp.recording.stored import (
+    FREE_AIR_RECORD,
+    RawColumns,
+    Recorded,
+    iter_recorded,
+    raw_columns,
+    topics_of,
+)
 from loadcomp.runtime.config import PipelineConfig
 from loadcomp.runtime.topics import (
     ESTIMATE,
@@ -61,42 +68,36 @@ def decode(items: Iterable[Recorded]) -> list[Any]:
     return out
 
 
-def input_window(items: Sequence[Recorded]) -> InputWindow:
+def input_window(raw: RawColumns) -> InputWindow:
     """The node's inputs among some recorded messages (others ignored), in their order."""
-    poses: list[pb.Pose] = []
-    wrenches: list[pb.Wrench] = []
-    states: list[pb.TestState] = []
-    truth: list[pb.Truth] = []
-    boxes: list[pb.NetFtConfig] = []
-    accel: list[pb.RefAccel] = []
-    for r in items:
-        rel = relative(r.topic)
-        if rel == WRENCH:
-            wrenches.append(pb.Wrench.FromString(r.data))
-        elif rel == POSE:
-            poses.append(pb.Pose.FromString(r.data))
-        elif rel == TEST_STATE:
-            states.append(pb.TestState.FromString(r.data))
-        elif rel == TRUTH:
-            truth.append(pb.Truth.FromString(r.data))
-        elif rel == NETFT_CONFIG:
-            boxes.append(pb.NetFtConfig.FromString(r.data))
-        elif rel == REF_ACCEL:
-            accel.append(pb.RefAccel.FromString(r.data))
+    names, ids, _times, payloads = raw
+    kinds = [relative(t) for t in names]
+    got: dict[str, list[bytes]] = {k: [] for k in NODE_INPUTS}
+    lists = [got.get(k) for k in kinds]
+    for k, data in zip(ids, payloads, strict=True):
+        dest = lists[k]
+        if dest is not None:
+            dest.append(data)
+    wrenches = [pb.Wrench.FromString(d) for d in got[WRENCH]]
+    poses = [pb.Pose.FromString(d) for d in got[POSE]]
+    truth = [pb.Truth.FromString(d) for d in got[TRUTH]]
+    accel = [pb.RefAccel.FromString(d) for d in got[REF_ACCEL]]
     ref = None
     if truth:
         ref = Reference(np.array([m.recv_time_ns for m in truth], dtype=np.int64),
                         np.array([m.contact_force_n for m in truth]))
-    return InputWindow(states, ref, WrenchChunk.from_messages(wrenches) if wrenches else None,
-                       PoseChunk.from_messages(poses) if poses else None, boxes=boxes,
+    return InputWindow([pb.TestState.FromString(d) for d in got[TEST_STATE]], ref,
+                       WrenchChunk.from_messages(wrenches) if wrenches else None,
+                       PoseChunk.from_messages(poses) if poses else None,
+                       boxes=[pb.NetFtConfig.FromString(d) for d in got[NETFT_CONFIG]],
                        accel=AccelChunk.of(accel) if accel else None)
 
 
 def node_inputs(path: str | Path) -> NodeInputs:
     """A recording's raw streams as the node's inputs (whole file; the chunks' message indexes
     skip every other topic's messages unread)."""
-    w = input_window(list(iter_recorded(
-        path, [t for t in topics_of(path) if relative(t) in NODE_INPUTS])))
+    w = input_window(raw_columns(list(iter_recorded(
+        path, [t for t in topics_of(path) if relative(t) in NODE_INPUTS]))))
     empty_p = concat(PoseChunk, [])
     empty_w = concat(WrenchChunk, [])
     return NodeInputs(w.pose if w.pose is not None else empty_p,

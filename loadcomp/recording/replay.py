@@ -13,6 +13,7 @@ from the same inputs.
 from __future__ import annotations
 
 import json
+from bisect import bisect_left
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,16 +26,16 @@ from loadcomp.processing.settings import NodeSettings
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.mcapio import RecordingWriter
 from loadcomp.recording.reading import (
-    NODE_INPUTS,
     input_window,
     is_derived,
     settings_from_metadata,
     with_estimators,
 )
 from loadcomp.recording.stored import (
-    Recorded,
-    iter_recorded,
-    iter_recorded_prefetched,
+    RawColumns,
+    by_first_appearance,
+    iter_columns,
+    iter_columns_prefetched,
     read_metadata,
     topics_of,
 )
@@ -75,24 +76,45 @@ process (:class:`~loadcomp.recording.writing.SessionWriter`'s ``encode_there``).
 encoding."""
 
 
-def _windows(path: str | Path, width: int, prefetch: bool = False
-             ) -> Iterator[list[Recorded]]:
+def _windows(path: str | Path, width: int, prefetch: bool = False) -> Iterator[RawColumns]:
     """The file's raw messages (derived channels left out) in windows of log time
     (``prefetch``: read in a second process)."""
     raw = [t for t in topics_of(path) if not is_derived(t)]
-    cur: list[Recorded] = []
+    read = iter_columns_prefetched if prefetch else iter_columns
+    return (by_first_appearance(w) for w in cut_windows(read(path, raw), width))
+
+
+def cut_windows(batches: Iterable[RawColumns], width: int) -> Iterator[RawColumns]:
+    """Batches of messages in log-time order (the same topics in each) cut into windows of
+    ``width`` ns, the first starting at the first message; a window without messages between
+    two others is given too, empty."""
+    names: list[str] = []
+    ids: list[int] = []
+    times: list[int] = []
+    data: list[bytes] = []
     end: int | None = None
-    read = iter_recorded_prefetched if prefetch else iter_recorded
-    for r in read(path, raw):
+    for names, b_ids, b_times, b_data in batches:
+        if not b_times:
+            continue
         if end is None:
-            end = r.log_time + width
-        while r.log_time >= end:
-            yield cur
-            cur = []
+            end = b_times[0] + width
+        lo, n = 0, len(b_times)
+        while True:
+            hi = bisect_left(b_times, end, lo)  # [lo, hi): before the window's end
+            ids += b_ids[lo:hi]
+            times += b_times[lo:hi]
+            data += b_data[lo:hi]
+            if hi == n:
+                break
+            yield names, ids, times, data
+            ids, times, data = [], [], []
             end += width
-        cur.append(r)
-    if cur:
-        yield cur
+            while b_times[hi] >= end:
+                yield names, [], [], []
+                end += width
+            lo = hi
+    if times:
+        yield names, ids, times, data
 
 
 def cell_of(topics: Iterable[str]) -> str:
@@ -137,12 +159,12 @@ def replay(source: str | Path, output: str | Path, *,
         w.metadata("node", {"json": json.dumps(st.describe(), sort_keys=True)})
         sw = SessionWriter(w, cell_of(topics), encode_there=parallel and Path(
             source).stat().st_size >= ENCODE_THERE_MIN_BYTES)
-        raw_windows: list[list[Recorded]] = []
+        raw_windows: list[RawColumns] = []
 
         def inputs() -> Iterator[Any]:
             for win in _windows(source, window_ns(st), parallel):
                 raw_windows.append(win)
-                iw = input_window([r for r in win if relative(r.topic) in NODE_INPUTS])
+                iw = input_window(win)
                 if iw.pose is not None:
                     counts["poses"] += len(iw.pose)
                 if iw.wrench is not None:
@@ -152,7 +174,7 @@ def replay(source: str | Path, output: str | Path, *,
                 yield iw
 
         for outs in run_windows(node, inputs()):
-            sw.write(raw_windows.pop() if raw_windows else [], outs)
+            sw.write_columns(raw_windows.pop() if raw_windows else ([], [], [], []), outs)
             if progress is not None:
                 progress(0.0)
     dur = (span[1] - span[0]) / 1e9 if span else 0.0

@@ -6,8 +6,10 @@ decompressed, and only the wanted messages are parsed (``mcap``'s Chunk, Message
 records) — a replay reads its raw streams without parsing the derived channels beside them, four
 times as many. A file without indexes is read with ``mcap``'s own reader.
 
-:func:`iter_recorded_prefetched` gives the same messages from a second process, so that parsing
-the file overlaps what the caller does with them. That process is ``python -m
+:func:`iter_columns` gives them in batches as columns (:data:`RawColumns`: a list per column, not
+an object per message), which is how a replay hands them around; :func:`iter_columns_prefetched`
+gives the same batches from a second process, so that parsing the file overlaps what the caller
+does with them (:func:`iter_recorded_prefetched`: the same as messages). That process is ``python -m
 loadcomp.recording.stored``: it imports this module, the ``mcap`` library and nothing else of
 loadcomp, so it starts in a few tens of milliseconds (a ``multiprocessing`` child would import
 the caller's whole main module first: the command line, numpy, scipy, pydantic, ≈ 0.6 s).
@@ -18,13 +20,13 @@ inputs.
 
 from __future__ import annotations
 
-import heapq
 import io
 import json
 import pickle
 import subprocess
 import sys
-from collections.abc import Iterable, Iterator
+from bisect import bisect_left
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, BinaryIO
@@ -48,6 +50,29 @@ class Recorded:
     topic: str
     log_time: int
     data: bytes
+
+
+RawColumns = tuple[list[str], list[int], list[int], list[bytes]]
+"""Messages as columns: topics, each message's index into them, its log time (ns) and payload.
+A replay hands its windows around in this form (a list per column, not an object per message)."""
+
+
+def raw_columns(raw: Sequence[Recorded]) -> RawColumns:
+    """``raw`` as columns, its topics in order of first appearance."""
+    topics: dict[str, int] = {}
+    ids = [topics.setdefault(r.topic, len(topics)) for r in raw]
+    return list(topics), ids, [r.log_time for r in raw], [r.data for r in raw]
+
+
+def by_first_appearance(cols: RawColumns) -> RawColumns:
+    """The same messages with their topics renumbered in order of first appearance (and those
+    without a message dropped): exactly what :func:`raw_columns` gives of them."""
+    names, ids, times, data = cols
+    seen = list(dict.fromkeys(ids))
+    if seen == list(range(len(names))):
+        return cols
+    new = {old: k for k, old in enumerate(seen)}
+    return [names[i] for i in seen], [new[i] for i in ids], times, data
 
 
 def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
@@ -85,6 +110,15 @@ RECORD_HEAD = 9
 def iter_recorded(path: str | Path, topics: Iterable[str] | None = None
                   ) -> Iterator[Recorded]:
     """Every message (of ``topics``, all if None) in log-time order, ties in file order."""
+    for topic, log_time, data in _iter_messages(path, topics):
+        yield Recorded(topic, log_time, data)
+
+
+_Stored = tuple[str, int, bytes]
+"""A message as :func:`_iter_messages` gives it: topic, log time (ns), payload."""
+
+
+def _iter_messages(path: str | Path, topics: Iterable[str] | None) -> Iterator[_Stored]:
     with open(path, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
@@ -94,21 +128,24 @@ def iter_recorded(path: str | Path, topics: Iterable[str] | None = None
             f.seek(0)
             for _schema, channel, message in make_reader(f).iter_messages(
                     topics=None if topics is None else list(topics)):
-                yield Recorded(channel.topic, message.log_time, message.data)
+                yield channel.topic, message.log_time, message.data
             return
         yield from _via_index(f, summary, None if topics is None else set(topics))
 
 
-def _via_index(f: IO[bytes], summary: Summary, topics: set[str] | None) -> Iterator[Recorded]:
-    """The module docstring's index walk: chunks by start time, a heap across overlaps."""
+def _via_index(f: IO[bytes], summary: Summary, topics: set[str] | None) -> Iterator[_Stored]:
+    """The module docstring's index walk: chunks by start time; a chunk's messages sorted by
+    (log time, chunk, offset) and merged with those of earlier chunks it overlaps."""
     want = {cid: ch.topic for cid, ch in summary.channels.items()
             if topics is None or ch.topic in topics}
     chunks = sorted(summary.chunk_indexes,
                     key=lambda c: (c.message_start_time, c.chunk_start_offset))
-    heap: list[tuple[int, int, int, Recorded]] = []
+    pending: list[tuple[int, int, int, str, bytes]] = []  # sorted, not yet given
     for order, ci in enumerate(chunks):
-        while heap and heap[0][0] < ci.message_start_time:
-            yield heapq.heappop(heap)[3]
+        if pending and pending[0][0] < ci.message_start_time:  # all before this chunk's start
+            k = bisect_left(pending, (ci.message_start_time,))
+            yield from ((p[3], p[0], p[4]) for p in pending[:k])
+            del pending[:k]
         ids = [cid for cid in ci.message_index_offsets if cid in want]
         if not ids:
             continue
@@ -117,6 +154,7 @@ def _via_index(f: IO[bytes], summary: Summary, topics: set[str] | None) -> Itera
         stream, size = get_chunk_data_stream(chunk)
         body = io.BytesIO(stream.read(size))
         rs = ReadDataStream(body)
+        items = []
         for cid in ids:
             f.seek(ci.message_index_offsets[cid] + RECORD_HEAD)
             index = MessageIndex.read(ReadDataStream(f))
@@ -125,10 +163,10 @@ def _via_index(f: IO[bytes], summary: Summary, topics: set[str] | None) -> Itera
                 body.seek(offset)
                 rs.read1()
                 msg = Message.read(rs, rs.read8())
-                heapq.heappush(heap, (msg.log_time, order, offset,
-                                      Recorded(topic, msg.log_time, msg.data)))
-    while heap:
-        yield heapq.heappop(heap)[3]
+                items.append((msg.log_time, order, offset, topic, msg.data))
+        pending += items
+        pending.sort()  # a sorted run per channel and the rest: timsort merges runs
+    yield from ((p[3], p[0], p[4]) for p in pending)
 
 
 PREFETCH_BATCH = 4096
@@ -139,33 +177,59 @@ process stays up to ≈ 3 batches ahead of the reader, and waits when it is furt
 parses faster than any caller uses messages, so the reader finds them ready."""
 
 
+def _names(path: str | Path, topics: Iterable[str] | None) -> list[str]:
+    return sorted(set(topics)) if topics is not None else topics_of(path)
+
+
+def iter_columns(path: str | Path, topics: Iterable[str] | None = None,
+                 batch: int = PREFETCH_BATCH) -> Iterator[RawColumns]:
+    """:func:`iter_recorded`'s messages in batches of ``batch`` as columns; the topics are the
+    ones asked for (every channel's if None), sorted, the same in every batch."""
+    names = _names(path, topics)
+    index = {t: i for i, t in enumerate(names)}
+    ids: list[int] = []
+    times: list[int] = []
+    data: list[bytes] = []
+    for topic, log_time, payload in _iter_messages(path, names):
+        ids.append(index[topic])
+        times.append(log_time)
+        data.append(payload)
+        if len(ids) >= batch:
+            yield names, ids, times, data
+            ids, times, data = [], [], []
+    if ids:
+        yield names, ids, times, data
+
+
 def _serve(path: str, topics: list[str] | None, out: BinaryIO) -> None:
-    """The reading process: pickled batches of (topic, log_time, data), then None — or the
-    error that stopped it."""
+    """The reading process: the topics, pickled batches of (topic indexes, log times,
+    payloads), then None — or the error that stopped it."""
     try:
-        batch: list[tuple[str, int, bytes]] = []
-        for r in iter_recorded(path, topics):
-            batch.append((r.topic, r.log_time, r.data))
-            if len(batch) >= PREFETCH_BATCH:
-                pickle.dump(batch, out, protocol=pickle.HIGHEST_PROTOCOL)
-                batch = []
-        pickle.dump(batch, out, protocol=pickle.HIGHEST_PROTOCOL)
+        first = True
+        for names, ids, times, data in iter_columns(path, topics):
+            if first:
+                pickle.dump(names, out, protocol=pickle.HIGHEST_PROTOCOL)
+                first = False
+            pickle.dump((ids, times, data), out, protocol=pickle.HIGHEST_PROTOCOL)
+        if first:
+            pickle.dump(_names(path, topics), out, protocol=pickle.HIGHEST_PROTOCOL)
         pickle.dump(None, out, protocol=pickle.HIGHEST_PROTOCOL)
     except Exception as e:  # noqa: BLE001 - handed to the reader, raised there
         pickle.dump(e, out, protocol=pickle.HIGHEST_PROTOCOL)
     out.flush()
 
 
-def iter_recorded_prefetched(path: str | Path, topics: Iterable[str] | None = None
-                             ) -> Iterator[Recorded]:
-    """:func:`iter_recorded` read in a second process (the same messages in the same order):
-    for replays on a machine with a spare core."""
+def iter_columns_prefetched(path: str | Path, topics: Iterable[str] | None = None
+                            ) -> Iterator[RawColumns]:
+    """:func:`iter_columns` read in a second process (the same batches): for replays on a
+    machine with a spare core."""
     args = [sys.executable, "-m", __name__, str(path),
             json.dumps(None if topics is None else list(topics))]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stdin=subprocess.DEVNULL)
     assert proc.stdout is not None
     try:
         _widen(proc.stdout)
+        names: list[str] | None = None
         while True:
             try:
                 item = pickle.load(proc.stdout)
@@ -176,13 +240,23 @@ def iter_recorded_prefetched(path: str | Path, topics: Iterable[str] | None = No
                 return
             if isinstance(item, Exception):
                 raise item
-            for topic, log_time, data in item:
-                yield Recorded(topic, log_time, data)
+            if names is None:
+                names = item
+                continue
+            ids, times, data = item
+            yield names, ids, times, data
     finally:
         if proc.poll() is None:
             proc.kill()
         proc.stdout.close()
         proc.wait(timeout=5)
+
+
+def iter_recorded_prefetched(path: str | Path, topics: Iterable[str] | None = None
+                             ) -> Iterator[Recorded]:
+    """:func:`iter_recorded` read in a second process (the same messages in the same order)."""
+    for names, ids, times, data in iter_columns_prefetched(path, topics):
+        yield from map(Recorded, map(names.__getitem__, ids), times, data)
 
 
 def _widen(pipe: IO[bytes]) -> None:
@@ -204,8 +278,9 @@ def payloads_by_topic(path: str | Path, topics: Iterable[str] | None = None
     return out
 
 
-__all__ = ["FREE_AIR_RECORD", "RECORD_HEAD", "Recorded", "iter_recorded",
-           "iter_recorded_prefetched", "payloads_by_topic", "read_metadata", "topics_of"]
+__all__ = ["FREE_AIR_RECORD", "RECORD_HEAD", "RawColumns", "Recorded", "by_first_appearance",
+           "iter_columns", "iter_columns_prefetched", "iter_recorded", "iter_recorded_prefetched",
+           "payloads_by_topic", "raw_columns", "read_metadata", "topics_of"]
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
 from loadcomp.recording.mcapio import FinishOnExit, RecordingWriter
+from loadcomp.recording.stored import RawColumns, raw_columns
 
 if TYPE_CHECKING:  # the writing process starts with the writer alone (it overlaps the caller's
     # set-up); numpy and the chunks come with the first window it encodes (write_window)
@@ -37,17 +38,6 @@ if TYPE_CHECKING:  # the writing process starts with the writer alone (it overla
 
 CALLS = ("metadata", "write_many")
 """The writer's methods the pipe carries (and ``write_window``, :func:`write_window`)."""
-
-RawColumns = tuple[list[str], list[int], list[int], list[bytes]]
-"""A window's raw messages as columns: their topics (by first appearance), each message's topic
-index, log time (ns) and payload."""
-
-
-def raw_columns(raw: Sequence[Recorded]) -> RawColumns:
-    topics: dict[str, int] = {}
-    ids = [topics.setdefault(r.topic, len(topics)) for r in raw]
-    return list(topics), ids, [r.log_time for r in raw], [r.data for r in raw]
-
 
 def write_window(w: RecordingWriter | WriterProcess, cell: str, raw: RawColumns,
                  outputs: Sequence[Output]) -> None:
@@ -200,23 +190,27 @@ class SessionWriter:
         self.peaks: dict[str, list[pb.Peak]] = {}
 
     def write(self, raw: Sequence[Recorded], outputs: Iterable[Output]) -> None:
+        self.write_columns(raw_columns(raw), outputs)
+
+    def write_columns(self, raw: RawColumns, outputs: Iterable[Output]) -> None:
+        """A window: its raw messages as columns (topics by first appearance, as
+        :func:`~loadcomp.recording.stored.raw_columns` gives them) and the node's outputs."""
         from loadcomp.proto import loadcomp_pb2 as pb
 
         outs = list(outputs)
         for o in outs:
             if isinstance(o, pb.Peak):
                 self.peaks.setdefault(o.estimator, []).append(o)
-        if not raw and not outs:
+        if not raw[1] and not outs:
             return
         if self.there:
             assert isinstance(self.w, WriterProcess)
-            self.w.write_window(self.cell, raw_columns(raw), outs)
+            self.w.write_window(self.cell, raw, outs)
         else:
-            write_window(self.w, self.cell, raw_columns(raw), outs)
+            write_window(self.w, self.cell, raw, outs)
 
 
-__all__ = ["CALLS", "RawColumns", "SessionWriter", "WriterProcess", "raw_columns",
-           "write_window"]
+__all__ = ["CALLS", "SessionWriter", "WriterProcess", "write_window"]
 
 
 if __name__ == "__main__":

@@ -5,6 +5,8 @@ Topics are ``<cell>/<path>``; Zenoh key expressions and MCAP topics are the same
 
 from __future__ import annotations
 
+import functools
+
 from foxglove_schemas_protobuf.Log_pb2 import Log as FoxgloveLog
 from google.protobuf.message import Message
 
@@ -60,8 +62,10 @@ _TYPES: dict[str, type[Message]] = {
 }
 
 
+@functools.lru_cache(maxsize=4096)
 def relative(topic: str) -> str:
-    """``cell1/robot/pose`` → ``robot/pose``."""
+    """``cell1/robot/pose`` → ``robot/pose`` (cached: a replay asks it of every message, about
+    2.5 million times for an hour of cell, of a few dozen topics)."""
     return topic.split("/", 1)[1] if "/" in topic else topic
 
 

@@ -66,8 +66,8 @@ def test_a_large_file_is_read_and_written_in_more_processes_with_the_same_bytes(
     a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
     replay(simulated, a)  # this small file: one process
     used: list[Path] = []
-    real = replay_module.iter_recorded_prefetched
-    monkeypatch.setattr(replay_module, "iter_recorded_prefetched",
+    real = replay_module.iter_columns_prefetched
+    monkeypatch.setattr(replay_module, "iter_columns_prefetched",
                         lambda path, *args: used.append(Path(path)) or real(path, *args))
     monkeypatch.setattr(replay_module, "PARALLEL_MIN_BYTES", simulated.stat().st_size)
     replay(simulated, b)  # as large as the bound: read ahead and written in more processes

@@ -28,8 +28,12 @@ from tests.live_runs import SHORT_SIM
 FUSIONS = ("accel_kf", "accel_kfl")
 ESTIMATORS = {"estimators": [{"name": "diff"}, {"name": "kf"}, {"name": "arm"},
                              *({"name": n} for n in FUSIONS)]}
-CALIBRATION = {"calibration": str(ROOT / "cell1.calibration.yaml")}  # cascade de-filter, the
-# identified EGM period, the arm mode: what the replay must take from the recording
+# the calibration file: the cascade de-filter, the identified EGM period, the arm mode, which the
+# replay must take from the recording. The bound: five estimators on a slow machine state (an
+# empty 10 M loop at 0.6 s) left the estimator over 2 × 200 ms behind, 1869 samples hit the
+# default bound, and a sample decided that way takes what had arrived, which a replay cannot know.
+# The claim is about samples paired by timestamps: a wide bound keeps the machine's speed out of it
+CALIBRATION = {"calibration": str(ROOT / "cell1.calibration.yaml"), "bound_ms": 1000.0}
 # a free-air reference of the run's motion for the EGM-only kinds (not the fusions: their peaks
 # stay uncorrected), which the replay must take from the recording too, the file gone by then
 FREE_AIR = FreeAirReference("free.mcap sha256:0", (MotionReference(

@@ -59,7 +59,7 @@ class ReplayResult:
 
 PARALLEL_MIN_BYTES = 4 << 20
 """Files this large (bytes) are read in a second process
-(:func:`~loadcomp.recording.stored.iter_recorded_prefetched`) and the replay written in a third
+(:func:`~loadcomp.recording.stored.iter_columns_prefetched`) and the replay written in a third
 (:class:`~loadcomp.recording.writing.WriterProcess`) unless told otherwise. Measured on this
 2-core machine, 4 estimators, in-process, reading alone in a second process: a 12.7 MB recording
 (38 s of cell) replays in 1.91–1.98 s instead of 2.37–2.42 s, a 5 MB one in 1.09 s instead of

@@ -9,7 +9,7 @@ times as many. A file without indexes is read with ``mcap``'s own reader.
 :func:`iter_columns` gives them in batches as columns (:data:`RawColumns`: a list per column, not
 an object per message), which is how a replay hands them around; :func:`iter_columns_prefetched`
 gives the same batches from a second process, so that parsing the file overlaps what the caller
-does with them (:func:`iter_recorded_prefetched`: the same as messages). That process is ``python -m
+does with them. That process is ``python -m
 loadcomp.recording.stored``: it imports this module, the ``mcap`` library and nothing else of
 loadcomp, so it starts in a few tens of milliseconds (a ``multiprocessing`` child would import
 the caller's whole main module first: the command line, numpy, scipy, pydantic, ≈ 0.6 s).
@@ -252,13 +252,6 @@ def iter_columns_prefetched(path: str | Path, topics: Iterable[str] | None = Non
         proc.wait(timeout=5)
 
 
-def iter_recorded_prefetched(path: str | Path, topics: Iterable[str] | None = None
-                             ) -> Iterator[Recorded]:
-    """:func:`iter_recorded` read in a second process (the same messages in the same order)."""
-    for names, ids, times, data in iter_columns_prefetched(path, topics):
-        yield from map(Recorded, map(names.__getitem__, ids), times, data)
-
-
 def _widen(pipe: IO[bytes]) -> None:
     """Ask for :data:`PIPE_BYTES` of pipe (Linux); elsewhere, or refused, the default stays."""
     try:
@@ -279,7 +272,7 @@ def payloads_by_topic(path: str | Path, topics: Iterable[str] | None = None
 
 
 __all__ = ["FREE_AIR_RECORD", "RECORD_HEAD", "RawColumns", "Recorded", "by_first_appearance",
-           "iter_columns", "iter_columns_prefetched", "iter_recorded", "iter_recorded_prefetched",
+           "iter_columns", "iter_columns_prefetched", "iter_recorded",
            "payloads_by_topic", "raw_columns", "read_metadata", "topics_of"]
 
 

@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.mcapio import RecordingWriter, file_info
-from loadcomp.recording.stored import iter_recorded, payloads_by_topic, read_metadata
+from loadcomp.recording.stored import Recorded, iter_recorded, payloads_by_topic, read_metadata
 from tests.mcap_check import decode_with_embedded_schemas
 from tests.recording.conftest import write_synthetic
 
@@ -149,9 +149,9 @@ def test_recordings_pass_a_third_party_mcap_doctor(doctor: Path, tmp_path: Path)
         assert s["errors"] == 0 and s["warnings"] == 0, (path.name, d["problems"])
 
 
-def test_reading_in_a_second_process_gives_the_same_messages_in_the_same_order(
+def test_reading_in_a_second_process_gives_the_same_batches_and_messages(
         tmp_path: Path) -> None:
-    from loadcomp.recording.stored import iter_recorded_prefetched
+    from loadcomp.recording.stored import iter_columns, iter_columns_prefetched
 
     path = tmp_path / "s.mcap"
     write_synthetic(path, 3.0, checkpoint_every=500)  # several chunks
@@ -159,9 +159,12 @@ def test_reading_in_a_second_process_gives_the_same_messages_in_the_same_order(
     for sel in (None, topics):
         want = list(iter_recorded(path, sel))
         assert len(want) > 1000
-        assert list(iter_recorded_prefetched(path, sel)) == want
+        batches = list(iter_columns_prefetched(path, sel))
+        assert batches == list(iter_columns(path, sel))
+        assert [Recorded(names[i], t, d) for names, ids, times, data in batches
+                for i, t, d in zip(ids, times, data, strict=True)] == want
     with pytest.raises(FileNotFoundError):  # the reading process's error, raised here
-        list(iter_recorded_prefetched(tmp_path / "missing.mcap"))
+        list(iter_columns_prefetched(tmp_path / "missing.mcap"))
 
 
 def test_the_reading_process_imports_only_the_mcap_library_of_what_is_slow_to_import() -> None:

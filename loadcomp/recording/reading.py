@@ -26,8 +26,9 @@ from loadcomp.recording.stored import (
     FREE_AIR_RECORD,
     RawColumns,
     Recorded,
+    iter_columns,
+    iter_columns_prefetched,
     iter_recorded,
-    raw_columns,
     topics_of,
 )
 from loadcomp.runtime.config import PipelineConfig
@@ -93,16 +94,30 @@ def input_window(raw: RawColumns) -> InputWindow:
                        accel=AccelChunk.of(accel) if accel else None)
 
 
+PREFETCH_MIN_BYTES = 4 << 20
+"""Files this large (bytes) are read in a second process by :func:`node_inputs`, which decodes
+each batch while the next is parsed (the threshold of
+:data:`loadcomp.recording.replay.PARALLEL_MIN_BYTES`, measured there)."""
+
+
 def node_inputs(path: str | Path) -> NodeInputs:
     """A recording's raw streams as the node's inputs (whole file; the chunks' message indexes
-    skip every other topic's messages unread)."""
-    w = input_window(raw_columns(list(iter_recorded(
-        path, [t for t in topics_of(path) if relative(t) in NODE_INPUTS]))))
-    empty_p = concat(PoseChunk, [])
-    empty_w = concat(WrenchChunk, [])
-    return NodeInputs(w.pose if w.pose is not None else empty_p,
-                      w.wrench if w.wrench is not None else empty_w, w.states, w.reference,
-                      w.boxes, w.accel)
+    skip every other topic's messages unread). Batches are decoded as they come — from a second
+    process for files of :data:`PREFETCH_MIN_BYTES` or more — and joined in order: the same
+    chunks as one :func:`input_window` over the whole file."""
+    topics = [t for t in topics_of(path) if relative(t) in NODE_INPUTS]
+    read = (iter_columns_prefetched if Path(path).stat().st_size >= PREFETCH_MIN_BYTES
+            else iter_columns)
+    ws = [input_window(cols) for cols in read(path, topics)]
+    refs = [w.reference for w in ws if w.reference is not None]
+    accel = [w.accel for w in ws if w.accel is not None]
+    return NodeInputs(concat(PoseChunk, [w.pose for w in ws if w.pose is not None]),
+                      concat(WrenchChunk, [w.wrench for w in ws if w.wrench is not None]),
+                      [s for w in ws for s in w.states],
+                      Reference(np.concatenate([r.t_ns for r in refs]),
+                                np.concatenate([r.force_n for r in refs])) if refs else None,
+                      [b for w in ws for b in w.boxes],
+                      concat(AccelChunk, accel) if accel else None)
 
 
 def recorded_calibration(meta: dict[str, dict[str, str]]) -> CalibrationFile | None:

@@ -167,6 +167,31 @@ def test_reading_in_a_second_process_gives_the_same_batches_and_messages(
         list(iter_columns_prefetched(tmp_path / "missing.mcap"))
 
 
+def test_node_inputs_decoded_batch_by_batch_are_one_window_of_the_whole_file(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from dataclasses import fields
+
+    import numpy as np
+
+    from loadcomp.recording import reading
+    from loadcomp.recording.stored import raw_columns, topics_of
+    from loadcomp.runtime.topics import relative
+
+    path = tmp_path / "s.mcap"
+    write_synthetic(path, 6.0, checkpoint_every=700)  # ≈ 7 600 messages: two batches
+    whole = reading.input_window(raw_columns(list(iter_recorded(
+        path, [t for t in topics_of(path) if relative(t) in reading.NODE_INPUTS]))))
+    assert whole.pose is not None and whole.wrench is not None and len(whole.wrench) == 6000
+    for prefetch_from in (1 << 40, 0):  # in line, and from the reading process
+        monkeypatch.setattr(reading, "PREFETCH_MIN_BYTES", prefetch_from)
+        inp = reading.node_inputs(path)
+        for got, want in ((inp.pose, whole.pose), (inp.wrench, whole.wrench)):
+            for f in fields(want):
+                assert np.array_equal(getattr(got, f.name), getattr(want, f.name)), f.name
+        assert inp.states == whole.states and len(inp.states) == 2
+        assert inp.reference is None and inp.accel is None and inp.boxes == []
+
+
 def test_the_reading_process_imports_only_the_mcap_library_of_what_is_slow_to_import() -> None:
     """Its start-up is what a replay pays before the overlap pays back: a child that imported
     the numerics or the configuration (≈ 0.5 s) would make reading in a second process slower

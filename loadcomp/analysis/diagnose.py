@@ -133,11 +133,12 @@ def diagnose_case(cfg: PipelineConfig, case: str, seed: int, names: Sequence[str
     return CaseDiagnosis(case, seed, m, off / 1e6, front_rms, rows)
 
 
-def diagnose_recording(path: Path, estimators: Sequence[EstimatorConfig] | None = None
-                       ) -> CaseDiagnosis:
+def diagnose_recording(path: Path, estimators: Sequence[EstimatorConfig] | None = None,
+                       meta: dict[str, dict[str, str]] | None = None) -> CaseDiagnosis:
     """A recording of the simulated cell (a live run's or ``simulate``'s) replayed through the
     node settings it was made with (``estimators`` instead of its own) and diagnosed against its
-    ``sim/truth``; ValueError for a recording without one (a real cell's) or without a tare."""
+    ``sim/truth``; ValueError for a recording without one (a real cell's) or without a tare.
+    ``meta``: the file's metadata records when the caller has read them already."""
     from loadcomp.proto import loadcomp_pb2 as pb
     from loadcomp.recording.reading import node_inputs, settings_from_metadata, with_estimators
     from loadcomp.recording.stored import iter_recorded, read_metadata, topics_of
@@ -148,7 +149,7 @@ def diagnose_recording(path: Path, estimators: Sequence[EstimatorConfig] | None 
     if not truth:
         raise ValueError(f"{path}: no {TRUTH} channel — the diagnosis needs the simulated "
                          f"cell's truth (a real cell's recording has none)")
-    meta = read_metadata(path)
+    meta = read_metadata(path) if meta is None else meta
     st = settings_from_metadata(meta)
     res = run_node(node_inputs(path), with_estimators(st, estimators, meta) if estimators else st)
     try:

@@ -56,14 +56,15 @@ def diagnose_command(
         if not path.is_file():
             err.print(f"[red]{path}: no such file[/red]")
             raise typer.Exit(1)
-        st = settings_from_metadata(read_metadata(path))
+        meta = read_metadata(path)
+        st = settings_from_metadata(meta)
         rate, source = (_recorded_rate(path, list(st.estimators)) if estimator
                         else (None, ""))
         ests = parse_estimators(estimator, rate_cpm=rate, rate_source=source,
                                 known={e.label: e for e in st.estimators})
         try:
             with err.status(f"replaying {path}"):
-                _show(diagnose_recording(path, ests), as_json)
+                _show(diagnose_recording(path, ests, meta), as_json)
         except ValueError as e:
             err.print(f"[red]{e}[/red]")
             raise typer.Exit(2) from None

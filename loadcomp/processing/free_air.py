@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from loadcomp.processing.peaks import KGF_N, PeakSummary
+from loadcomp.runtime.files import read_text
 
 RAW = "none"
 """The key of the uncompensated force in a reference's table."""
@@ -180,11 +181,7 @@ def parse_free_air_reference(text: str, source: str) -> FreeAirReference:
 
 def load_free_air_reference(path: Path) -> FreeAirReference:
     """A reference file; ValueError naming the file when it is not one."""
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise ValueError(f"{path}: {err}") from None
-    return parse_free_air_reference(text, str(path))
+    return parse_free_air_reference(read_text(path, "free-air reference"), str(path))
 
 
 __all__ = ["DEPTH_MATCH_MM", "RATE_MATCH_CPM", "RAW", "FreeAirReference", "MotionReference",

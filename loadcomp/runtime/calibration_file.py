@@ -16,6 +16,8 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field
 
+from loadcomp.runtime.files import read_text
+
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -90,11 +92,7 @@ def parse_calibration(text: str, source: str) -> CalibrationFile:
 
 def load_calibration(path: Path) -> CalibrationFile:
     """The calibration file at ``path`` (ValueError with the file's name if it is bad)."""
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise ValueError(f"calibration file {path}: {e}") from e
-    return parse_calibration(text, str(path))
+    return parse_calibration(read_text(path, "calibration file"), str(path))
 
 
 def dump_calibration(cal: CalibrationFile, path: Path) -> None:

@@ -5,7 +5,9 @@ Each of the simulated cell's dynamic parameters (:data:`PERTURBED`) is moved by 
 (the load cell's filter structure: one section fewer and one more), the cell is **calibrated
 again** on its own calibration runs (:func:`loadcomp.analysis.campaign.simulated_calibration`),
 and the cases are run; each row gives, per estimator, the worst |mean deviation| over the cases
-and its shift from the unperturbed cell. This moves the simulator's parameters (the simulator's
+and its shift from the unperturbed cell — with ``free_air_reference`` also less a free-air run of
+each case's motion made on the same perturbed cell, which is how a lab keeps a reference: a new
+one whenever the cell changes. This moves the simulator's parameters (the simulator's
 side); the calibration still only reads the streams.
 """
 
@@ -47,32 +49,35 @@ def perturbations(base: CellParams, names: Sequence[str] = PERTURBED, factor: fl
 def run_perturb(cfg: PipelineConfig, *, cases: Sequence[str] = PERTURB_CASES,
                 estimators: Sequence[str] = ("diff", "harmonic", "arm"),
                 names: Sequence[str] = PERTURBED, only: Sequence[str] | None = None,
-                jobs: int = 2, progress: Callable[[str, int, int], None] | None = None
-                ) -> list[dict[str, Any]]:
-    """One row per perturbation (module docstring); ``only``: just these labels."""
+                jobs: int = 2, progress: Callable[[str, int, int], None] | None = None,
+                free_air_reference: bool = False) -> list[dict[str, Any]]:
+    """One row per perturbation (module docstring); ``only``: just these labels;
+    ``free_air_reference``: each case also less a free-air run of its motion, made on the same
+    perturbed cell (``worst_ref_kgf``, ``shift_ref_kgf``)."""
     pert = perturbations(cell_params(cfg), names)
     if only is not None:
         pert = [p for p in pert if p[0] in only or p[0] == "nominal"]
     rows: list[dict[str, Any]] = []
     nominal: dict[str, float] = {}
+    nominal_ref: dict[str, float] = {}
     for i, (label, over) in enumerate(pert):
         if progress:
             progress(f"perturbation {label}", i, len(pert))
         c = cfg.model_copy(update={"sim": {**cfg.sim, **over}})
         res = run_campaign(c, cases=cases, estimators=estimators, jobs=jobs, ablate=[],
-                           corrections=())
-        worst: dict[str, float] = {}
-        for r in res.rows:
-            if r["estimator"] != "none" and r["mean_dev_kgf"] is not None:
-                worst[r["estimator"]] = max(worst.get(r["estimator"], 0.0),
-                                            abs(r["mean_dev_kgf"]))
+                           corrections=(), free_air_reference=free_air_reference)
+        worst = worst_by_estimator(res.rows)
+        worst_ref = worst_by_estimator(res.reference_rows)
         if label == "nominal":
-            nominal = dict(worst)
+            nominal, nominal_ref = dict(worst), dict(worst_ref)
         ident = res.identification
         cal = ident.settings.calibration
+        ref: dict[str, Any] = {} if not free_air_reference else {
+            "worst_ref_kgf": worst_ref,
+            "shift_ref_kgf": {k: v - nominal_ref.get(k, v) for k, v in worst_ref.items()}}
         rows.append({"perturbation": label, "overrides": over, "best": res.best,
                      "worst_kgf": worst,
-                     "shift_kgf": {k: v - nominal.get(k, v) for k, v in worst.items()},
+                     "shift_kgf": {k: v - nominal.get(k, v) for k, v in worst.items()}, **ref,
                      "identified": {"filter_stages": ident.filter.stages,
                                     "filter_hz": cal.filter_hz,
                                     "arm_f_hz": ident.arm.f_hz, "arm_zeta": ident.arm.zeta,
@@ -85,4 +90,14 @@ def run_perturb(cfg: PipelineConfig, *, cases: Sequence[str] = PERTURB_CASES,
     return rows
 
 
-__all__ = ["PERTURBED", "PERTURB_CASES", "perturbations", "run_perturb"]
+def worst_by_estimator(rows: Sequence[dict[str, Any]]) -> dict[str, float]:
+    """The worst |mean peak deviation| (kgf) of each estimator over campaign ``rows`` (the
+    uncompensated ``none`` rows and rows without a deviation left out)."""
+    worst: dict[str, float] = {}
+    for r in rows:
+        if r["estimator"] != "none" and r["mean_dev_kgf"] is not None:
+            worst[r["estimator"]] = max(worst.get(r["estimator"], 0.0), abs(r["mean_dev_kgf"]))
+    return worst
+
+
+__all__ = ["PERTURBED", "PERTURB_CASES", "perturbations", "run_perturb", "worst_by_estimator"]

@@ -271,7 +271,8 @@ def campaign_command(
 ) -> None:
     """The lab's validation cases on the simulated cell, every estimator, and the ablations."""
     if perturb:
-        _perturb(_config(config), case, estimator, perturb_only, jobs, as_json)
+        _perturb(_config(config), case, estimator, perturb_only, jobs, as_json,
+                 free_air_reference)
         return
     from loadcomp.analysis.campaign import (
         DEFAULT_ESTIMATORS,
@@ -319,7 +320,8 @@ def campaign_command(
 
 
 def _perturb(cfg: Any, cases: list[str] | None, estimators: list[str] | None,
-             only: list[str] | None, jobs: int, as_json: bool) -> None:
+             only: list[str] | None, jobs: int, as_json: bool, free_air_reference: bool
+             ) -> None:
     from loadcomp.analysis.perturb import PERTURB_CASES, run_perturb
 
     with _progress() as prog:
@@ -330,23 +332,29 @@ def _perturb(cfg: Any, cases: list[str] | None, estimators: list[str] | None,
 
         rows = run_perturb(cfg, cases=cases or PERTURB_CASES,
                            estimators=estimators or ("diff", "harmonic", "arm"), only=only,
-                           jobs=jobs, progress=cb)
+                           jobs=jobs, progress=cb, free_air_reference=free_air_reference)
     if as_json:
         typer.echo(json.dumps(rows, indent=1))
         return
     from rich.table import Table
 
     names = sorted({k for r in rows for k in r["worst_kgf"]})
+    kinds = [("worst_kgf", "shift_kgf", "")]
+    if free_air_reference:
+        kinds.append(("worst_ref_kgf", "shift_ref_kgf", " less ref"))
     t = Table(title="Perturbed cell, re-calibrated: worst |mean peak deviation| over the cases, "
-                    "kgf (shift from nominal)")
+                    "kgf (shift from nominal)" + ("; less ref: less a free-air run of each "
+                                                  "case's motion on the same cell"
+                                                  if free_air_reference else ""))
     t.add_column("perturbation")
     for n in names:
-        t.add_column(n, justify="right")
+        for _w, _s, suffix in kinds:
+            t.add_column(n + suffix, justify="right")
     t.add_column("identified", justify="right")
     for r in rows:
         i = r["identified"]
-        t.add_row(r["perturbation"], *[f"{r['worst_kgf'][n]:.3f} ({r['shift_kgf'][n]:+.3f})"
-                                       if n in r["worst_kgf"] else "—" for n in names],
+        t.add_row(r["perturbation"], *[f"{r[w][n]:.3f} ({r[s][n]:+.3f})" if n in r[w] else "—"
+                                       for n in names for w, s, _suffix in kinds],
                   f"{i['filter_stages']}×{i['filter_hz']:g} Hz, arm {i['arm_f_hz']:.2f} Hz "
                   f"ζ {i['arm_zeta']:.3f}")
     Console(width=max(Console().width, 160)).print(t)

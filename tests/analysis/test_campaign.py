@@ -72,6 +72,17 @@ def test_perturbations_move_each_dynamic_parameter_both_ways() -> None:
     assert set(pert) == {f"ft_filter_stages={s - 1}", f"ft_filter_stages={s + 1}"}
 
 
+def test_a_perturbation_row_takes_each_estimators_worst_case_either_way() -> None:
+    from loadcomp.analysis.perturb import worst_by_estimator
+
+    rows = [{"estimator": "none", "mean_dev_kgf": -3.0},  # uncompensated: not an estimator's
+            {"estimator": "diff", "mean_dev_kgf": 0.10},
+            {"estimator": "diff", "mean_dev_kgf": -0.25},
+            {"estimator": "arm", "mean_dev_kgf": None}, {"estimator": "arm", "mean_dev_kgf": 0.05}]
+    assert worst_by_estimator(rows) == {"diff": 0.25, "arm": 0.05}
+    assert worst_by_estimator([]) == {}
+
+
 def test_the_generalisation_set_lies_outside_the_lab_cases_and_spans_the_working_range(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """``campaign --generalise``: cases none of the 15 has (depth–rate pairs, the custom

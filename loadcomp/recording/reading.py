@@ -24,6 +24,7 @@ from loadcomp.processing.streams import PoseChunk, WrenchChunk, concat
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.stored import (
     FREE_AIR_RECORD,
+    PREFETCH_MIN_BYTES,
     RawColumns,
     Recorded,
     iter_columns,
@@ -92,12 +93,6 @@ def input_window(raw: RawColumns) -> InputWindow:
                        PoseChunk.from_messages(poses) if poses else None,
                        boxes=[pb.NetFtConfig.FromString(d) for d in got[NETFT_CONFIG]],
                        accel=AccelChunk.of(accel) if accel else None)
-
-
-PREFETCH_MIN_BYTES = 4 << 20
-"""Files this large (bytes) are read in a second process by :func:`node_inputs`, which decodes
-each batch while the next is parsed (the threshold of
-:data:`loadcomp.recording.replay.PARALLEL_MIN_BYTES`, measured there)."""
 
 
 def node_inputs(path: str | Path) -> NodeInputs:

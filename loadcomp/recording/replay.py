@@ -32,6 +32,7 @@ from loadcomp.recording.reading import (
     with_estimators,
 )
 from loadcomp.recording.stored import (
+    PREFETCH_MIN_BYTES,
     RawColumns,
     by_first_appearance,
     iter_columns,
@@ -57,7 +58,7 @@ class ReplayResult:
     stages_s: dict[str, float] = field(default_factory=dict)
 
 
-PARALLEL_MIN_BYTES = 4 << 20
+PARALLEL_MIN_BYTES = PREFETCH_MIN_BYTES
 """Files this large (bytes) are read in a second process
 (:func:`~loadcomp.recording.stored.iter_columns_prefetched`) and the replay written in a third
 (:class:`~loadcomp.recording.writing.WriterProcess`) unless told otherwise. Measured on this

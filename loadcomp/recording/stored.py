@@ -169,6 +169,11 @@ def _via_index(f: IO[bytes], summary: Summary, topics: set[str] | None) -> Itera
     yield from ((p[3], p[0], p[4]) for p in pending)
 
 
+PREFETCH_MIN_BYTES = 4 << 20
+"""From this size (bytes) a whole-file read is worth a reading process
+(:func:`iter_columns_prefetched`), which parses the next batch while the caller decodes this one:
+its start-up and first batch cost ≈ 0.08 s (measured for replays:
+:data:`loadcomp.recording.replay.PARALLEL_MIN_BYTES`)."""
 PREFETCH_BATCH = 4096
 """Messages per hand-over from the reading process (one pickle on its pipe)."""
 PIPE_BYTES = 1 << 20
@@ -271,8 +276,8 @@ def payloads_by_topic(path: str | Path, topics: Iterable[str] | None = None
     return out
 
 
-__all__ = ["FREE_AIR_RECORD", "RECORD_HEAD", "RawColumns", "Recorded", "by_first_appearance",
-           "iter_columns", "iter_columns_prefetched", "iter_recorded",
+__all__ = ["FREE_AIR_RECORD", "PREFETCH_MIN_BYTES", "RECORD_HEAD", "RawColumns", "Recorded",
+           "by_first_appearance", "iter_columns", "iter_columns_prefetched", "iter_recorded",
            "payloads_by_topic", "raw_columns", "read_metadata", "topics_of"]
 
 

@@ -85,6 +85,21 @@ class NodeInputs:
         """Whether the session recorded any tool-accelerometer reading."""
         return self.accel is not None and len(self.accel) > 0
 
+    @classmethod
+    def joined(cls, windows: Iterable[InputWindow]) -> NodeInputs:
+        """Consecutive windows (in log order) as one session's inputs: each stream's parts
+        joined in order (the inverse of :meth:`windows`)."""
+        ws = list(windows)
+        refs = [w.reference for w in ws if w.reference is not None]
+        accel = [w.accel for w in ws if w.accel is not None]
+        return cls(concat(PoseChunk, [w.pose for w in ws if w.pose is not None]),
+                   concat(WrenchChunk, [w.wrench for w in ws if w.wrench is not None]),
+                   [s for w in ws for s in w.states],
+                   Reference(np.concatenate([r.t_ns for r in refs]),
+                             np.concatenate([r.force_n for r in refs])) if refs else None,
+                   [b for w in ws for b in w.boxes],
+                   concat(AccelChunk, accel) if accel else None)
+
     def windows(self, width_ns: int) -> Iterator[InputWindow]:
         """The inputs cut into windows of receive time (module docstring)."""
         pr, wr = self.pose.recv_time_ns, self.wrench.recv_time_ns

@@ -20,7 +20,7 @@ from loadcomp.processing.accel import AccelChunk
 from loadcomp.processing.free_air import FreeAirReference, parse_free_air_reference
 from loadcomp.processing.offline import InputWindow, NodeInputs, Reference
 from loadcomp.processing.settings import NodeSettings
-from loadcomp.processing.streams import PoseChunk, WrenchChunk, concat
+from loadcomp.processing.streams import PoseChunk, WrenchChunk
 from loadcomp.proto import loadcomp_pb2 as pb
 from loadcomp.recording.stored import (
     FREE_AIR_RECORD,
@@ -103,16 +103,7 @@ def node_inputs(path: str | Path) -> NodeInputs:
     topics = [t for t in topics_of(path) if relative(t) in NODE_INPUTS]
     read = (iter_columns_prefetched if Path(path).stat().st_size >= PREFETCH_MIN_BYTES
             else iter_columns)
-    ws = [input_window(cols) for cols in read(path, topics)]
-    refs = [w.reference for w in ws if w.reference is not None]
-    accel = [w.accel for w in ws if w.accel is not None]
-    return NodeInputs(concat(PoseChunk, [w.pose for w in ws if w.pose is not None]),
-                      concat(WrenchChunk, [w.wrench for w in ws if w.wrench is not None]),
-                      [s for w in ws for s in w.states],
-                      Reference(np.concatenate([r.t_ns for r in refs]),
-                                np.concatenate([r.force_n for r in refs])) if refs else None,
-                      [b for w in ws for b in w.boxes],
-                      concat(AccelChunk, accel) if accel else None)
+    return NodeInputs.joined(input_window(cols) for cols in read(path, topics))
 
 
 def recorded_calibration(meta: dict[str, dict[str, str]]) -> CalibrationFile | None:

@@ -74,10 +74,10 @@ def run_perturb(cfg: PipelineConfig, *, cases: Sequence[str] = PERTURB_CASES,
         cal = ident.settings.calibration
         ref: dict[str, Any] = {} if not free_air_reference else {
             "worst_ref_kgf": worst_ref,
-            "shift_ref_kgf": {k: v - nominal_ref.get(k, v) for k, v in worst_ref.items()}}
+            "shift_ref_kgf": _shift(worst_ref, nominal_ref)}
         rows.append({"perturbation": label, "overrides": over, "best": res.best,
                      "worst_kgf": worst,
-                     "shift_kgf": {k: v - nominal.get(k, v) for k, v in worst.items()}, **ref,
+                     "shift_kgf": _shift(worst, nominal), **ref,
                      "identified": {"filter_stages": ident.filter.stages,
                                     "filter_hz": cal.filter_hz,
                                     "arm_f_hz": ident.arm.f_hz, "arm_zeta": ident.arm.zeta,
@@ -88,6 +88,11 @@ def run_perturb(cfg: PipelineConfig, *, cases: Sequence[str] = PERTURB_CASES,
                                     "creep_time_s": cal.creep_time_s},
                      "method": "loadcomp", "sensors": "egm+ft"})
     return rows
+
+
+def _shift(worst: dict[str, float], nominal: dict[str, float]) -> dict[str, float]:
+    """Each estimator's worst case less the unperturbed cell's (kgf; 0 where it has none)."""
+    return {k: v - nominal.get(k, v) for k, v in worst.items()}
 
 
 def worst_by_estimator(rows: Sequence[dict[str, Any]]) -> dict[str, float]:

@@ -40,6 +40,13 @@ def zenoh_config(settings: ZenohSettings, *, router: bool = False) -> zenoh.Conf
     conf.insert_json5("scouting/multicast/enabled", "false")
     # Batching stays on: samples published while the link is busy share a frame (see Publisher).
     conf.insert_json5("transport/link/tx/queue/batching/enabled", "true")
+    # No shared-memory transport. By default Zenoh gives every publishing process a 16 MB pool
+    # in /dev/shm once one of its samples exceeds 3 KB (a burst of wrenches, forces), and every
+    # subscriber maps the sender's pool. The pools fill page by page, so a service's memory
+    # grows in 16 MB steps during its first minutes (17–52 MB per service in a 1 kHz bench).
+    # Our samples are a few hundred bytes, and loopback TCP carries them
+    # (`zenoh.extra: {"transport/shared_memory/enabled": true}` turns the pools back on).
+    conf.insert_json5("transport/shared_memory/enabled", "false")
     if router:
         conf.insert_json5("mode", json.dumps("router"))
         conf.insert_json5("listen/endpoints", json.dumps(settings.router_listen))

@@ -59,6 +59,36 @@ def test_messages_carry_the_publish_stamp() -> None:
                 s.close()
 
 
+def _shm_segments() -> set[str]:
+    """Zenoh's shared-memory segments mapped into this process (Linux: /dev/shm/*.zenoh)."""
+    with open("/proc/self/maps") as f:
+        return {line.split()[-1] for line in f if line.rstrip().endswith(".zenoh")}
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="reads /proc/self/maps")
+def test_large_samples_go_over_the_link_not_through_shared_memory() -> None:
+    # Zenoh's default maps a 16 MB pool for a sample above 3 KB: the services' memory grew by
+    # those pools; ours carry every sample over loopback TCP and map none
+    st = _settings(free_port())
+    before = _shm_segments()
+    router, a, b = open_session(st, router=True), None, None
+    try:
+        a, b = open_session(st), open_session(st)
+        inbox = Inbox(b, ["t/**"])
+        pub = Publisher(a, "t/batch", "loadcomp.WrenchBatch")
+        batch = pb.WrenchBatch(wrenches=[pb.Wrench(seq=i, fz_n=float(i)) for i in range(2000)])
+        assert batch.ByteSize() > 16_000
+        time.sleep(0.3)
+        pub.put(batch)
+        r = inbox.get(timeout=2.0)
+        assert r is not None and pb.WrenchBatch.FromString(r.payload) == batch
+        assert _shm_segments() - before == set()
+    finally:
+        for s in (a, b, router):
+            if s is not None:
+                s.close()
+
+
 def test_peers_link_directly_and_the_dispatcher_serialises_and_counts_errors() -> None:
     st = _settings(free_port())
     assert st.mode == "peer" and st.listen == ["tcp/127.0.0.1:0"]

@@ -71,9 +71,11 @@ def _run_phidget(svc: Service, core: AccelIngestCore, pub: Publisher, events: Pu
 def _run_sim(svc: Service, core: AccelIngestCore, pub: Publisher, events: Publisher) -> None:
     from loadcomp.sim import CellModel, cell_params
     from loadcomp.sim.instruments import with_accel_class
+    from loadcomp.sim.trajectory import STREAM_CACHE_S
 
     params = with_accel_class(cell_params(svc.cfg), svc.cfg.accel_ingest.device_class)
-    acc = CellModel(params).ref_stream("accel", prefetch=True)  # the next blocks on a thread
+    model = CellModel(params, cache_s=STREAM_CACHE_S)
+    acc = model.ref_stream("accel", prefetch=True)  # the next blocks on a thread
     acc.peek_t_s()  # the first block, before the timeline starts
     epoch_ns = svc.sim_epoch_ns()
     now_s = (wall_ns() - epoch_ns) / 1e9

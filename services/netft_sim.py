@@ -48,6 +48,7 @@ from loadcomp.protocols.rws_server import POLL_S
 from loadcomp.protocols.udp import DropFilter
 from loadcomp.runtime.service import Service, run_service, wall_ns
 from loadcomp.sim import CellModel, FtSample, cell_params
+from loadcomp.sim.trajectory import STREAM_CACHE_S
 
 log = logging.getLogger("loadcomp")
 
@@ -133,7 +134,7 @@ class RdtSession:
 def body(svc: Service) -> None:
     cfg = svc.cfg
     p = cell_params(cfg)
-    model = CellModel(p)
+    model = CellModel(p, cache_s=STREAM_CACHE_S)
     ft = model.ft_stream(prefetch=True)  # the next block computed while this one is sent
     cal = NetFtCalibration(p.counts_per_force, p.counts_per_torque, rdt_rate_hz=int(p.rdt_rate_hz),
                            buffer_size=p.rdt_buffer_size, filter_index=p.ft_filter_index,

@@ -44,6 +44,7 @@ from loadcomp.runtime.topics import REF_DEPTHS, TRUTH
 from loadcomp.sim import CellModel, EgmSample, TestStatus, cell_params
 from loadcomp.sim.controller import TM_AT_CYCLE_0_MS
 from loadcomp.sim.model import RefStream
+from loadcomp.sim.trajectory import STREAM_CACHE_S
 
 log = logging.getLogger("loadcomp")
 
@@ -122,7 +123,7 @@ def body(svc: Service) -> None:
     cfg = svc.cfg
     sim = cfg.robot_sim
     cell = cell_params(cfg)
-    model = CellModel(cell)
+    model = CellModel(cell, cache_s=STREAM_CACHE_S)
     egm = model.egm_stream()
     names = cfg.rws_supervisor.rapid
     state = ControllerState()

@@ -39,6 +39,11 @@ CACHE_BLOCKS = 384
 BLOCK_STEPS per block)."""
 BLOCK_S = BLOCK_STEPS * DT_S
 """True time one block spans, s."""
+STREAM_CACHE_S = 8.0
+"""Motion kept by a process that streams the cell live (s; 32 blocks, ≈ 1.3 MB): the simulators
+and ``accel_ingest``'s simulated source walk the blocks in order and do not read behind the stream
+(a block that is read again is recomputed, the same bits). With :data:`CACHE_BLOCKS` each of them
+grew by ≈ 15 MB during its first 100 s."""
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ Units: times ns, z mm (up positive), forces N (compression positive), accelerati
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, fields
 from typing import Any, TypeVar
 
@@ -129,15 +129,27 @@ class EstimateChunk:
     def __len__(self) -> int:
         return len(self.seq)
 
-    def add_to(self, batch: pb.EstimateBatch) -> None:
-        """Append every sample as an Estimate message (the one wire form of estimates)."""
-        add, e, d, c = batch.estimates.add, self.estimator, self.delay_s, self.causal
+    def _each(self, new: Callable[[], pb.Estimate]) -> Iterator[pb.Estimate]:
+        """Every sample as an Estimate message from ``new`` (:meth:`_shared` set), filled: the
+        one wire form of estimates."""
         for q, s, r, t, z, p, v, a, lt in zip(
                 self.seq.tolist(), self.source_time_ns.tolist(), self.recv_time_ns.tolist(),
                 self.time_ns.tolist(), self.z_corr_mm.tolist(), self.p_mm.tolist(),
                 self.v_mm_s.tolist(), self.a_mm_s2.tolist(), self.late.tolist(), strict=True):
-            add(estimator=e, delay_s=d, causal=c, seq=q, source_time_ns=s, recv_time_ns=r,
-                time_ns=t, z_corr_mm=z, p_mm=p, v_mm_s=v, a_mm_s2=a, late=lt)
+            m = new()
+            m.seq, m.source_time_ns, m.recv_time_ns, m.time_ns = q, s, r, t
+            m.z_corr_mm, m.p_mm, m.v_mm_s, m.a_mm_s2, m.late = z, p, v, a, lt
+            yield m
+
+    def _shared(self) -> dict[str, Any]:
+        """The fields every sample's message has alike."""
+        return {"estimator": self.estimator, "delay_s": self.delay_s, "causal": self.causal}
+
+    def add_to(self, batch: pb.EstimateBatch) -> None:
+        """Append every sample to ``batch``."""
+        add, shared = batch.estimates.add, self._shared()
+        for _ in self._each(lambda: add(**shared)):
+            pass  # (each sample is filled in its new element of the batch)
 
     def messages(self) -> list[pb.Estimate]:
         batch = pb.EstimateBatch()
@@ -145,8 +157,9 @@ class EstimateChunk:
         return list(batch.estimates)
 
     def payloads(self) -> list[bytes]:
-        """The serialized Estimate message of every sample."""
-        return [m.SerializeToString() for m in self.messages()]
+        """The serialized Estimate message of every sample (one message, refilled)."""
+        one = pb.Estimate(**self._shared())
+        return [m.SerializeToString() for m in self._each(lambda: one)]
 
     @classmethod
     def from_messages(cls, msgs: Sequence[pb.Estimate]) -> EstimateChunk:
@@ -180,22 +193,30 @@ class ForceChunk:
     def __len__(self) -> int:
         return len(self.seq)
 
-    def add_to(self, batch: pb.ForceBatch) -> None:
-        """Append every sample as a Force message (the one wire form of forces)."""
-        add, e = batch.forces.add, self.estimator
+    def _each(self, new: Callable[[], pb.Force]) -> Iterator[pb.Force]:
+        """Every sample as a Force message from ``new`` (with this chunk's estimator), filled:
+        the one wire form of forces."""
         for q, s, r, t, fcal, fm, fc, a, mk, td, lt in zip(
                 self.seq.tolist(), self.source_time_ns.tolist(), self.recv_time_ns.tolist(),
                 self.time_ns.tolist(), self.fz_cal_n.tolist(), self.fz_mes_n.tolist(),
                 self.fz_comp_n.tolist(), self.a_mm_s2.tolist(), self.m_tool_kg.tolist(),
                 self.tared.tolist(), self.late.tolist(), strict=True):
-            add(estimator=e, seq=q, source_time_ns=s, recv_time_ns=r, time_ns=t, fz_cal_n=fcal,
-                fz_mes_n=fm, fz_comp_n=fc, a_mm_s2=a, m_tool_kg=mk, tared=td, late=lt)
+            m = new()
+            m.seq, m.source_time_ns, m.recv_time_ns, m.time_ns = q, s, r, t
+            m.fz_cal_n, m.fz_mes_n, m.fz_comp_n, m.a_mm_s2 = fcal, fm, fc, a
+            m.m_tool_kg, m.tared, m.late = mk, td, lt
+            yield m
+
+    def add_to(self, batch: pb.ForceBatch) -> None:
+        """Append every sample to ``batch``."""
+        add, e = batch.forces.add, self.estimator
+        for _ in self._each(lambda: add(estimator=e)):
+            pass  # (each sample is filled in its new element of the batch)
 
     def payloads(self) -> list[bytes]:
-        """The serialized Force message of every sample."""
-        batch = pb.ForceBatch()
-        self.add_to(batch)
-        return [f.SerializeToString() for f in batch.forces]
+        """The serialized Force message of every sample (one message, refilled)."""
+        one = pb.Force(estimator=self.estimator)
+        return [m.SerializeToString() for m in self._each(lambda: one)]
 
     def messages(self) -> list[pb.Force]:
         return [pb.Force.FromString(b) for b in self.payloads()]

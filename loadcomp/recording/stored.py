@@ -177,9 +177,13 @@ its start-up and first batch cost ≈ 0.08 s (measured for replays:
 PREFETCH_BATCH = 4096
 """Messages per hand-over from the reading process (one pickle on its pipe)."""
 PIPE_BYTES = 1 << 20
-"""The pipe's capacity asked for (bytes; Linux's default limit for a process): the reading
-process stays up to ≈ 3 batches ahead of the reader, and waits when it is further ahead — it
-parses faster than any caller uses messages, so the reader finds them ready."""
+"""The capacity asked for the pipes to and from a second process (bytes; Linux's default limit
+for a process, against 64 KB without asking): the reading process stays up to ≈ 3 batches ahead
+of the reader, and waits when it is further ahead — it parses faster than any caller uses
+messages, so the reader finds them ready; a replay's own process hands its windows to the writing
+process without waiting for each to be taken (:class:`~loadcomp.recording.writing.WriterProcess`;
+a 600 s recording, 4 estimators, five pairs of runs: median 20.2 s against 23.2 s, faster in
+four)."""
 
 
 def _names(path: str | Path, topics: Iterable[str] | None) -> list[str]:
@@ -233,7 +237,7 @@ def iter_columns_prefetched(path: str | Path, topics: Iterable[str] | None = Non
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stdin=subprocess.DEVNULL)
     assert proc.stdout is not None
     try:
-        _widen(proc.stdout)
+        widen_pipe(proc.stdout)
         names: list[str] | None = None
         while True:
             try:
@@ -257,7 +261,7 @@ def iter_columns_prefetched(path: str | Path, topics: Iterable[str] | None = Non
         proc.wait(timeout=5)
 
 
-def _widen(pipe: IO[bytes]) -> None:
+def widen_pipe(pipe: IO[bytes]) -> None:
     """Ask for :data:`PIPE_BYTES` of pipe (Linux); elsewhere, or refused, the default stays."""
     try:
         import fcntl
@@ -278,7 +282,7 @@ def payloads_by_topic(path: str | Path, topics: Iterable[str] | None = None
 
 __all__ = ["FREE_AIR_RECORD", "PREFETCH_MIN_BYTES", "RECORD_HEAD", "RawColumns", "Recorded",
            "by_first_appearance", "iter_columns", "iter_columns_prefetched", "iter_recorded",
-           "payloads_by_topic", "raw_columns", "read_metadata", "topics_of"]
+           "payloads_by_topic", "raw_columns", "read_metadata", "topics_of", "widen_pipe"]
 
 
 if __name__ == "__main__":

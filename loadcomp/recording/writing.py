@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
 from loadcomp.recording.mcapio import FinishOnExit, RecordingWriter
-from loadcomp.recording.stored import RawColumns, raw_columns
+from loadcomp.recording.stored import RawColumns, raw_columns, widen_pipe
 
 if TYPE_CHECKING:  # the writing process starts with the writer alone (it overlaps the caller's
     # set-up); numpy and the chunks come with the first window it encodes (write_window)
@@ -85,6 +85,8 @@ class WriterProcess(FinishOnExit):
         self._proc = subprocess.Popen(
             [sys.executable, "-m", __name__, str(output), compression],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        assert self._proc.stdin is not None
+        widen_pipe(self._proc.stdin)
         self.messages = 0  # those of write_many (write_window's are counted where they are made)
         self.finished = False
 

@@ -3,8 +3,9 @@
 A chunk holds consecutive samples of one stream (one sample live, thousands in replay); the node
 gives the same numbers however a stream is cut. Inputs are built from the ingest's messages
 (:meth:`PoseChunk.from_messages`, :meth:`WrenchChunk.from_messages`) or from recorded columns;
-outputs become messages in exactly one place (:meth:`EstimateChunk.payloads`,
-:meth:`ForceChunk.payloads`), so the live services and replay write the same bytes.
+outputs become messages in exactly one place (``EstimateChunk._each``, ``ForceChunk._each``: the
+batch a service publishes and the payloads a recording holds), so the live services and replay
+write the same bytes.
 Units: times ns, z mm (up positive), forces N (compression positive), accelerations mm/s² (up).
 """
 

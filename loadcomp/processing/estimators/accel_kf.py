@@ -5,14 +5,12 @@ from __future__ import annotations
 import math
 from typing import ClassVar
 
-import numpy as np
-from numpy.typing import NDArray
-
 from loadcomp.processing.accel import G_STANDARD_MM_S2 as G_MM_S2
 from loadcomp.processing.estimators.base import Estimate, Estimator
 
-_H_POS = np.array([1.0, 0.0, 0.0, 0.0])
-_H_ACC = np.array([0.0, 0.0, 1.0, 1.0])
+Cov = tuple[float, float, float, float, float, float, float, float, float, float]
+"""A symmetric 4×4 covariance by its upper triangle, row by row: P00 P01 P02 P03 P11 P12 P13
+P22 P23 P33 (units of the states' products)."""
 
 
 class AccelKalman(Estimator):
@@ -42,12 +40,18 @@ class AccelKalman(Estimator):
     with the MOT1100's 10 ms readings against 4 ms poses, 0 with 1 kHz readings), plus the
     sensor's own lag (its low-pass, the link's latency beyond the clock fit), not modelled here
     but identified in free air like every estimator's delay (:mod:`loadcomp.calibration.delay`).
-    ``update`` returns the posterior (p, v, a) at the pose (Joseph-form update; numpy 4×4).
+    ``update`` returns the posterior (p, v, a) at the pose (Joseph-form update).
+
+    Both measurements read a sum of states (h = e_p, or e_a + e_b), so with c = P·h and
+    s = hᵀ·P·h + r the Joseph form (I − k·hᵀ)·P·(I − k·hᵀ)ᵀ + r·k·kᵀ, k = c/s, is
+    P − k·cᵀ − c·kᵀ + s·k·kᵀ: written out on P's upper triangle (:data:`Cov`, symmetric by
+    construction), as F·P·Fᵀ + Q is; a 4×4 in plain floats costs a few µs, numpy's calls ten
+    times that.
     """
 
     name: ClassVar[str] = "accel_kf"
     side_inputs: ClassVar[tuple[str, ...]] = ("accel",)
-    __slots__ = ("_eye", "_p", "_t", "_x", "bias_walk_mm_s2", "jerk_mm_s3", "lag_ms",
+    __slots__ = ("_p", "_t", "_x", "bias_walk_mm_s2", "jerk_mm_s3", "lag_ms",
                  "p0_bias_mm_s2", "sigma_acc_mm_s2", "sigma_pos_mm")
 
     def __init__(self, ts_s: float = 0.004, jerk_mm_s3: float = 1.0e5,
@@ -67,7 +71,6 @@ class AccelKalman(Estimator):
         self.bias_walk_mm_s2 = float(bias_walk_mm_s2)
         self.p0_bias_mm_s2 = float(p0_bias_mm_s2)
         self.lag_ms = float(lag_ms)
-        self._eye = np.eye(4)
         self.reset()
 
     @property
@@ -75,35 +78,61 @@ class AccelKalman(Estimator):
         return self.lag_ms * 1e-3 / self.ts_s
 
     def reset(self) -> None:
-        self._x: NDArray[np.float64] | None = None
-        self._p = np.zeros((4, 4))
+        self._x: tuple[float, float, float, float] | None = None  # p, v, a, b
+        self._p: Cov = (0.0,) * 10
         self._t = 0
 
     def _predict(self, t_ns: int) -> None:
+        """x⁻ = F·x, P⁻ = F·P·Fᵀ + Q over Δt = t − the last event (class docstring)."""
         assert self._x is not None
         dt = (t_ns - self._t) * 1e-9
         if dt <= 0:
             return
         self._t = t_ns
-        f = np.array([[1.0, dt, dt * dt / 2, 0.0], [0.0, 1.0, dt, 0.0], [0.0, 0.0, 1.0, 0.0],
-                      [0.0, 0.0, 0.0, 1.0]])
+        h = dt * dt / 2
+        p, v, a, b = self._x
+        self._x = (p + dt * v + h * a, v + dt * a, a, b)
+        p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = self._p
+        # M = F·P, row by row (rows 2 and 3 are P's); then P⁻ = M·Fᵀ on the upper triangle
+        m01 = p01 + dt * p11 + h * p12
+        m02 = p02 + dt * p12 + h * p22
+        m12 = p12 + dt * p22
         qj = self.jerk_mm_s3 ** 2
-        d2, d3 = dt * dt, dt * dt * dt
-        q = np.zeros((4, 4))
-        q[:3, :3] = qj * np.array([[d3 * d2 / 20, d2 * d2 / 8, d3 / 6],
-                                   [d2 * d2 / 8, d3 / 3, d2 / 2],
-                                   [d3 / 6, d2 / 2, dt]])
-        q[3, 3] = self.bias_walk_mm_s2 ** 2 * dt
-        self._x = f @ self._x
-        self._p = f @ self._p @ f.T + q
+        d2 = dt * dt
+        d3 = d2 * dt
+        self._p = ((p00 + dt * p01 + h * p02) + dt * m01 + h * m02 + qj * d3 * d2 / 20,
+                   m01 + dt * m02 + qj * d2 * d2 / 8,
+                   m02 + qj * d3 / 6,
+                   p03 + dt * p13 + h * p23,
+                   (p11 + dt * p12) + dt * m12 + qj * d3 / 3,
+                   m12 + qj * d2 / 2,
+                   p13 + dt * p23,
+                   p22 + qj * dt,
+                   p23,
+                   p33 + self.bias_walk_mm_s2 ** 2 * dt)
 
-    def _correct(self, h: NDArray[np.float64], y: float, r: float) -> None:
+    def _correct(self, c: tuple[float, float, float, float], hph: float, innovation: float,
+                 r: float) -> None:
+        """The Joseph-form update (class docstring) with c = P·h, hph = hᵀ·P·h and the
+        innovation y − hᵀ·x⁻."""
         assert self._x is not None
-        ph = self._p @ h
-        k = ph / (h @ ph + r)
-        self._x = self._x + k * (y - h @ self._x)
-        ikh = self._eye - np.outer(k, h)
-        self._p = ikh @ self._p @ ikh.T + r * np.outer(k, k)
+        s = hph + r
+        k0, k1, k2, k3 = (ci / s for ci in c)
+        p, v, a, b = self._x
+        self._x = (p + k0 * innovation, v + k1 * innovation, a + k2 * innovation,
+                   b + k3 * innovation)
+        c0, c1, c2, c3 = c
+        p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = self._p
+        self._p = (p00 - 2 * k0 * c0 + s * k0 * k0,
+                   p01 - k0 * c1 - c0 * k1 + s * k0 * k1,
+                   p02 - k0 * c2 - c0 * k2 + s * k0 * k2,
+                   p03 - k0 * c3 - c0 * k3 + s * k0 * k3,
+                   p11 - 2 * k1 * c1 + s * k1 * k1,
+                   p12 - k1 * c2 - c1 * k2 + s * k1 * k2,
+                   p13 - k1 * c3 - c1 * k3 + s * k1 * k3,
+                   p22 - 2 * k2 * c2 + s * k2 * k2,
+                   p23 - k2 * c3 - c2 * k3 + s * k2 * k3,
+                   p33 - 2 * k3 * c3 + s * k3 * k3)
 
     def observe(self, stream: str, t_ns: int, value: float) -> None:
         if stream != "accel":
@@ -111,19 +140,24 @@ class AccelKalman(Estimator):
         if self._x is None:  # nothing before the first pose (the side streams start with it)
             return
         self._predict(t_ns)
-        self._correct(_H_ACC, value - G_MM_S2, self.sigma_acc_mm_s2 ** 2)
+        _, _, p02, p03, _, p12, p13, p22, p23, p33 = self._p
+        c = (p02 + p03, p12 + p13, p22 + p23, p23 + p33)  # P·h, h = e_a + e_b
+        x = self._x
+        self._correct(c, c[2] + c[3], value - G_MM_S2 - (x[2] + x[3]),
+                      self.sigma_acc_mm_s2 ** 2)
 
     def update(self, t_ns: int, y_mm: float) -> Estimate:
         if self._x is None:
-            self._x = np.array([y_mm, 0.0, 0.0, 0.0])
-            self._p = np.diag([self.sigma_pos_mm ** 2, 100.0 ** 2, 1000.0 ** 2,
-                               self.p0_bias_mm_s2 ** 2])
+            self._x = (y_mm, 0.0, 0.0, 0.0)
+            self._p = (self.sigma_pos_mm ** 2, 0.0, 0.0, 0.0, 100.0 ** 2, 0.0, 0.0,
+                       1000.0 ** 2, 0.0, self.p0_bias_mm_s2 ** 2)
             self._t = t_ns
             return y_mm, 0.0, 0.0
         self._predict(t_ns)
-        self._correct(_H_POS, y_mm, self.sigma_pos_mm ** 2)
+        p00, p01, p02, p03 = self._p[:4]
+        self._correct((p00, p01, p02, p03), p00, y_mm - self._x[0], self.sigma_pos_mm ** 2)
         x = self._x
-        return float(x[0]), float(x[1]), float(x[2])
+        return x[0], x[1], x[2]
 
 
 class AccelKalmanHeld(AccelKalman):
@@ -178,7 +212,7 @@ class AccelKalmanHeld(AccelKalman):
         super().observe(stream, t_ns, value)
         if self._x is not None and (not self._held or t_ns > self._held[-1][0]):
             x = self._x
-            self._held.append((t_ns, float(x[0]), float(x[1]), float(x[2])))
+            self._held.append((t_ns, x[0], x[1], x[2]))
 
     def update(self, t_ns: int, y_mm: float) -> Estimate:
         now = super().update(t_ns, y_mm)

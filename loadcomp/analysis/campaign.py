@@ -26,10 +26,14 @@ Steps (all deterministic; seeds fixed per case):
 5. **Free-air reference** (``free_air_reference``, off by default): each case again, less the
    mean deviation of a free-air run of its motion (:mod:`loadcomp.analysis.free_air_ref`).
 
-Cases run in parallel over ``jobs`` processes (default 2), each case simulated once for its main
-run and its ablations. Rows: ``case``, ``estimator`` (``none``: uncompensated), ``causal``,
-``correction`` (None: all on), ``n``, ``mean_dev_n``, ``mean_dev_kgf``, ``mean_dev_pct`` (null in
-free air), ``u95_kgf``, ``pass``, ``method`` (``loadcomp``; ``thesis`` for
+Everything runs over ``jobs`` processes (default 2; 1: all in this one): first every simulation
+(the calibration's runs, then the cases' and the reference runs'), so that the cases' go on while
+this process calibrates the cell; then the node over each case (a case is simulated once for its
+main run and its ablations). The same rows as one process.
+
+Rows: ``case``, ``estimator`` (``none``: uncompensated), ``causal``, ``correction`` (None: all
+on), ``n``, ``mean_dev_n``, ``mean_dev_kgf``, ``mean_dev_pct`` (null in free air), ``u95_kgf``,
+``pass``, ``method`` (``loadcomp``; ``thesis`` for
 :func:`loadcomp.analysis.thesis.run_thesis_campaign`, the study's method), ``sensors``
 (``egm+ft``; ``egm+ft+accel`` for an estimator that fuses the tool accelerometer, ``accel_kf``,
 ``accel_kfl``).
@@ -41,7 +45,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from multiprocessing import get_context
 from typing import Any
@@ -117,26 +121,82 @@ def _session(cfg: PipelineConfig, case: str, seed: int) -> tuple[NodeInputs, Cel
     return simulate_session(params, cfg, with_raw=False).inputs, params
 
 
-def simulated_calibration(cfg: PipelineConfig, names: Sequence[str], *, rank: bool = True
+def _simulated(cfg_json: str, case: str, seed: int) -> NodeInputs:
+    """``case``'s streams on the cell of ``cfg_json`` (a pipeline's JSON: a pool job)."""
+    return _session(PipelineConfig.model_validate_json(cfg_json), case, seed)[0]
+
+
+def _static(cfg_json: str) -> StaticCalibration:
+    """The static calibration of the uncalibrated cell of ``cfg_json`` (a pool job)."""
+    return static_calibration(cell_params(PipelineConfig.model_validate_json(cfg_json)))
+
+
+class _Here(Executor):
+    """Each job run at once, in this process (``jobs`` ≤ 1)."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
+        f: Future[Any] = Future()
+        try:
+            f.set_result(fn(*args, **kwargs))
+        except Exception as e:  # noqa: BLE001 - raised at result(), as a pool's job would
+            f.set_exception(e)
+        return f
+
+
+def _executor(jobs: int) -> Executor:
+    return (ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("fork")) if jobs > 1
+            else _Here())
+
+
+CALIBRATION_RUNS = ((CALIBRATION_STEP_CASE, IDENTIFY_SEED + 2),
+                    (CALIBRATION_CASE, IDENTIFY_SEED + 1), (IDENTIFY_CASE, IDENTIFY_SEED))
+"""The calibration's own runs (case, seed), none a case: the procedure's spring step (the
+longest, so first), its free-air run and the delay run."""
+
+
+@dataclass(frozen=True)
+class CalibrationRuns:
+    """What :func:`simulated_calibration` measures on: the static tests and the
+    :data:`CALIBRATION_RUNS`' streams."""
+
+    static: StaticCalibration
+    step: NodeInputs
+    free_air: NodeInputs
+    delay_run: NodeInputs
+
+    @classmethod
+    def submitted(cls, ex: Executor, cfg: PipelineConfig) -> Callable[[], CalibrationRuns]:
+        """Simulate them in ``ex``; the call waits for them."""
+        cfg0 = uncalibrated(cfg).model_dump_json()
+        static = ex.submit(_static, cfg0)
+        runs = [ex.submit(_simulated, cfg0, c, s) for c, s in CALIBRATION_RUNS]
+        return lambda: cls(static.result(), *(f.result() for f in runs))
+
+
+def simulated_calibration(cfg: PipelineConfig, names: Sequence[str], *, rank: bool = True,
+                          runs: CalibrationRuns | None = None
                           ) -> tuple[CalibrationFile, CellIdentification]:
     """The simulated cell calibrated as a lab would (steps 1–2): the static tests, the
     calibration procedure's free-air run, its spring step and the delay run, each with its own
     seed, none a case; :func:`loadcomp.calibration.procedure.calibrate_cell` turns them into the
-    calibration file (``rank``: with the estimators ranked on the free-air run)."""
+    calibration file (``rank``: with the estimators ranked on the free-air run). ``runs``: those
+    runs when already simulated (:meth:`CalibrationRuns.submitted`), else simulated here."""
+    from loadcomp.analysis.simulate import case_session
+
     cfg0 = uncalibrated(cfg)
-    cal = static_calibration(cell_params(cfg0))
-    cal_inp, _ = _session(cfg0, CALIBRATION_CASE, IDENTIFY_SEED + 1)
-    step_inp, _ = _session(cfg0, CALIBRATION_STEP_CASE, IDENTIFY_SEED + 2)
-    inp, params = _session(cfg0, IDENTIFY_CASE, IDENTIFY_SEED)
+    if runs is None:
+        runs = CalibrationRuns.submitted(_Here(), cfg)()
+    cal = runs.static
+    rate = case_session(IDENTIFY_CASE, IDENTIFY_SEED, cfg0).procedure[0].rate_cpm
     return calibrate_cell(
-        NodeSettings.from_config(cfg0), cal.gain, cal.u_gain, cal.table, cal_inp,
-        estimator_configs(names, params.procedure[0].rate_cpm), delay_run=inp,
+        NodeSettings.from_config(cfg0), cal.gain, cal.u_gain, cal.table, runs.free_air,
+        estimator_configs(names, rate), delay_run=runs.delay_run,
         configured_filter_hz=cfg0.compensator.loadcell_filter_hz, cell=cfg0.cell,
         sources={"static": "analysis.lab.static_calibration (simulated static tests, seed 7)",
                  "free_air": f"simulated {CALIBRATION_CASE}, seed {IDENTIFY_SEED + 1}",
                  "delay_run": f"simulated {IDENTIFY_CASE}, seed {IDENTIFY_SEED}",
                  "step": f"simulated {CALIBRATION_STEP_CASE}, seed {IDENTIFY_SEED + 2}"},
-        step=step_inp, rank=rank)
+        step=runs.step, rank=rank)
 
 
 # --------------------------------------------------------------------------- cases
@@ -173,40 +233,35 @@ def _row(case: str, est: str, causal: bool | None, correction: str | None, s: An
 
 @dataclass(frozen=True)
 class _Job:
-    cfg_json: str
     settings: NodeSettings
     case: str
-    seed: int
+    rate_cpm: float
     names: tuple[str, ...]
     delays: tuple[tuple[str, float], ...]
     arm: tuple[tuple[str, Any], ...]
     ablate: tuple[str, ...]
     corrections: tuple[str, ...]
     tol: float
-    inputs: NodeInputs | None = None  # the case's simulated streams, when already simulated
+    inputs: NodeInputs  # the case's simulated streams
 
 
-def _run_case(job: _Job) -> tuple[list[dict[str, Any]], NodeInputs]:
+def _run_case(job: _Job) -> list[dict[str, Any]]:
     """One case: every estimator with all corrections on (no ``ablate``), or the ablated
-    estimators with one correction off at a time; the case's inputs returned for reuse."""
-    cfg = PipelineConfig.model_validate_json(job.cfg_json)
-    from loadcomp.analysis.simulate import case_session
-
-    params = case_session(job.case, job.seed, cfg)
-    inp = job.inputs if job.inputs is not None else _session(cfg, job.case, job.seed)[0]
-    rate = params.procedure[0].rate_cpm
+    estimators with one correction off at a time."""
     delays = dict(job.delays)
     rows: list[dict[str, Any]] = []
     if not job.ablate:
-        st = job.settings.with_estimators(estimator_configs(job.names, rate, delays, job.arm))
-        rows += _rows_for(job.case, run_node(inp, st), None, None, job.tol)
+        st = job.settings.with_estimators(
+            estimator_configs(job.names, job.rate_cpm, delays, job.arm))
+        rows += _rows_for(job.case, run_node(job.inputs, st), None, None, job.tol)
     else:
-        st = job.settings.with_estimators(estimator_configs(job.ablate, rate, delays, job.arm))
+        st = job.settings.with_estimators(
+            estimator_configs(job.ablate, job.rate_cpm, delays, job.arm))
         for corr in job.corrections:
-            res = run_node(inp, CORRECTIONS[corr](st))
+            res = run_node(job.inputs, CORRECTIONS[corr](st))
             for name in job.ablate:
                 rows += _rows_for(job.case, res, corr, name, job.tol)
-    return rows, inp
+    return rows
 
 
 @dataclass
@@ -254,69 +309,61 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
     """The whole campaign (module docstring); ``progress(stage, done, total)``;
     ``free_air_reference``: also each case less a free-air run of its motion
     (:mod:`loadcomp.analysis.free_air_ref`)."""
+    from loadcomp.analysis.simulate import case_session
+
     cases = list(cases) if cases is not None else validation_cases()
     corr = tuple(corrections) if corrections is not None else tuple(CORRECTIONS)
     tol = cfg.peaks.tolerance_kgf
-    if progress:
-        progress("calibrating the cell (static tests, calibration procedure, delays)", 0, 1)
-    calfile, ident = simulated_calibration(cfg, estimators, rank=False)  # its cases rank them
-    cal = static_calibration(cell_params(uncalibrated(cfg)))
-    delays = dict(calfile.delays_samples)
-    base = ident.settings
-    arm = ident.arm_config().params
-    cfg_json = cfg.model_dump_json()
-    dl = tuple(sorted(delays.items()))
     refs = reference_cases(cases) if free_air_reference else []
     total = len(cases) * 2 + len(refs)
     done = 0
-    rows: list[dict[str, Any]] = []
+    cfg_json = cfg.model_dump_json()
+    with _executor(jobs) as ex:
+        # every simulation first: the cases' run on while the cell is calibrated here
+        if progress:
+            progress("calibrating the cell (static tests, calibration procedure, delays)", 0, 1)
+        cal_runs = CalibrationRuns.submitted(ex, cfg)
+        sims = {(c, s): ex.submit(_simulated, cfg_json, c, s) for c, s in (
+            *((c, seed + i) for i, c in enumerate(cases)),
+            *((c, REFERENCE_SEED + i) for i, c in enumerate(refs)))}
+        runs = cal_runs()
+        calfile, ident = simulated_calibration(cfg, estimators, rank=False,  # its cases rank
+                                               runs=runs)
+        delays = dict(calfile.delays_samples)
+        dl = tuple(sorted(delays.items()))
+        arm = ident.arm_config().params
 
-    inputs: dict[str, NodeInputs] = {}
+        def job(case: str, s: int, ablate: tuple[str, ...] = (),
+                corrections: tuple[str, ...] = ()) -> _Job:
+            rate = case_session(case, s, cfg).procedure[0].rate_cpm
+            return _Job(ident.settings, case, rate, tuple(estimators), dl, arm, ablate,
+                        corrections, tol, sims[case, s].result())
 
-    def run(jobs_list: list[_Job], stage: str, keep: bool = True) -> list[dict[str, Any]]:
-        """The jobs' rows; ``keep``: their inputs kept for the ablations (the cases')."""
-        nonlocal done
-        out: list[dict[str, Any]] = []
-
-        def take(job: _Job, res: tuple[list[dict[str, Any]], NodeInputs]) -> None:
+        def run(jobs_list: list[_Job], stage: str) -> list[dict[str, Any]]:
             nonlocal done
-            out.extend(res[0])
-            if keep:
-                inputs[job.case] = res[1]
-            done += 1
-            if progress:
-                progress(stage, done, total)
-
-        if jobs <= 1:
-            for j in jobs_list:
-                take(j, _run_case(j))
+            out: list[dict[str, Any]] = []
+            for f in [ex.submit(_run_case, j) for j in jobs_list]:
+                out.extend(f.result())
+                done += 1
+                if progress:
+                    progress(stage, done, total)
             return out
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("fork")) as ex:
-            for j, r in zip(jobs_list, ex.map(_run_case, jobs_list), strict=True):
-                take(j, r)
-        return out
 
-    main = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, arm, (), (), tol)
-            for i, c in enumerate(cases)]
-    rows += run(main, "cases")
-    best = best_causal(rows)
-    ref_rows: list[dict[str, Any]] = []
-    if refs:
-        ref_jobs = [_Job(cfg_json, base, c, REFERENCE_SEED + i, tuple(estimators), dl, arm, (),
-                         (), tol) for i, c in enumerate(refs)]
-        ref_rows = corrected_rows(rows, run(ref_jobs, "free-air reference runs", keep=False),
-                                  tol)
-    if ablate is None:
-        ablate = [best] + (["kf"] if "kf" in estimators and best != "kf" else [])
-    abl_names = tuple(ablate)
-    if not abl_names or not corr:
-        return CampaignResult(rows, cal, ident, delays, best, cases, list(estimators), [],
-                              ref_rows)
-    abl = [_Job(cfg_json, base, c, seed + i, tuple(estimators), dl, arm, abl_names, corr, tol,
-                inputs.get(c)) for i, c in enumerate(cases)]
-    rows += run(abl, f"ablations ({', '.join(abl_names)})")
-    return CampaignResult(rows, cal, ident, delays, best, cases, list(estimators),
-                          list(abl_names), ref_rows)
+        rows = run([job(c, seed + i) for i, c in enumerate(cases)], "cases")
+        best = best_causal(rows)
+        ref_rows: list[dict[str, Any]] = []
+        if refs:
+            ref = run([job(c, REFERENCE_SEED + i) for i, c in enumerate(refs)],
+                      "free-air reference runs")
+            ref_rows = corrected_rows(rows, ref, tol)
+        if ablate is None:
+            ablate = [best] + (["kf"] if "kf" in estimators and best != "kf" else [])
+        abl_names = tuple(ablate)
+        if abl_names and corr:
+            rows += run([job(c, seed + i, abl_names, corr) for i, c in enumerate(cases)],
+                        f"ablations ({', '.join(abl_names)})")
+    return CampaignResult(rows, runs.static, ident, delays, best, cases, list(estimators),
+                          list(abl_names) if abl_names and corr else [], ref_rows)
 
 
 # --------------------------------------------------------------------------- output

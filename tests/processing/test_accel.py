@@ -11,6 +11,7 @@ import pytest
 from loadcomp.analysis.campaign import _rows_for
 from loadcomp.processing.accel import G_STANDARD_MM_S2, AccelChunk, AccelFront, accel_spec
 from loadcomp.processing.estimators import EGM_FT, EGM_FT_ACCEL, make_estimator
+from loadcomp.processing.estimators.accel_kf import AccelKalman
 from loadcomp.processing.offline import NodeInputs, run_node
 from tests.processing.conftest import calibrated, estimators, session
 
@@ -57,6 +58,50 @@ def test_front_gives_the_same_bits_one_reading_at_a_time_as_all_at_once() -> Non
 def test_front_refuses_a_zero_axis() -> None:
     with pytest.raises(ValueError, match="non-zero"):
         AccelFront(accel_spec(), axis=(0.0, 0.0, 0.0))
+
+
+def test_accel_kf_is_the_textbook_kalman_filter() -> None:
+    """The filter written out on floats against filterpy's matrix Kalman filter (Joseph form):
+    the class docstring's F(Δt), Q(Δt), the two measurements, over irregular events."""
+    from filterpy.kalman import KalmanFilter
+
+    est = make_estimator("accel_kf", 0.004)
+    assert isinstance(est, AccelKalman)
+    ref = KalmanFilter(dim_x=4, dim_z=1)
+    rng = np.random.default_rng(11)
+    qj, qb = est.jerk_mm_s3 ** 2, est.bias_walk_mm_s2 ** 2
+    t, t_last = 1_000_000_000, 0
+    for i in range(600):
+        t += int(rng.integers(200_000, 6_000_000))  # poses and readings out of step
+        reading = i % 3 == 2
+        value = float(rng.normal(G_STANDARD_MM_S2 + 2000.0 * math.sin(t * 1e-9), 50.0))
+        y = float(20.0 * math.sin(t * 1e-9) + rng.normal(0.0, 0.01))
+        if i == 0:
+            est.update(t, y)
+            ref.x = np.array([[y], [0.0], [0.0], [0.0]])
+            ref.P = np.diag([est.sigma_pos_mm ** 2, 100.0 ** 2, 1000.0 ** 2,
+                             est.p0_bias_mm_s2 ** 2])
+            t_last = t
+            continue
+        dt = (t - t_last) * 1e-9
+        t_last = t
+        ref.F = np.array([[1, dt, dt * dt / 2, 0], [0, 1, dt, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
+        q = np.zeros((4, 4))
+        q[:3, :3] = qj * np.array([[dt ** 5 / 20, dt ** 4 / 8, dt ** 3 / 6],
+                                   [dt ** 4 / 8, dt ** 3 / 3, dt ** 2 / 2],
+                                   [dt ** 3 / 6, dt ** 2 / 2, dt]])
+        q[3, 3] = qb * dt
+        ref.Q = q
+        ref.predict()
+        if reading:
+            est.observe("accel", t, value)
+            ref.update(np.array([[value - G_STANDARD_MM_S2]]), R=est.sigma_acc_mm_s2 ** 2,
+                       H=np.array([[0.0, 0.0, 1.0, 1.0]]))
+        else:
+            got = est.update(t, y)
+            ref.update(np.array([[y]]), R=est.sigma_pos_mm ** 2,
+                       H=np.array([[1.0, 0.0, 0.0, 0.0]]))
+            np.testing.assert_allclose(got, ref.x[:3, 0], rtol=1e-9, atol=1e-9)
 
 
 def test_accel_kf_follows_what_the_egm_cannot_see_and_learns_the_bias() -> None:

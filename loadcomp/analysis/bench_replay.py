@@ -2,13 +2,15 @@
 
 Synthesises a session with the offline simulator (:mod:`loadcomp.analysis.simulate`; TA22, 50 mm,
 100 cpm, as many compressions as fill ``duration_s``, default one hour: 0.9 M poses, 3.6 M
-wrenches), writes its raw streams to an MCAP file, then times
+wrenches) on the pipeline ``cfg`` — the command's ``--config``, by default the shipped pipeline:
+its calibration file and its 1 s wait bound, which makes the replay's windows 0.5 s (a bare
+configuration's 200 ms bound makes them 0.1 s, and the replay ≈ 17 % slower: 30× against 36×
+over 600 s, in one state) —, writes its raw streams to an MCAP file, then times
 :func:`loadcomp.recording.replay.replay` on it with the given estimators (default the four
 published ones: diff, ldd, fcfe, kf), twice: in one process (the same run's baseline) and with
 the file read in a second process and the replay written in a third (``parallel``), whose
-outputs must be the same bytes. The
-real-time factor is the recording's duration over the replay's wall time. The wall clock is read
-here only, around the replays; never inside them.
+outputs must be the same bytes. The real-time factor is the recording's duration over the
+replay's wall time. The wall clock is read here only, around the replays; never inside them.
 """
 
 from __future__ import annotations
@@ -99,6 +101,10 @@ def run_bench(*, duration_s: float = 3600.0, estimators: Sequence[str] = PUBLISH
         "synthesis_s": t_syn,
         "bytes": {"input": size_in, "output": size_out},
         "late_forces": res.late_forces,
+        # what the recording was made with: the replay's windows are half the wait bound
+        "bound_ms": cfg.compensator.bound_ms,
+        "calibration": (None if cfg.compensator.calibration is None
+                        else str(cfg.compensator.calibration)),
     }
 
 

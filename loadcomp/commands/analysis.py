@@ -430,15 +430,18 @@ def bench_replay_command(
                                       "four published)")] = None,
     input_file: Annotated[Path | None, typer.Option("--input", help="replay this recording "
                                                     "instead of synthesising one")] = None,
+    config: ConfigOpt = None,
 ) -> None:
-    """Replay throughput: real-time factor of a replay over a long recording."""
+    """Replay throughput: real-time factor of a replay over a long recording (synthesised with
+    the pipeline's settings: its calibration, its wait bound)."""
     from loadcomp.analysis.bench_replay import run_bench
     from loadcomp.processing.estimators import PUBLISHED
 
     names = tuple(estimator) if estimator else PUBLISHED
+    cfg = _config(config)
     with _progress() as prog:
         res = run_bench(duration_s=duration_s, estimators=names, input_path=input_file,
-                        progress=_stage_progress(prog))
+                        cfg=cfg, progress=_stage_progress(prog))
     if as_json:
         typer.echo(json.dumps(res, indent=1))
         return

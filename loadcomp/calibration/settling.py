@@ -169,9 +169,11 @@ def _quiet_start(t: FloatArray, y: FloatArray, a: float, b: float) -> float:
     """Where the arm has settled (module docstring, 2): seconds after ``a``."""
     k, n = _blocks(t, a, b)
     spread = np.full(n, np.inf)
+    order = np.argsort(k, kind="stable")  # each block's samples in their order, as a mask has
+    bounds = np.searchsorted(k[order], np.arange(n + 1))
     for i in range(n):
-        m = k == i
-        if m.sum() >= 5:
+        m = order[bounds[i]:bounds[i + 1]]
+        if len(m) >= 5:
             tt, yy = t[m], y[m]
             c = np.polyfit(tt - tt.mean(), yy, 1)
             spread[i] = float(np.std(yy - np.polyval(c, tt - tt.mean())))

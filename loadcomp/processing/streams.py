@@ -220,7 +220,9 @@ class ForceChunk:
         return [m.SerializeToString() for m in self._each(lambda: one)]
 
     def messages(self) -> list[pb.Force]:
-        return [pb.Force.FromString(b) for b in self.payloads()]
+        batch = pb.ForceBatch()
+        self.add_to(batch)
+        return list(batch.forces)
 
 
 class WrenchBuffer:

@@ -27,6 +27,7 @@ def test_a_force_chunk_batch_and_payloads_carry_every_sample_alike() -> None:
     batch = pb.ForceBatch()
     c.add_to(batch)
     assert [m.SerializeToString() for m in batch.forces] == c.payloads()
+    assert [m.SerializeToString() for m in c.messages()] == c.payloads()
     back = [pb.Force.FromString(b) for b in c.payloads()]
     assert [m.tared for m in back] == flag.tolist() and [m.late for m in back] == (~flag).tolist()
     assert [m.seq for m in back] == ints.tolist()

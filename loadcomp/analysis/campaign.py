@@ -121,9 +121,9 @@ def _session(cfg: PipelineConfig, case: str, seed: int) -> tuple[NodeInputs, Cel
     return simulate_session(params, cfg, with_raw=False).inputs, params
 
 
-def _simulated(cfg_json: str, case: str, seed: int) -> NodeInputs:
-    """``case``'s streams on the cell of ``cfg_json`` (a pipeline's JSON: a pool job)."""
-    return _session(PipelineConfig.model_validate_json(cfg_json), case, seed)[0]
+def _simulated(cfg_json: str, case: str, seed: int) -> tuple[NodeInputs, CellParams]:
+    """:func:`_session` on the cell of ``cfg_json`` (a pipeline's JSON: a pool job)."""
+    return _session(PipelineConfig.model_validate_json(cfg_json), case, seed)
 
 
 def _static(cfg_json: str) -> StaticCalibration:
@@ -163,6 +163,7 @@ class CalibrationRuns:
     step: NodeInputs
     free_air: NodeInputs
     delay_run: NodeInputs
+    delay_rate_cpm: float  # the delay run's rate (the harmonic estimators are fitted to it)
 
     @classmethod
     def submitted(cls, ex: Executor, cfg: PipelineConfig) -> Callable[[], CalibrationRuns]:
@@ -170,7 +171,11 @@ class CalibrationRuns:
         cfg0 = uncalibrated(cfg).model_dump_json()
         static = ex.submit(_static, cfg0)
         runs = [ex.submit(_simulated, cfg0, c, s) for c, s in CALIBRATION_RUNS]
-        return lambda: cls(static.result(), *(f.result() for f in runs))
+
+        def done() -> CalibrationRuns:
+            (step, _), (free_air, _), (delay, params) = (f.result() for f in runs)
+            return cls(static.result(), step, free_air, delay, params.procedure[0].rate_cpm)
+        return done
 
 
 def simulated_calibration(cfg: PipelineConfig, names: Sequence[str], *, rank: bool = True,
@@ -181,16 +186,13 @@ def simulated_calibration(cfg: PipelineConfig, names: Sequence[str], *, rank: bo
     seed, none a case; :func:`loadcomp.calibration.procedure.calibrate_cell` turns them into the
     calibration file (``rank``: with the estimators ranked on the free-air run). ``runs``: those
     runs when already simulated (:meth:`CalibrationRuns.submitted`), else simulated here."""
-    from loadcomp.analysis.simulate import case_session
-
     cfg0 = uncalibrated(cfg)
     if runs is None:
         runs = CalibrationRuns.submitted(_Here(), cfg)()
     cal = runs.static
-    rate = case_session(IDENTIFY_CASE, IDENTIFY_SEED, cfg0).procedure[0].rate_cpm
     return calibrate_cell(
         NodeSettings.from_config(cfg0), cal.gain, cal.u_gain, cal.table, runs.free_air,
-        estimator_configs(names, rate), delay_run=runs.delay_run,
+        estimator_configs(names, runs.delay_rate_cpm), delay_run=runs.delay_run,
         configured_filter_hz=cfg0.compensator.loadcell_filter_hz, cell=cfg0.cell,
         sources={"static": "analysis.lab.static_calibration (simulated static tests, seed 7)",
                  "free_air": f"simulated {CALIBRATION_CASE}, seed {IDENTIFY_SEED + 1}",
@@ -309,8 +311,6 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
     """The whole campaign (module docstring); ``progress(stage, done, total)``;
     ``free_air_reference``: also each case less a free-air run of its motion
     (:mod:`loadcomp.analysis.free_air_ref`)."""
-    from loadcomp.analysis.simulate import case_session
-
     cases = list(cases) if cases is not None else validation_cases()
     corr = tuple(corrections) if corrections is not None else tuple(CORRECTIONS)
     tol = cfg.peaks.tolerance_kgf
@@ -335,9 +335,9 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
 
         def job(case: str, s: int, ablate: tuple[str, ...] = (),
                 corrections: tuple[str, ...] = ()) -> _Job:
-            rate = case_session(case, s, cfg).procedure[0].rate_cpm
-            return _Job(ident.settings, case, rate, tuple(estimators), dl, arm, ablate,
-                        corrections, tol, sims[case, s].result())
+            inp, params = sims[case, s].result()
+            return _Job(ident.settings, case, params.procedure[0].rate_cpm, tuple(estimators),
+                        dl, arm, ablate, corrections, tol, inp)
 
         def run(jobs_list: list[_Job], stage: str) -> list[dict[str, Any]]:
             nonlocal done

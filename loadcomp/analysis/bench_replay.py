@@ -56,13 +56,12 @@ def synthesize(path: str | Path, duration_s: float, cfg: PipelineConfig, *, seed
     return counts
 
 
-def run_bench(*, duration_s: float = 3600.0, estimators: Sequence[str] = PUBLISHED,
-              input_path: str | Path | None = None, cfg: PipelineConfig | None = None,
+def run_bench(cfg: PipelineConfig, *, duration_s: float = 3600.0,
+              estimators: Sequence[str] = PUBLISHED, input_path: str | Path | None = None,
               progress: Callable[[str, float], None] | None = None) -> dict[str, Any]:
     """Synthesise (unless ``input_path``) and time one replay; the figures as a dict."""
     from loadcomp.recording.replay import replay
 
-    cfg = cfg or PipelineConfig.model_validate({})
     with tempfile.TemporaryDirectory(prefix="loadcomp-bench-") as tmp:
         src = Path(input_path) if input_path is not None else Path(tmp) / "session.mcap"
         t_syn = 0.0

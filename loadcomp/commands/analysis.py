@@ -440,8 +440,8 @@ def bench_replay_command(
     names = tuple(estimator) if estimator else PUBLISHED
     cfg = _config(config)
     with _progress() as prog:
-        res = run_bench(duration_s=duration_s, estimators=names, input_path=input_file,
-                        cfg=cfg, progress=_stage_progress(prog))
+        res = run_bench(cfg, duration_s=duration_s, estimators=names, input_path=input_file,
+                        progress=_stage_progress(prog))
     if as_json:
         typer.echo(json.dumps(res, indent=1))
         return

@@ -45,9 +45,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import Executor
 from dataclasses import dataclass, field, replace
-from multiprocessing import get_context
 from typing import Any
 
 import numpy as np
@@ -58,6 +57,7 @@ from loadcomp.analysis.free_air_ref import (
     print_reference,
     reference_cases,
 )
+from loadcomp.analysis.jobs import Here, executor
 from loadcomp.analysis.lab import StaticCalibration, static_calibration
 from loadcomp.calibration.cell import CellIdentification
 from loadcomp.calibration.procedure import calibrate_cell, uncalibrated
@@ -131,23 +131,6 @@ def _static(cfg_json: str) -> StaticCalibration:
     return static_calibration(cell_params(PipelineConfig.model_validate_json(cfg_json)))
 
 
-class _Here(Executor):
-    """Each job run at once, in this process (``jobs`` ≤ 1)."""
-
-    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
-        f: Future[Any] = Future()
-        try:
-            f.set_result(fn(*args, **kwargs))
-        except Exception as e:  # noqa: BLE001 - raised at result(), as a pool's job would
-            f.set_exception(e)
-        return f
-
-
-def _executor(jobs: int) -> Executor:
-    return (ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("fork")) if jobs > 1
-            else _Here())
-
-
 CALIBRATION_RUNS = ((CALIBRATION_STEP_CASE, IDENTIFY_SEED + 2),
                     (CALIBRATION_CASE, IDENTIFY_SEED + 1), (IDENTIFY_CASE, IDENTIFY_SEED))
 """The calibration's own runs (case, seed), none a case: the procedure's spring step (the
@@ -188,7 +171,7 @@ def simulated_calibration(cfg: PipelineConfig, names: Sequence[str], *, rank: bo
     runs when already simulated (:meth:`CalibrationRuns.submitted`), else simulated here."""
     cfg0 = uncalibrated(cfg)
     if runs is None:
-        runs = CalibrationRuns.submitted(_Here(), cfg)()
+        runs = CalibrationRuns.submitted(Here(), cfg)()
     cal = runs.static
     return calibrate_cell(
         NodeSettings.from_config(cfg0), cal.gain, cal.u_gain, cal.table, runs.free_air,
@@ -318,7 +301,7 @@ def run_campaign(cfg: PipelineConfig, *, cases: Sequence[str] | None = None,
     total = len(cases) * 2 + len(refs)
     done = 0
     cfg_json = cfg.model_dump_json()
-    with _executor(jobs) as ex:
+    with executor(jobs) as ex:
         # every simulation first: the cases' run on while the cell is calibrated here
         if progress:
             progress("calibrating the cell (static tests, calibration procedure, delays)", 0, 1)

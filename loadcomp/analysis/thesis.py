@@ -20,13 +20,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
-from multiprocessing import get_context
 from typing import Any
 
 import numpy as np
 
+from loadcomp.analysis.jobs import executor
 from loadcomp.analysis.lab import static_rows
 from loadcomp.analysis.reference import bottom_depths, case_reference, zero_offset
 from loadcomp.analysis.study_figures import accel_measures
@@ -231,13 +230,7 @@ def run_thesis_cases(cfg: PipelineConfig, cases: Sequence[str] | None = None, *,
     out: list[CaseOutcome] = []
     if progress:
         progress("cases (the study's method)", 0, len(jl))
-    if jobs <= 1:
-        for j in jl:
-            out.append(_run_job(j))
-            if progress:
-                progress("cases (the study's method)", len(out), len(jl))
-        return out
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("fork")) as ex:
+    with executor(jobs) as ex:
         for r in ex.map(_run_job, jl):
             out.append(r)
             if progress:
